@@ -1,0 +1,160 @@
+"""Performance metrics of DESIGN.md section 5, on any recorded time series.
+
+Integral indices use the trapezoidal rule on the recorded grid. Time-domain
+figures follow MATLAB's ``stepinfo`` conventions: rise time 10-90 % of the
+change, settling time into a 2 % band of the change for good, peak time at
+the largest excursion from the initial value, overshoot beyond the final value
+in per cent of the change. A figure that cannot be computed is NaN, and
+:attr:`StepInfo.notes` says why; bad input raises :class:`MetricError`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+class MetricError(ValueError):
+    """The time series cannot be evaluated (empty, non-monotonic, mismatched)."""
+
+
+def _check(t, e) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    if t.ndim != 1 or e.shape != t.shape:
+        raise MetricError(f"time has shape {t.shape} and signal {e.shape}; expected equal 1-D shapes")
+    if t.size < 2:
+        raise MetricError(f"a time series needs at least 2 samples, got {t.size}")
+    if not np.all(np.diff(t) > 0):
+        raise MetricError("time vector must be strictly increasing")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(e))):
+        raise MetricError("time series holds non-finite values")
+    return t, e
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def iae(t, e) -> float:
+    """Integral of |e| dt."""
+    t, e = _check(t, e)
+    return _trapz(np.abs(e), t)
+
+
+def ise(t, e) -> float:
+    """Integral of e^2 dt."""
+    t, e = _check(t, e)
+    return _trapz(e**2, t)
+
+
+def itse(t, e) -> float:
+    """Integral of t e^2 dt."""
+    t, e = _check(t, e)
+    return _trapz(t * e**2, t)
+
+
+def itae(t, e) -> float:
+    """Integral of t |e| dt."""
+    t, e = _check(t, e)
+    return _trapz(t * np.abs(e), t)
+
+
+def integral_indices(t, e) -> dict[str, float]:
+    """IAE, ISE, ITSE and ITAE of the error ``e`` over ``t``."""
+    return {"IAE": iae(t, e), "ISE": ise(t, e), "ITSE": itse(t, e), "ITAE": itae(t, e)}
+
+
+def steady_state_value(t, y, fraction: float = 0.05) -> float:
+    """Mean of the last ``fraction`` of the run (by time)."""
+    t, y = _check(t, y)
+    tail = t >= t[-1] - fraction * (t[-1] - t[0])
+    return float(np.mean(y[tail]))
+
+
+@dataclasses.dataclass(frozen=True)
+class StepInfo:
+    """Time-domain figures of a response from ``initial`` towards ``final``."""
+
+    rise_time: float
+    settling_time: float
+    peak_time: float
+    overshoot_pct: float
+    steady_state: float
+    initial: float
+    final: float
+    notes: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _first_crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:
+    """First time ``progress`` (0 at start, 1 at the final value) reaches ``level``, interpolated."""
+    idx = np.flatnonzero(progress >= level)
+    if idx.size == 0:
+        return math.nan
+    k = idx[0]
+    if k == 0:
+        return float(t[0])
+    p0, p1 = progress[k - 1], progress[k]
+    return float(t[k - 1] + (level - p0) / (p1 - p0) * (t[k] - t[k - 1]))
+
+
+def step_info(t, y, final: float | None = None, initial: float | None = None, band: float = 0.02) -> StepInfo:
+    """Rise (10-90 %), settling (``band``), peak time and overshoot of ``y``.
+
+    ``final`` defaults to the mean of the last 5 % of the run and ``initial``
+    to ``y[0]``. Works for rising and falling responses (an error decaying to 0).
+    """
+    t, y = _check(t, y)
+    y0 = float(y[0]) if initial is None else float(initial)
+    yf = steady_state_value(t, y) if final is None else float(final)
+    ss = steady_state_value(t, y)
+    delta = yf - y0
+    notes: dict[str, str] = {}
+    scale = max(np.max(np.abs(y)), abs(yf), abs(y0), 1e-300)
+    if abs(delta) <= 1e-9 * scale:
+        reason = "the signal does not change (final value equals initial value)"
+        notes = {k: reason for k in ("rise_time", "settling_time", "peak_time", "overshoot_pct")}
+        return StepInfo(math.nan, math.nan, math.nan, math.nan, ss, y0, yf, notes)
+    progress = (y - y0) / delta
+    t10 = _first_crossing(t, progress, 0.1)
+    t90 = _first_crossing(t, progress, 0.9)
+    rise = t90 - t10
+    if math.isnan(rise):
+        notes["rise_time"] = "the signal never reaches 90 % of its change"
+    outside = np.abs(y - yf) > band * abs(delta)
+    if outside[-1]:
+        settling = math.nan
+        notes["settling_time"] = f"the signal is outside the {100 * band:g} % band at the end of the run"
+    else:
+        idx = np.flatnonzero(outside)
+        settling = float(t[0]) if idx.size == 0 else float(t[idx[-1] + 1])
+        tail = t >= t[-1] - 0.05 * (t[-1] - t[0])
+        if np.any(outside[tail]):
+            settling = math.nan
+            notes["settling_time"] = "the signal leaves the band within the last 5 % of the run: it does not settle"
+    k_peak = int(np.argmax(np.abs(y - y0)))
+    peak = float(t[k_peak])
+    over = float(max(0.0, np.max(progress) - 1.0) * 100.0)
+    return StepInfo(rise, settling, peak, over, ss, y0, yf, notes)
+
+
+def signal_metrics(t, e) -> dict:
+    """Every metric of DESIGN.md section 5 for one error signal (JSON-ready; NaN as None)."""
+    out: dict = dict(integral_indices(t, e))
+    info = step_info(t, e, final=0.0)
+    out.update(
+        rise_time=info.rise_time,
+        settling_time=info.settling_time,
+        peak_time=info.peak_time,
+        overshoot_pct=info.overshoot_pct,
+        steady_state_error=info.steady_state,
+        max_abs=float(np.max(np.abs(np.asarray(e, dtype=float)))),
+    )
+    if info.notes:
+        out["notes"] = info.notes
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}

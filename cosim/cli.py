@@ -1,0 +1,139 @@
+"""The ``cosim`` command line: thin handlers over the library functions."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from cosim.errors import INPUT_ERRORS, CosimError
+
+EXAMPLES = {
+    "run": "cosim run circle-feasible --out results --set duration=5 --set mpc.P=12",
+    "scenarios": "cosim scenarios",
+    "verify": "cosim verify --json",
+    "build-fmu": "cosim build-fmu --out dist",
+}
+
+
+class CLIError(Exception):
+    """Bad command-line input: one line, exit status 2."""
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from models.verify import format_table, standard_checks
+
+    checks = standard_checks(Ts=args.ts)
+    if args.json:
+        print(json.dumps([c.as_dict() for c in checks], indent=2))
+    else:
+        print(format_table(checks))
+    return 0
+
+
+def _cmd_build_fmu(args: argparse.Namespace) -> int:
+    from fmu.build import build_fmu
+
+    path = build_fmu(args.out)
+    print(path)
+    return 0
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from cosim.scenario import builtin_scenarios, load_scenario
+
+    for name in builtin_scenarios():
+        sc = load_scenario(name)
+        print(f"{name:<18} {sc.duration:>5g} s  {sc.description}")
+    return 0
+
+
+def _parse_sets(pairs: list[str]) -> dict[str, str]:
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise CLIError(f"--set expects key=value, got {pair!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from cosim.results import write_run
+    from cosim.runner import run_scenario
+    from cosim.scenario import load_scenario, parse_set_value
+
+    overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
+    scenario = load_scenario(args.scenario, overrides)  # validated before anything runs
+    result = run_scenario(scenario)
+    out = write_run(result, Path(args.out))
+    m = result.metrics
+    print(
+        f"{scenario.name}: {len(result.timeseries)} samples, wall {result.meta['wall_time_s']:.2f} s, "
+        f"controller median {1e3 * result.meta['solve_time_median_s']:.2f} ms/step, "
+        f"IAE(e_x, e_y) = {m['e_x']['IAE']:.4g}, {m['e_y']['IAE']:.4g} -> {out}"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cosim",
+        description="Co-simulation of the MPC-controlled pesticide-spraying robot (SprayerRobot.fmu + LTV MPC).",
+        epilog="examples:\n" + "\n".join(f"  {e}" for e in EXAMPLES.values()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str, help_: str, handler) -> argparse.ArgumentParser:
+        p = sub.add_parser(
+            name,
+            help=help_,
+            description=help_,
+            epilog=f"example:\n  {EXAMPLES[name]}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        p.set_defaults(handler=handler)
+        return p
+
+    p = add("run", "run one scenario (built-in name or TOML file) and write its results", _cmd_run)
+    p.add_argument("scenario", help="built-in scenario name (see `cosim scenarios`) or a TOML file")
+    p.add_argument("--out", default="results", help="output directory (default: results)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a setting, e.g. duration=5, mpc.P=12, parameters.m_b=35",
+    )
+
+    add("scenarios", "list the built-in scenarios", _cmd_scenarios)
+
+    p = add("verify", "python-control checks: ranks, minimal realisation, poles, DC gain", _cmd_verify)
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--ts", type=float, default=0.1, help="sample time of the discrete models [s] (default 0.1)")
+
+    p = add("build-fmu", "rebuild SprayerRobot.fmu from its C source", _cmd_build_fmu)
+    p.add_argument("--out", default=".", help="output directory (default: .)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except (CLIError, *INPUT_ERRORS) as exc:
+        print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"cosim {args.command}: error: file not found: {exc.filename}", file=sys.stderr)
+        return 2
+    except CosimError as exc:
+        print(f"cosim {args.command}: failed: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,178 @@
+"""The co-simulation master loop: every Ts read the FMU, solve the MPC, set the inputs, step.
+
+Time is always ``t0 + k * Ts + j * h_rec`` from integers, never accumulated.
+Each communication step of Ts is split into ``Ts / record_step`` output
+sub-steps with the duties held (disturbances follow their time functions at
+each sub-step), so the results are recorded on a grid finer than Ts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis.metrics import signal_metrics
+from cosim import __version__
+from cosim.mpc import LTVMPC
+from cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
+from cosim.scenario import Scenario, load_scenario
+from models.trajectories import reference, wrap_angle
+
+ERROR_COLUMNS = ("e_x", "e_y", "e_alpha", "e_v", "e_omega")
+
+
+@dataclasses.dataclass
+class RunResult:
+    """One run: the time series (DESIGN.md section 6 columns), its metrics and metadata."""
+
+    scenario: Scenario
+    timeseries: pd.DataFrame
+    metrics: dict[str, dict]
+    meta: dict[str, Any]
+
+
+Controller = Callable[[dict[str, float], Any], Any]
+
+
+def _fmu_parameters(sc: Scenario) -> dict[str, float]:
+    p = sc.parameters.as_dict()
+    p.update(x0=sc.start[0], y0=sc.start[1], alpha0=sc.start[2], h_int=sc.sim.h_int)
+    return p
+
+
+def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> RunResult:
+    """Run scenario ``sc`` in closed loop over the FMU and return the recorded result.
+
+    ``plant`` may be an :class:`FMUPlant` to reuse (it is re-initialised, not
+    freed); by default one is created and freed here. ``controller`` defaults to
+    the paper's :class:`~cosim.mpc.LTVMPC`; anything with a ``solve(meas, ref)``
+    returning a plan with ``u``, ``status`` and ``solve_time`` works.
+    """
+    wall0 = time.perf_counter()
+    traj = sc.reference
+    Ts, P = sc.mpc.Ts, sc.mpc.P
+    n_sub = int(round(Ts / sc.sim.record_step))
+    h = Ts / n_sub
+    N = sc.n_steps
+    ctrl = controller or LTVMPC(sc.mpc, sc.parameters, sc.mode)
+    own_plant = plant is None
+    plant = plant or FMUPlant()
+    n_rows = N * n_sub + 1
+    outs = np.empty((n_rows, len(OUTPUT_NAMES)))
+    ins = np.empty((n_rows, 5))
+    solve_time = np.full(n_rows, np.nan)
+    status = np.full(n_rows, "", dtype=object)
+    slack = np.full(n_rows, np.nan)
+    signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
+    try:
+        plant.initialize(_fmu_parameters(sc))
+        y = plant.outputs()
+        horizon = np.arange(P + 1) * Ts
+        for k in range(N):
+            t_k = k * Ts
+            meas = dict(zip(OUTPUT_NAMES, y, strict=True))
+            plan = ctrl.solve(meas, reference(traj, t_k + horizon))
+            row = k * n_sub
+            solve_time[row] = plan.solve_time
+            status[row] = plan.status
+            slack[row] = getattr(plan, "slack_max", np.nan)
+            for j in range(n_sub):
+                t = t_k + j * h
+                u = [plan.u[0], plan.u[1], *(s(t) for s in signals)]
+                plant.set_inputs(u)
+                outs[row + j] = y
+                ins[row + j] = u
+                plant.do_step(t, h)
+                y = plant.outputs()
+        outs[-1] = y
+        ins[-1] = ins[-2]
+    finally:
+        if own_plant:
+            plant.close()
+    t = np.arange(n_rows) * h
+    df = _frame(t, outs, ins, traj, solve_time, status, slack)
+    metrics = {c: signal_metrics(df["time"].to_numpy(), df[c].to_numpy()) for c in ERROR_COLUMNS}
+    st = solve_time[np.isfinite(solve_time)]
+    wall = time.perf_counter() - wall0
+    meta = {
+        "scenario": sc.as_dict(),
+        "controller": type(ctrl).__name__,
+        "wall_time_s": wall,
+        "simulated_time_s": sc.duration,
+        "realtime_factor": sc.duration / wall,
+        "solve_time_median_s": float(np.median(st)),
+        "solve_time_p95_s": float(np.percentile(st, 95)),
+        "solver_failures": int(sum(1 for s in status if s and not str(s).startswith("optimal"))),
+        "max_abs_v": float(np.max(np.abs(df["v"]))),
+        "max_abs_omega": float(np.max(np.abs(df["omega"]))),
+        "max_abs_duty": float(np.max(np.abs(df[["u_L", "u_R"]].to_numpy()))),
+        "max_slack": float(np.nanmax(slack)) if np.any(np.isfinite(slack)) else None,
+        "fmu": str(plant.path),
+        "fmu_guid": plant.md.guid,
+        "seed": sc.seed,
+        "versions": _versions(),
+        "machine": {"platform": platform.platform(), "processor": platform.machine(), "cpus": os.cpu_count()},
+    }
+    return RunResult(sc, df, metrics, meta)
+
+
+def _frame(t, outs, ins, traj, solve_time, status, slack) -> pd.DataFrame:
+    ref = reference(traj, t)
+    df = pd.DataFrame(outs, columns=list(OUTPUT_NAMES))
+    df.insert(0, "time", t)
+    for k, name in enumerate(("u_L", "u_R", "F_d", "T_d", "spray")):
+        df[name] = ins[:, k]
+    df["x_ref"], df["y_ref"], df["alpha_ref"] = ref.x, ref.y, ref.alpha
+    df["v_ref"], df["omega_ref"] = ref.v, ref.omega
+    df["e_x"] = df["x_ref"] - df["x"]
+    df["e_y"] = df["y_ref"] - df["y"]
+    df["e_alpha"] = wrap_angle(df["alpha_ref"] - df["alpha"])
+    df["e_v"] = df["v_ref"] - df["v"]
+    df["e_omega"] = df["omega_ref"] - df["omega"]
+    df["solve_time"] = solve_time
+    df["solver_status"] = pd.Series(status, dtype="string")
+    df["slack"] = slack
+    return df
+
+
+def _versions() -> dict[str, str]:
+    import clarabel
+    import control
+    import cvxpy
+    import fmpy
+    import scipy
+
+    return {
+        "sprayer-cosim": __version__,
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "cvxpy": cvxpy.__version__,
+        "clarabel": getattr(clarabel, "__version__", "?"),
+        "control": control.__version__,
+        "fmpy": fmpy.__version__,
+        "pandas": pd.__version__,
+    }
+
+
+def run_scenario(
+    name_or_path: str | Path | Scenario, overrides: Mapping[str, Any] | None = None, **kw: Any
+) -> RunResult:
+    """Load (or take) a scenario, apply overrides, run it; returns a :class:`RunResult`.
+
+    Overrides use dotted keys (``{"mpc.P": 12}``); keyword arguments with
+    ``__`` for dots work too: ``run_scenario("circle", mpc__P=12, duration=5)``.
+    """
+    merged = dict(overrides or {})
+    merged.update({k.replace("__", "."): v for k, v in kw.items()})
+    sc = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, merged)
+    return simulate(sc)

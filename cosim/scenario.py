@@ -1,0 +1,378 @@
+"""Scenarios: built-in TOML files, user files with a ``base``, ``--set`` overrides, validation.
+
+A scenario file::
+
+    name = "my-run"
+    base = "circle"            # optional: start from a built-in scenario
+    description = "..."
+    mode = "tracking"          # or "velocity" (4-state model, outputs v and omega)
+    duration = 10.0            # s
+
+    [reference]                # see models.trajectories.from_mapping
+    type = "circle"
+    radius = 1.0
+    rate = 2.0
+
+    [start]                    # initial pose
+    x = 0.0
+    y = 0.0
+    alpha = 0.0
+
+    [mpc]                      # MPCConfig fields
+    P = 10
+    m = 5
+
+    [sim]                      # SimConfig fields
+    record_step = 0.01
+
+    [inputs.F_d]               # time functions: constant, step, ramp
+    type = "step"
+    time = 2.0
+    value = 1.0
+
+    [parameters]               # models.parameters overrides
+    m_b = 35.0
+
+Everything is validated before anything runs; errors name the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+from cosim.errors import ScenarioError
+from models.parameters import ParameterError, Parameters
+from models.trajectories import Harmonic, TrajectoryError, from_mapping
+
+Mode = Literal["tracking", "velocity"]
+SignalKind = Literal["constant", "step", "ramp"]
+TOP_KEYS = {
+    "name",
+    "base",
+    "description",
+    "mode",
+    "duration",
+    "reference",
+    "start",
+    "mpc",
+    "sim",
+    "inputs",
+    "parameters",
+    "seed",
+}
+SIGNAL_NAMES = ("F_d", "T_d", "spray")
+
+
+@dataclasses.dataclass(frozen=True)
+class MPCConfig:
+    """Controller settings (paper sections 3.3-4; weights are our assumption, the paper gives none)."""
+
+    P: int = 10
+    m: int = 5
+    Ts: float = 0.1
+    W: tuple[float, ...] = (10.0, 10.0, 10.0)
+    L: tuple[float, float] = (0.1, 0.1)
+    v_max: float = 1.2
+    omega_max: float = 1.2
+    u_max: float = 1.0
+    slack_weight: float = 1e4
+
+    def validate(self) -> None:
+        if not isinstance(self.P, int) or self.P < 1:
+            raise ScenarioError(f"mpc.P must be an integer >= 1, got {self.P!r}")
+        if not isinstance(self.m, int) or self.m < 1:
+            raise ScenarioError(f"mpc.m must be an integer >= 1, got {self.m!r}")
+        if self.P < self.m:
+            raise ScenarioError(f"mpc.P must be >= mpc.m (prediction horizon {self.P} < control horizon {self.m})")
+        _positive("mpc.Ts", self.Ts)
+        if len(self.W) not in (2, 3) or any(not _finite(w) or w < 0 for w in self.W):
+            raise ScenarioError(f"mpc.W must be 2 or 3 non-negative numbers, got {list(self.W)!r}")
+        if len(self.L) != 2 or any(not _finite(w) or w <= 0 for w in self.L):
+            raise ScenarioError(f"mpc.L must be 2 positive numbers, got {list(self.L)!r}")
+        for key in ("v_max", "omega_max", "u_max", "slack_weight"):
+            _positive(f"mpc.{key}", getattr(self, key))
+        if self.u_max > 1.0:
+            raise ScenarioError(f"mpc.u_max must be <= 1 (the FMU saturates duties at 1), got {self.u_max}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Master-loop settings."""
+
+    record_step: float = 0.01
+    h_int: float = 1e-3
+
+    def validate(self, Ts: float) -> None:
+        _positive("sim.record_step", self.record_step)
+        _positive("sim.h_int", self.h_int)
+        n = Ts / self.record_step
+        if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
+            raise ScenarioError(
+                f"sim.record_step must divide mpc.Ts = {Ts} into whole sub-steps, got {self.record_step}"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class Signal:
+    """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``) or ramp."""
+
+    kind: SignalKind = "constant"
+    value: float = 0.0
+    time: float = 0.0
+    before: float = 0.0
+    slope: float = 0.0
+
+    def __call__(self, t: float) -> float:
+        if self.kind == "constant":
+            return self.value
+        if self.kind == "step":
+            return self.value if t >= self.time - 1e-12 else self.before
+        return self.before if t < self.time else self.before + self.slope * (t - self.time)
+
+    def as_dict(self) -> dict:
+        return {"type": self.kind, **{k: v for k, v in dataclasses.asdict(self).items() if k != "kind"}}
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    mode: Mode
+    duration: float
+    reference_spec: dict
+    start: tuple[float, float, float]
+    mpc: MPCConfig
+    sim: SimConfig
+    inputs: dict[str, Signal]
+    parameters: Parameters
+    seed: int = 0
+    source: str = "built-in"
+
+    @property
+    def reference(self) -> Harmonic:
+        return from_mapping(self.reference_spec)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.mpc.Ts))
+
+    def as_dict(self) -> dict:
+        """The scenario as run, in the TOML schema (for run.json)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "mode": self.mode,
+            "duration": self.duration,
+            "seed": self.seed,
+            "source": self.source,
+            "reference": self.reference_spec,
+            "start": dict(zip(("x", "y", "alpha"), self.start, strict=True)),
+            "mpc": dataclasses.asdict(self.mpc),
+            "sim": dataclasses.asdict(self.sim),
+            "inputs": {k: s.as_dict() for k, s in self.inputs.items()},
+            "parameters": self.parameters.as_dict(),
+        }
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _positive(key: str, value: Any) -> None:
+    if not _finite(value) or value <= 0:
+        raise ScenarioError(f"{key} must be a positive number, got {value!r}")
+
+
+def _number(key: str, value: Any) -> float:
+    if not _finite(value):
+        raise ScenarioError(f"{key} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the shipped scenarios, in DESIGN.md's order."""
+    order = ["velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible"]
+    found = sorted(p.name[:-5] for p in resources.files("cosim.scenarios").iterdir() if p.name.endswith(".toml"))
+    return [n for n in order if n in found] + [n for n in found if n not in order]
+
+
+def _read_toml(path: Path, what: str) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{what} {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{what} {path} is not valid TOML: {exc}") from None
+
+
+def _builtin_raw(name: str) -> dict:
+    res = resources.files("cosim.scenarios") / f"{name}.toml"
+    if not res.is_file():
+        raise ScenarioError(f"unknown scenario {name!r}; built-in: {', '.join(builtin_scenarios())}")
+    return tomllib.loads(res.read_text())
+
+
+def _merge(base: dict, over: Mapping) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict) and k != "reference":
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def parse_set_value(text: str) -> Any:
+    """Parse a ``--set`` value as a TOML value (number, bool, array, string), else keep the string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
+    """Apply dotted-key overrides (``mpc.P``, ``inputs.F_d.value``) to a raw scenario table."""
+    out = copy.deepcopy(raw)
+    for key, value in overrides.items():
+        parts = key.split(".")
+        if parts[0] not in TOP_KEYS:
+            raise ScenarioError(f"unknown setting {key!r}; top-level keys are {', '.join(sorted(TOP_KEYS))}")
+        node = out
+        for part in parts[:-1]:
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ScenarioError(f"setting {key!r}: {part!r} is not a table")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Load a built-in scenario by name or a user's TOML file, apply overrides, validate."""
+    text = str(name_or_path)
+    path = Path(text)
+    if text.endswith(".toml") or path.exists():
+        raw = _read_toml(path, "scenario file")
+        source = str(path)
+        if "base" in raw:
+            base = raw["base"]
+            if not isinstance(base, str):
+                raise ScenarioError(f"base must be a scenario name, got {base!r}")
+            raw = _merge(_builtin_raw(base), {k: v for k, v in raw.items() if k != "base"})
+        raw.setdefault("name", path.stem)
+    else:
+        raw = _builtin_raw(text)
+        source = "built-in"
+    if overrides:
+        raw = apply_overrides(raw, overrides)
+    return validate(raw, source)
+
+
+def _table(raw: dict, key: str) -> dict:
+    value = raw.get(key, {})
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{key} must be a table, got {value!r}")
+    return value
+
+
+def _fields(cls, table: dict, prefix: str) -> dict:
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(names))
+    if unknown:
+        raise ScenarioError(f"unknown key '{prefix}.{unknown[0]}'; known: {', '.join(names)}")
+    out = {}
+    for k, v in table.items():
+        default = names[k].default
+        if isinstance(default, tuple):
+            if not isinstance(v, list | tuple) or not all(_finite(x) for x in v):
+                raise ScenarioError(f"{prefix}.{k} must be a list of numbers, got {v!r}")
+            out[k] = tuple(float(x) for x in v)
+        elif isinstance(default, int) and not isinstance(default, bool) and k in ("P", "m"):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ScenarioError(f"{prefix}.{k} must be an integer, got {v!r}")
+            out[k] = v
+        else:
+            out[k] = _number(f"{prefix}.{k}", v)
+    return out
+
+
+def _signal(name: str, table: Any) -> Signal:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"inputs.{name} must be a table, got {table!r}")
+    table = dict(table)
+    kind = table.pop("type", "constant")
+    if kind not in ("constant", "step", "ramp"):
+        raise ScenarioError(f"inputs.{name}.type must be constant, step or ramp, got {kind!r}")
+    allowed = {"constant": {"value"}, "step": {"value", "time", "before"}, "ramp": {"time", "before", "slope"}}[kind]
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ScenarioError(
+            f"unknown key 'inputs.{name}.{unknown[0]}' for a {kind}; known: {', '.join(sorted(allowed))}"
+        )
+    values = {k: _number(f"inputs.{name}.{k}", v) for k, v in table.items()}
+    return Signal(kind=kind, **values)
+
+
+def validate(raw: dict, source: str = "built-in") -> Scenario:
+    """Turn a raw scenario table into a :class:`Scenario`, refusing anything malformed."""
+    unknown = sorted(set(raw) - TOP_KEYS)
+    if unknown:
+        raise ScenarioError(f"unknown key {unknown[0]!r}; known: {', '.join(sorted(TOP_KEYS))}")
+    name = raw.get("name")
+    if not isinstance(name, str) or not name or "/" in name:
+        raise ScenarioError(f"name must be a non-empty string without '/', got {name!r}")
+    mode = raw.get("mode", "tracking")
+    if mode not in ("tracking", "velocity"):
+        raise ScenarioError(f"mode must be 'tracking' or 'velocity', got {mode!r}")
+    duration = raw.get("duration", 10.0)
+    _positive("duration", duration)
+    mpc = MPCConfig(**_fields(MPCConfig, _table(raw, "mpc"), "mpc"))
+    mpc.validate()
+    sim = SimConfig(**_fields(SimConfig, _table(raw, "sim"), "sim"))
+    sim.validate(mpc.Ts)
+    n = duration / mpc.Ts
+    if abs(n - round(n)) > 1e-9 * n:
+        raise ScenarioError(f"duration must be a whole number of control steps mpc.Ts = {mpc.Ts}, got {duration}")
+    start = _table(raw, "start")
+    bad = sorted(set(start) - {"x", "y", "alpha"})
+    if bad:
+        raise ScenarioError(f"unknown key 'start.{bad[0]}'; known: x, y, alpha")
+    pose = tuple(_number(f"start.{k}", start.get(k, 0.0)) for k in ("x", "y", "alpha"))
+    ref = _table(raw, "reference")
+    try:
+        from_mapping(ref)
+    except TrajectoryError as exc:
+        raise ScenarioError(str(exc)) from None
+    inputs_raw = _table(raw, "inputs")
+    bad = sorted(set(inputs_raw) - set(SIGNAL_NAMES))
+    if bad:
+        raise ScenarioError(f"unknown key 'inputs.{bad[0]}'; known: {', '.join(SIGNAL_NAMES)}")
+    inputs = {k: _signal(k, inputs_raw.get(k, {"type": "constant", "value": 0.0})) for k in SIGNAL_NAMES}
+    try:
+        params = Parameters.from_mapping(_table(raw, "parameters"))
+    except ParameterError as exc:
+        raise ScenarioError(f"parameters: {exc}") from None
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
+    return Scenario(
+        name=name,
+        description=str(raw.get("description", "")),
+        mode=mode,
+        duration=float(duration),
+        reference_spec=dict(ref),
+        start=pose,  # type: ignore[arg-type]
+        mpc=mpc,
+        sim=sim,
+        inputs=inputs,
+        parameters=params,
+        seed=seed,
+        source=source,
+    )

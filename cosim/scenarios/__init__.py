@@ -1,0 +1,1 @@
+"""The built-in scenario files (data only)."""

@@ -1,0 +1,204 @@
+"""The plant: DC motors, chassis and kinematics (DESIGN.md section 2).
+
+State order (8 states), shared with the FMU::
+
+    s = [i_L, i_R, omega_L, omega_R, x, y, alpha, m_h]
+
+Inputs: duties ``u_L, u_R`` (saturated to [-1, 1]), disturbance force ``F_d``
+[N] along the heading, yaw torque ``T_d`` [N m], spray valve ``spray`` in [0, 1].
+
+The first four states with ``F_d = T_d = 0`` and fixed mass are the linear
+model of the paper's eq. 9 (:func:`linear_model`), with the paper's typos
+corrected as DESIGN.md lists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import control
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from models.parameters import Parameters
+
+STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
+INPUT_NAMES = ("u_L", "u_R", "F_d", "T_d", "spray")
+N_STATES = len(STATE_NAMES)
+
+
+@dataclasses.dataclass(frozen=True)
+class Coefficients:
+    """The lumped coefficients of eqs. 25-26 at one total mass."""
+
+    a_l: float
+    a_r: float
+    b_l: float
+    b_r: float
+    c_l: float
+    c_r: float
+    d_l: float
+    d_r: float
+
+    @property
+    def S(self) -> float:
+        return self.b_l * self.d_r + self.b_r * self.d_l
+
+
+def coefficients(p: Parameters, m_h: float | None = None) -> Coefficients:
+    """Coefficients a, b, c, d of eqs. 25-26 for herbicide mass ``m_h`` [kg] (default ``p.m_h0``)."""
+    m_h = p.m_h0 if m_h is None else float(m_h)
+    m = p.m_b + m_h
+    rG2_D = p.r_G**2 / p.D
+    return Coefficients(
+        a_l=p.K_r + p.K_v * rG2_D * p.L_R,
+        a_r=p.K_r + p.K_v * rG2_D * p.L_L,
+        b_l=p.J_m + m * rG2_D * p.L_R,
+        b_r=p.J_m + m * rG2_D * p.L_L,
+        c_l=p.K_r * p.L_L + p.K_w * rG2_D,
+        c_r=p.K_r * p.L_R + p.K_w * rG2_D,
+        d_l=p.J_m * p.L_L + p.J_B * rG2_D,
+        d_r=p.J_m * p.L_R + p.J_B * rG2_D,
+    )
+
+
+def linear_matrices(p: Parameters, m_h: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (4x4), B (4x2), C (2x4) of eq. 9, corrected; states [i_L, i_R, omega_L, omega_R]."""
+    k = coefficients(p, m_h)
+    S, Kb, La = k.S, p.K_b, p.L_a
+    A = np.array(
+        [
+            [-(p.R_a + p.R_z) / La, -p.R_z / La, -Kb / La, 0.0],
+            [-p.R_z / La, -(p.R_a + p.R_z) / La, 0.0, -Kb / La],
+            [
+                Kb * (k.d_r + k.b_r * p.L_L) / S,
+                Kb * (k.d_r - k.b_r * p.L_R) / S,
+                -(k.d_r * k.a_l + k.b_r * k.c_l) / S,
+                -(k.d_r * k.a_r - k.b_r * k.c_r) / S,
+            ],
+            [
+                Kb * (k.d_l - k.b_l * p.L_L) / S,
+                Kb * (k.d_l + k.b_l * p.L_R) / S,
+                -(k.d_l * k.a_l - k.b_l * k.c_l) / S,
+                -(k.d_l * k.a_r + k.b_l * k.c_r) / S,
+            ],
+        ]
+    )
+    B = np.array([[p.U_0 / La, 0.0], [0.0, p.U_0 / La], [0.0, 0.0], [0.0, 0.0]])
+    C = velocity_output_matrix(p)
+    return A, B, C
+
+
+def velocity_output_matrix(p: Parameters) -> np.ndarray:
+    """C (2x4): [v, omega_B] from the motor-shaft speeds (eqs. 7-8)."""
+    g = p.r_G / p.D
+    return np.array([[0.0, 0.0, g * p.L_R, g * p.L_L], [0.0, 0.0, -g, g]])
+
+
+def linear_model(p: Parameters | None = None, m_h: float | None = None) -> control.StateSpace:
+    """The 4-state dynamic model of eq. 9 as a continuous ``control.StateSpace``.
+
+    Inputs ``[u_L, u_R]`` (duty), outputs ``[v, omega_B]`` [m/s, rad/s].
+    """
+    p = p or Parameters()
+    A, B, C = linear_matrices(p, m_h)
+    return control.ss(
+        A,
+        B,
+        C,
+        np.zeros((2, 2)),
+        inputs=["u_L", "u_R"],
+        outputs=["v", "omega"],
+        states=list(STATE_NAMES[:4]),
+        name="sprayer_dynamics",
+    )
+
+
+def wheel_speeds(p: Parameters, v: float, omega: float) -> tuple[float, float]:
+    """Motor-shaft speeds (omega_L, omega_R) [rad/s] that give body speeds (v, omega) (inverse of eqs. 7-8)."""
+    # L_R wL + L_L wR = v D / rG ;  wR - wL = omega D / rG
+    a = v * p.D / p.r_G
+    b = omega * p.D / p.r_G
+    w_L = (a - p.L_L * b) / p.D
+    return w_L, w_L + b
+
+
+def steady_state(p: Parameters, v_r: float, omega_r: float, m_h: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The equilibrium (x_D,ref, u_D,ref) of eq. 9 that holds (v_r, omega_r).
+
+    Returns
+    -------
+    x_ref : ndarray, shape (4,)
+        [i_L, i_R, omega_L, omega_R] in A and rad/s.
+    u_ref : ndarray, shape (2,)
+        Duties [u_L, u_R] (may exceed 1 if the speed is out of reach).
+    """
+    A, B, _ = linear_matrices(p, m_h)
+    w = np.array(wheel_speeds(p, v_r, omega_r))
+    i = -np.linalg.solve(A[2:4, 0:2], A[2:4, 2:4] @ w)
+    x = np.concatenate([i, w])
+    u = -np.linalg.solve(B[0:2, :], A[0:2, :] @ x)
+    return x, u
+
+
+def body_velocity(p: Parameters, omega_L, omega_R):
+    """(v, omega_B) from motor-shaft speeds, eqs. 7-8 (works on arrays)."""
+    g = p.r_G / p.D
+    return g * (p.L_R * omega_L + p.L_L * omega_R), g * (omega_R - omega_L)
+
+
+def rhs(s: np.ndarray, u: np.ndarray, p: Parameters) -> np.ndarray:
+    """Nonlinear right-hand side ds/dt of the 8-state plant.
+
+    Parameters
+    ----------
+    s : ndarray, shape (8,)
+        State, see :data:`STATE_NAMES`.
+    u : ndarray, shape (5,)
+        Inputs [u_L, u_R, F_d, T_d, spray]; duties and spray are saturated here.
+    p : Parameters
+    """
+    i_L, i_R, w_L, w_R, _x, _y, alpha, m_h = s
+    u_L = min(max(u[0], -1.0), 1.0)
+    u_R = min(max(u[1], -1.0), 1.0)
+    F_d, T_d = u[2], u[3]
+    spray = min(max(u[4], 0.0), 1.0)
+    k = coefficients(p, max(m_h, 0.0))
+    i_sum = i_L + i_R
+    di_L = (p.U_0 * u_L - p.R_a * i_L - p.R_z * i_sum - p.K_b * w_L) / p.L_a
+    di_R = (p.U_0 * u_R - p.R_a * i_R - p.R_z * i_sum - p.K_b * w_R) / p.L_a
+    r1 = p.K_b * i_sum - k.a_l * w_L - k.a_r * w_R + p.r_G * F_d
+    r2 = p.K_b * (p.L_L * i_L - p.L_R * i_R) - k.c_l * w_L + k.c_r * w_R - p.r_G * T_d
+    dw_L = (k.d_r * r1 + k.b_r * r2) / k.S
+    dw_R = (k.d_l * r1 - k.b_l * r2) / k.S
+    v, omega = body_velocity(p, w_L, w_R)
+    dm = -p.spray_rate * spray if m_h > 0.0 else 0.0
+    return np.array([di_L, di_R, dw_L, dw_R, v * np.cos(alpha), v * np.sin(alpha), omega, dm])
+
+
+def initial_state(p: Parameters, x0: float = 0.0, y0: float = 0.0, alpha0: float = 0.0) -> np.ndarray:
+    """The FMU's start state: at rest at pose (x0, y0, alpha0), tank at ``m_h0``."""
+    return np.array([0.0, 0.0, 0.0, 0.0, x0, y0, alpha0, p.m_h0])
+
+
+def simulate(
+    p: Parameters,
+    s0: np.ndarray,
+    t_span: tuple[float, float],
+    inputs: Callable[[float], np.ndarray] | np.ndarray,
+    t_eval: np.ndarray | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+):
+    """Integrate the nonlinear plant with ``solve_ivp`` (the FMU's oracle).
+
+    ``inputs`` is a constant vector of 5 inputs or a function of time returning one.
+    Returns the ``solve_ivp`` result (``.t``, ``.y`` with shape (8, n)).
+    """
+    if callable(inputs):
+        fun = lambda t, s: rhs(s, inputs(t), p)  # noqa: E731
+    else:
+        u = np.asarray(inputs, dtype=float)
+        fun = lambda t, s: rhs(s, u, p)  # noqa: E731
+    return solve_ivp(fun, t_span, np.asarray(s0, float), method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)

@@ -1,0 +1,194 @@
+"""Reference trajectories with analytic derivatives (paper eqs. 15-17).
+
+Every built-in path is a :class:`Harmonic` trajectory: each coordinate is an
+offset, a constant rate and a sum of cosines,
+
+    x(t) = x_c + x_rate t + sum_k A_k cos(w_k t + phi_k)
+
+whose first and second derivatives are exact. The paper's circle
+(cos 2t, sin 2t), its figure-eight (cos t, sin 2t), the feasible circle, a
+straight line and the arc that a constant (v, omega) set-point traces are all
+of this form. Users can build any other one from TOML (``type = "harmonic"``)
+or pass any object with the :class:`Trajectory` protocol.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class TrajectoryError(ValueError):
+    """A reference trajectory is malformed."""
+
+
+class Trajectory(Protocol):
+    def position(self, t) -> tuple[np.ndarray, np.ndarray]: ...
+    def velocity(self, t) -> tuple[np.ndarray, np.ndarray]: ...
+    def acceleration(self, t) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One coordinate: ``offset + rate*t + sum(amp*cos(freq*t + phase))``."""
+
+    offset: float = 0.0
+    rate: float = 0.0
+    terms: tuple[tuple[float, float, float], ...] = ()
+
+    def value(self, t, order: int = 0) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        if order == 0:
+            out = self.offset + self.rate * t
+        elif order == 1:
+            out = np.full_like(t, self.rate)
+        else:
+            out = np.zeros_like(t)
+        for amp, freq, phase in self.terms:
+            arg = freq * t + phase
+            if order == 0:
+                out = out + amp * np.cos(arg)
+            elif order == 1:
+                out = out - amp * freq * np.sin(arg)
+            else:
+                out = out - amp * freq**2 * np.cos(arg)
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Harmonic:
+    """A planar trajectory whose coordinates are :class:`Axis` functions of time."""
+
+    x: Axis
+    y: Axis
+    name: str = "harmonic"
+
+    def position(self, t):
+        return self.x.value(t, 0), self.y.value(t, 0)
+
+    def velocity(self, t):
+        return self.x.value(t, 1), self.y.value(t, 1)
+
+    def acceleration(self, t):
+        return self.x.value(t, 2), self.y.value(t, 2)
+
+
+def circle(radius: float = 1.0, rate: float = 2.0, center=(0.0, 0.0), name: str = "circle") -> Harmonic:
+    """x = c_x + R cos(rate t), y = c_y + R sin(rate t); speed R*rate."""
+    return Harmonic(
+        Axis(center[0], 0.0, ((radius, rate, 0.0),)),
+        Axis(center[1], 0.0, ((radius, rate, -math.pi / 2),)),
+        name,
+    )
+
+
+def paper_circle() -> Harmonic:
+    """The paper's circle x = cos 2t, y = sin 2t (needs v = 2 m/s, omega = 2 rad/s)."""
+    return circle(1.0, 2.0, name="paper circle")
+
+
+def feasible_circle() -> Harmonic:
+    """x = cos t, y = sin t: 1 m/s and 1 rad/s, inside the 1.2 bounds."""
+    return circle(1.0, 1.0, name="feasible circle")
+
+
+def figure_eight(a: float = 1.0, rate: float = 1.0) -> Harmonic:
+    """The paper's figure-eight x = a cos(rate t), y = a sin(2 rate t)."""
+    return Harmonic(
+        Axis(0.0, 0.0, ((a, rate, 0.0),)),
+        Axis(0.0, 0.0, ((a, 2 * rate, -math.pi / 2),)),
+        "figure eight",
+    )
+
+
+def straight_line(speed: float = 1.0, heading: float = 0.0, start=(0.0, 0.0)) -> Harmonic:
+    """Constant speed along ``heading`` [rad] from ``start``."""
+    return Harmonic(
+        Axis(start[0], speed * math.cos(heading)),
+        Axis(start[1], speed * math.sin(heading)),
+        "straight line",
+    )
+
+
+def velocity_arc(v: float, omega: float, start=(0.0, 0.0, 0.0)) -> Harmonic:
+    """The path that a constant set-point (v, omega) traces from pose ``start``."""
+    x0, y0, a0 = start
+    if abs(omega) < 1e-12:
+        return straight_line(v, a0, (x0, y0))
+    R = v / omega
+    return Harmonic(
+        Axis(x0 - R * math.sin(a0), 0.0, ((R, omega, a0 - math.pi / 2),)),
+        Axis(y0 + R * math.cos(a0), 0.0, ((R, omega, a0 + math.pi),)),
+        "velocity arc",
+    )
+
+
+def from_mapping(spec: Mapping[str, Any]) -> Harmonic:
+    """Build a trajectory from a TOML-like table.
+
+    ``type`` is one of ``circle`` (radius, rate, center), ``eight`` (a, rate),
+    ``line`` (speed, heading, start), ``velocity`` (v, omega, start pose) or
+    ``harmonic`` (x = {offset, rate, terms = [[amp, freq, phase], ...]}, y = {...}).
+    """
+    spec = dict(spec)
+    kind = spec.pop("type", None)
+    builders = {
+        "circle": lambda radius=1.0, rate=1.0, center=(0.0, 0.0): circle(radius, rate, tuple(center)),
+        "eight": lambda a=1.0, rate=1.0: figure_eight(a, rate),
+        "line": lambda speed=1.0, heading=0.0, start=(0.0, 0.0): straight_line(speed, heading, tuple(start)),
+        "velocity": lambda v=1.0, omega=0.0, start=(0.0, 0.0, 0.0): velocity_arc(v, omega, tuple(start)),
+        "harmonic": lambda x=None, y=None: Harmonic(_axis(x or {}, "x"), _axis(y or {}, "y")),
+    }
+    if kind not in builders:
+        raise TrajectoryError(f"reference.type must be one of {', '.join(builders)}, got {kind!r}")
+    try:
+        return builders[kind](**spec)
+    except TypeError as exc:
+        raise TrajectoryError(f"reference of type {kind!r}: {exc}") from None
+
+
+def _axis(spec: Mapping[str, Any], name: str) -> Axis:
+    unknown = set(spec) - {"offset", "rate", "terms"}
+    if unknown:
+        raise TrajectoryError(f"reference.{name} has unknown key {sorted(unknown)[0]!r}")
+    terms: Sequence = spec.get("terms", ())
+    try:
+        clean = tuple((float(a), float(w), float(ph)) for a, w, ph in terms)
+    except (TypeError, ValueError):
+        raise TrajectoryError(f"reference.{name}.terms must be a list of [amp, freq, phase]") from None
+    return Axis(float(spec.get("offset", 0.0)), float(spec.get("rate", 0.0)), clean)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferencePoint:
+    """Reference pose and velocities (arrays of the shape of ``t``)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    alpha: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+
+
+def reference(traj: Trajectory, t) -> ReferencePoint:
+    """v_r, alpha_r, omega_r from eqs. 15-17 (eq. 17 without the paper's square root)."""
+    x, y = traj.position(t)
+    dx, dy = traj.velocity(t)
+    ddx, ddy = traj.acceleration(t)
+    speed2 = dx**2 + dy**2
+    v = np.sqrt(speed2)
+    alpha = np.arctan2(dy, dx)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        omega = np.where(speed2 > 1e-18, (dx * ddy - dy * ddx) / np.where(speed2 > 1e-18, speed2, 1.0), 0.0)
+    return ReferencePoint(np.asarray(x), np.asarray(y), np.asarray(alpha), np.asarray(v), np.asarray(omega))
+
+
+def wrap_angle(a):
+    """Wrap angles to (-pi, pi]."""
+    a = np.asarray(a, dtype=float)
+    w = np.mod(a + np.pi, 2 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)

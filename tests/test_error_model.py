@@ -1,0 +1,49 @@
+import numpy as np
+import pytest
+
+from models.error_model import augmented, discrete_dynamics, zoh
+from models.parameters import Parameters
+from models.plant import linear_matrices
+from models.verify import format_table, standard_checks
+
+P = Parameters()
+
+
+def test_zoh_matches_fine_euler_integration():
+    A, B, _ = linear_matrices(P)
+    Ad, Bd = zoh(A, B, 0.1)
+    x = np.array([0.5, -0.2, 10.0, 30.0])
+    u = np.array([0.3, -0.4])
+    n = 200000
+    h = 0.1 / n
+    M = np.eye(4) + h * A
+    Mn = np.linalg.matrix_power(M, n)
+    xe = Mn @ x + np.linalg.solve(np.eye(4) - M, (np.eye(4) - Mn)) @ (h * B @ u)
+    np.testing.assert_allclose(Ad @ x + Bd @ u, xe, rtol=1e-3)
+
+
+def test_augmented_blocks_and_vectorisation():
+    dyn = discrete_dynamics(P, 0.1)
+    v = np.array([1.0, 2.0])
+    a = np.array([0.3, -1.0])
+    A, B, C = augmented(dyn, v, a)
+    assert A.shape == (2, 9, 9) and B.shape == (2, 9, 2) and C.shape == (3, 9)
+    A1, _, _ = augmented(dyn, 2.0, -1.0)
+    np.testing.assert_array_equal(A[1], A1)
+    assert A1[6, 8] == pytest.approx(-2.0 * np.sin(-1.0) * 0.1)
+    assert A1[7, 8] == pytest.approx(2.0 * np.cos(-1.0) * 0.1)
+    np.testing.assert_array_equal(A1[4:6, 0:4], dyn.Cd)
+    np.testing.assert_array_equal(B[0, 4:], 0)
+
+
+def test_ranks_and_minimal_realisation():
+    dyn_check, moving, stationary = standard_checks(P)
+    assert (dyn_check.controllability_rank, dyn_check.observability_rank, dyn_check.minimal_states) == (4, 4, 4)
+    assert (moving.controllability_rank, moving.minimal_states) == (9, 9)
+    assert (stationary.controllability_rank, stationary.minimal_states, stationary.removed_states) == (8, 8, 1)
+    assert "removed" in format_table([dyn_check, moving, stationary])
+
+
+def test_bad_sample_time():
+    with pytest.raises(ValueError, match="Ts must be positive"):
+        discrete_dynamics(P, 0.0)

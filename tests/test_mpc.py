@@ -1,0 +1,175 @@
+"""The MPC against oracles (LQR, a fresh build) and in closed loop over the FMU."""
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+from cosim.mpc import LTVMPC
+from cosim.runner import run_scenario
+from cosim.scenario import MPCConfig, load_scenario
+from models.error_model import augmented, discrete_dynamics
+from models.parameters import Parameters
+from models.plant import body_velocity, steady_state
+from models.trajectories import reference, straight_line
+
+P = Parameters()
+BOUND_TOL = 0.03  # soft speed bounds: allowed excess of the recorded v, omega over 1.2 [m/s, rad/s]
+
+
+def finite_horizon_lqr_gain(A, B, Q, R, N):
+    """First-move gain of min sum_{i=1..N} z'Qz + sum_{i=0..N-1} u'Ru (backward Riccati, terminal Q)."""
+    Pm = Q.copy()
+    K = None
+    for _ in range(N):
+        K = np.linalg.solve(R + B.T @ Pm @ B, B.T @ Pm @ A)
+        Pm = Q + A.T @ Pm @ (A - B @ K)
+    return K
+
+
+def _measurement(z, v_r, alpha_r, ref0):
+    """A 'measurement' whose error state relative to the straight-line reference is z."""
+    x_ref, _ = steady_state(P, v_r, 0.0)
+    x_D = x_ref + z[:4]
+    v, w = body_velocity(P, x_D[2], x_D[3])
+    return {
+        "i_L": x_D[0],
+        "i_R": x_D[1],
+        "omega_L": x_D[2],
+        "omega_R": x_D[3],
+        "v": v,
+        "omega": w,
+        "x": float(ref0.x) + z[6],
+        "y": float(ref0.y) + z[7],
+        "alpha": float(ref0.alpha) + z[8],
+        "m_h": P.m_h0,
+    }
+
+
+def test_first_move_equals_finite_horizon_lqr_when_constraints_inactive():
+    cfg = MPCConfig(P=10, m=10, v_max=50, omega_max=50)  # no move blocking, bounds far away
+    mpc = LTVMPC(cfg, P, "tracking")
+    v_r, a_r = 0.5, 0.3
+    traj = straight_line(v_r, a_r)
+    ref = reference(traj, np.arange(cfg.P + 1) * cfg.Ts)
+    dyn = discrete_dynamics(P, cfg.Ts)
+    A, B, C = augmented(dyn, v_r, a_r)
+    Q = C.T @ np.diag(cfg.W) @ C
+    R = np.diag(cfg.L)
+    K = finite_horizon_lqr_gain(A, B, Q, R, cfg.P)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        pose = rng.normal(0, 0.005, 3)
+        z = np.concatenate([np.zeros(4), np.zeros(2), pose])
+        meas = _measurement(z, v_r, a_r, reference(traj, 0.0))
+        z0 = mpc.error_state(meas, reference(traj, 0.0), steady_state(P, v_r, 0.0)[0])
+        plan = mpc.solve(meas, ref)
+        assert plan.status == "optimal"
+        _, u_ref = steady_state(P, v_r, 0.0)
+        np.testing.assert_allclose(plan.u - u_ref, -K @ z0, rtol=1e-5, atol=1e-7)
+
+
+def test_problem_is_dpp_and_resolve_equals_fresh_build():
+    sc = load_scenario("circle-feasible")
+    traj = sc.reference
+    cached = LTVMPC(sc.mpc, sc.parameters)
+    meas = {
+        "i_L": 0.3,
+        "i_R": 0.5,
+        "omega_L": 40.0,
+        "omega_R": 60.0,
+        "v": 0.34,
+        "omega": 0.27,
+        "x": 0.1,
+        "y": 0.05,
+        "alpha": 1.4,
+        "m_h": 9.9,
+    }
+    assert cached.problem.is_dcp(dpp=True)
+    for t in (0.0, 1.3):  # the second solve goes through the cached, already compiled problem
+        ref = reference(traj, t + np.arange(sc.mpc.P + 1) * sc.mpc.Ts)
+        got = cached.solve(meas, ref)
+    fresh = LTVMPC(sc.mpc, sc.parameters).solve(meas, ref)
+    np.testing.assert_allclose(got.sequence, fresh.sequence, rtol=1e-6, atol=1e-8)
+
+
+def test_no_recompilation_between_solves():
+    sc = load_scenario("circle-feasible")
+    mpc = LTVMPC(sc.mpc, sc.parameters)
+    meas = {"i_L": 0, "i_R": 0, "omega_L": 0, "omega_R": 0, "v": 0, "omega": 0, "x": 0, "y": 0, "alpha": 1.5, "m_h": 10}
+    mpc.solve(meas, reference(sc.reference, np.arange(11) * 0.1))
+    cache = mpc.problem._cache
+    compiled = cache.param_prog
+    mpc.solve(meas, reference(sc.reference, 2 + np.arange(11) * 0.1))
+    assert mpc.problem._cache.param_prog is compiled  # the canonical form was reused, not rebuilt
+
+
+def test_solver_failure_applies_previous_plan_shifted(monkeypatch):
+    sc = load_scenario("circle-feasible")
+    mpc = LTVMPC(sc.mpc, sc.parameters)
+    meas = {"i_L": 0, "i_R": 0, "omega_L": 0, "omega_R": 0, "v": 0, "omega": 0, "x": 0, "y": 0, "alpha": 1.5, "m_h": 10}
+    first = mpc.solve(meas, reference(sc.reference, np.arange(11) * 0.1))
+
+    def fail(*a, **k):
+        raise cp.error.SolverError("injected failure")
+
+    monkeypatch.setattr(mpc.problem, "solve", fail)
+    second = mpc.solve(meas, reference(sc.reference, 0.1 + np.arange(11) * 0.1))
+    assert "applied previous plan shifted" in second.status
+    np.testing.assert_allclose(second.u, np.clip(first.sequence[:, 1], -1, 1))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {name: run_scenario(name) for name in ("velocity-step", "circle-feasible", "circle", "eight")}
+
+
+def test_velocity_step_settles_within_two_percent(runs):
+    df = runs["velocity-step"].timeseries
+    tail = df[df.time >= 5.0]
+    assert np.all(np.abs(tail.v - 1.0) <= 0.02)
+    assert np.all(np.abs(tail.omega - 1.0) <= 0.02)
+
+
+def test_circle_feasible_converges(runs):
+    df = runs["circle-feasible"].timeseries
+    pos = np.hypot(df.e_x, df.e_y)
+    assert pos.iloc[0] == pytest.approx(1.0)
+    assert np.all(pos[df.time >= 6.0] < 0.05)
+    assert pos.iloc[-1] < 0.01
+
+
+@pytest.mark.parametrize("name", ["velocity-step", "circle-feasible", "circle", "eight"])
+def test_duties_and_speed_bounds_hold(runs, name):
+    r = runs[name]
+    df = r.timeseries
+    assert df[["u_L", "u_R"]].abs().to_numpy().max() <= 1.0
+    assert df.v.abs().max() <= 1.2 + BOUND_TOL
+    assert df.omega.abs().max() <= 1.2 + BOUND_TOL
+    assert r.meta["solver_failures"] == 0
+    assert set(df.solver_status.dropna().unique()) <= {"optimal", ""}
+
+
+@pytest.mark.parametrize("name", ["circle", "eight"])
+def test_paper_trajectories_beyond_bounds_run_and_record_it(runs, name):
+    r = runs[name]
+    df = r.timeseries
+    assert df.time.iloc[-1] == pytest.approx(10.0)
+    assert df.v_ref.max() > 1.9  # the paper asks for about 2 m/s ...
+    assert r.meta["max_abs_v"] <= 1.2 + BOUND_TOL  # ... the bounds still hold ...
+    assert r.meta["max_slack"] is not None  # ... and the run records how hard the soft bounds were pushed
+    assert np.hypot(df.e_x, df.e_y).iloc[-200:].mean() > 0.1  # it cannot follow: honest, not hidden
+
+
+def test_recorded_grid_is_finer_than_ts(runs):
+    df = runs["circle-feasible"].timeseries
+    np.testing.assert_allclose(np.diff(df.time), 0.01, atol=1e-12)
+    control_rows = df.solve_time.notna()
+    assert control_rows.sum() == 100
+    assert df.loc[control_rows, "time"].iloc[1] == pytest.approx(0.1)
+
+
+def test_disturbed_run_drains_tank_and_applies_force():
+    r = run_scenario("circle-disturbed", duration=4.0)
+    df = r.timeseries
+    assert df.m_h.iloc[-1] == pytest.approx(10.0 - 0.05 * 4.0, abs=1e-9)
+    assert df.loc[df.time < 2.0 - 1e-9, "F_d"].eq(0).all() and df.loc[df.time >= 2.0, "F_d"].eq(1).all()

@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from models.parameters import Parameters
+from models.plant import (
+    body_velocity,
+    initial_state,
+    linear_matrices,
+    linear_model,
+    rhs,
+    simulate,
+    steady_state,
+)
+
+P = Parameters()
+
+
+def finite_difference_jacobian(f, x0, eps=1e-6):
+    cols = []
+    for k in range(len(x0)):
+        dx = np.zeros_like(x0)
+        dx[k] = eps
+        cols.append((f(x0 + dx) - f(x0 - dx)) / (2 * eps))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("m_h", [0.0, 5.0, 10.0], ids=["empty", "half", "full"])
+def test_A_and_B_equal_finite_difference_linearisation_at_rest(m_h):
+    p = P.replace(m_h0=m_h)
+    s0 = initial_state(p)
+    A, B, _ = linear_matrices(p)
+    fx = lambda x: rhs(np.concatenate([x, s0[4:]]), np.zeros(5), p)[:4]  # noqa: E731
+    fu = lambda u: rhs(s0, np.concatenate([u, [0, 0, 0]]), p)[:4]  # noqa: E731
+    np.testing.assert_allclose(finite_difference_jacobian(fx, s0[:4].copy()), A, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(finite_difference_jacobian(fu, np.zeros(2)), B, rtol=1e-7, atol=1e-9)
+
+
+def test_poles_are_those_design_reports():
+    poles = np.sort(linear_model(P).poles().real)
+    np.testing.assert_allclose(poles, [-199.4, -166.0, -0.8637, -0.7602], rtol=2e-3)
+
+
+def test_dc_gain_equals_long_nonlinear_simulation():
+    u = np.array([0.4, 0.7, 0.0, 0.0, 0.0])
+    res = simulate(P, initial_state(P), (0.0, 40.0), u, t_eval=[40.0])
+    v, w = body_velocity(P, res.y[2, -1], res.y[3, -1])
+    expected = linear_model(P).dcgain() @ u[:2]
+    np.testing.assert_allclose([v, w], expected, rtol=1e-8)
+
+
+def test_steady_state_holds_the_set_point():
+    x_ref, u_ref = steady_state(P, 1.0, 1.0)
+    A, B, C = linear_matrices(P)
+    np.testing.assert_allclose(A @ x_ref + B @ u_ref, 0, atol=1e-9)
+    np.testing.assert_allclose(C @ x_ref, [1.0, 1.0], rtol=1e-12)
+    assert np.all(np.abs(u_ref) < 1)  # (1 m/s, 1 rad/s) is reachable with the assumed chassis
+
+
+def test_full_voltage_straight_speed_just_above_bound():
+    _, u_ref = steady_state(P, 1.31, 0.0)
+    assert 0.99 < u_ref[0] < 1.01  # DESIGN: about 1.31 m/s at full voltage
+
+
+def test_duties_saturate_and_tank_never_negative():
+    s = initial_state(P.replace(m_h0=0.0))
+    d1 = rhs(s, np.array([5.0, -5.0, 0, 0, 1.0]), P)
+    d2 = rhs(s, np.array([1.0, -1.0, 0, 0, 1.0]), P)
+    np.testing.assert_array_equal(d1, d2)
+    assert d1[7] == 0.0  # empty tank does not drain further
+    full = rhs(initial_state(P), np.array([0, 0, 0, 0, 1.0]), P)
+    assert full[7] == pytest.approx(-0.05)
+
+
+def test_disturbance_force_accelerates_forward():
+    d = rhs(initial_state(P), np.array([0, 0, 10.0, 0, 0]), P)
+    assert d[2] > 0 and d[3] > 0 and d[2] == pytest.approx(d[3])
+    d = rhs(initial_state(P), np.array([0, 0, 0, 1.0, 0]), P)
+    assert d[2] < 0 < d[3]  # positive yaw torque turns the chassis left (omega_R > omega_L)
