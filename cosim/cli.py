@@ -11,9 +11,11 @@ from cosim.errors import INPUT_ERRORS, CosimError
 
 EXAMPLES = {
     "run": "cosim run circle-feasible --out results --set duration=5 --set mpc.P=12",
+    "reproduce": "cosim reproduce --out results",
     "scenarios": "cosim scenarios",
     "verify": "cosim verify --json",
     "build-fmu": "cosim build-fmu --out dist",
+    "report": "cosim report results",
 }
 
 
@@ -77,6 +79,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from cosim.reproduce import reproduce
+
+    reproduce(Path(args.out), progress=print)
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from analysis.report import ReportError, build_report
+
+    directory = Path(args.directory)
+    if not directory.is_dir():
+        raise CLIError(f"results directory {directory} does not exist")
+    try:
+        paths = build_report(directory)
+    except ReportError as exc:
+        raise CLIError(str(exc)) from None
+    print(paths["html"])
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cosim",
@@ -108,6 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a setting, e.g. duration=5, mpc.P=12, parameters.m_b=35",
     )
 
+    p = add("reproduce", "run every paper scenario plus circle-feasible; write tables and the report", _cmd_reproduce)
+    p.add_argument("--out", default="results", help="output directory (default: results)")
+
     add("scenarios", "list the built-in scenarios", _cmd_scenarios)
 
     p = add("verify", "python-control checks: ranks, minimal realisation, poles, DC gain", _cmd_verify)
@@ -116,6 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("build-fmu", "rebuild SprayerRobot.fmu from its C source", _cmd_build_fmu)
     p.add_argument("--out", default=".", help="output directory (default: .)")
+
+    p = add("report", "rebuild the report from saved results without re-running", _cmd_report)
+    p.add_argument("directory", help="a directory written by `cosim reproduce`")
     return parser
 
 

@@ -25,6 +25,7 @@ from cosim import __version__
 from cosim.mpc import LTVMPC
 from cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
 from cosim.scenario import Scenario, load_scenario
+from models.parameters import SPECS
 from models.trajectories import reference, wrap_angle
 
 ERROR_COLUMNS = ("e_x", "e_y", "e_alpha", "e_v", "e_omega")
@@ -119,6 +120,17 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         "fmu": str(plant.path),
         "fmu_guid": plant.md.guid,
         "seed": sc.seed,
+        "parameter_table": [
+            {
+                "name": spec.name,
+                "value": getattr(sc.parameters, spec.name),
+                "unit": spec.unit,
+                "source": spec.source,
+                "note": spec.note,
+                "description": spec.description,
+            }
+            for spec in SPECS
+        ],
         "versions": _versions(),
         "machine": {"platform": platform.platform(), "processor": platform.machine(), "cpus": os.cpu_count()},
     }

@@ -1,0 +1,1 @@
+"""Published figures of the paper (data only)."""

@@ -1,0 +1,230 @@
+"""The reproduction report: tables against the paper, figures, assumptions, gaps (Markdown and HTML).
+
+:func:`build_report` works from a results directory alone (``DIR/<scenario>/``
+as DESIGN.md section 6 lays out, plus the optional ``DIR/model_facts.json``
+that ``cosim reproduce`` writes), so ``cosim report DIR`` rebuilds it without
+re-running anything.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.figures import save, scenario_figure
+from analysis.tables import TABLE_TITLES, comparison, to_markdown
+
+NA_NOTE = (
+    "In the tables, 'n/a' marks a figure that is undefined for our run: a signal that starts at its final value "
+    "(e_y starts at 0 on the circle), or one that never settles into its 2 % band before the end."
+)
+TABLE_COLUMNS = ["signal", "metric", "paper", "ours", "difference", "ratio"]
+
+
+class ReportError(ValueError):
+    """The directory holds no results to report on."""
+
+
+def load_runs(directory: Path) -> tuple[dict[str, pd.DataFrame], dict[str, dict]]:
+    """Every ``<scenario>/timeseries.parquet`` (and its run.json) below ``directory``."""
+    runs, metas = {}, {}
+    for sub in sorted(Path(directory).iterdir()):
+        ts = sub / "timeseries.parquet"
+        if sub.name.startswith(".") or not ts.exists():
+            continue
+        runs[sub.name] = pd.read_parquet(ts)
+        meta = sub / "run.json"
+        metas[sub.name] = json.loads(meta.read_text()) if meta.exists() else {}
+    if not runs:
+        raise ReportError(f"no results (no <scenario>/timeseries.parquet) in {directory}")
+    return runs, metas
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def _summary(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> pd.DataFrame:
+    rows = []
+    for name, df in runs.items():
+        meta = metas.get(name, {})
+        pos = np.hypot(df["e_x"], df["e_y"])
+        tail = df["time"] >= df["time"].iloc[-1] - 4.0
+        st = df["solve_time"].dropna()
+        rows.append(
+            {
+                "scenario": name,
+                "controller": meta.get("controller", "?"),
+                "max v_ref [m/s]": float(df["v_ref"].max()),
+                "max |v| [m/s]": float(df["v"].abs().max()),
+                "max |omega| [rad/s]": float(df["omega"].abs().max()),
+                "max |duty|": float(df[["u_L", "u_R"]].abs().to_numpy().max()),
+                "position error, mean last 4 s [m]": float(pos[tail].mean()),
+                "position error at end [m]": float(pos.iloc[-1]),
+                "controller median [ms]": 1e3 * float(st.median()) if len(st) else math.nan,
+                "wall [s]": meta.get("wall_time_s", math.nan),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _gaps(facts: dict, runs: dict[str, pd.DataFrame]) -> list[str]:
+    out = []
+    if facts:
+        out.append(
+            f"**Rise times.** The paper reports a 10-90 % rise time of 0.0723 s for v. From rest at full voltage "
+            f"(both duties 1), Table 1's motors with our assumed chassis take "
+            f"{facts['full_voltage_rise_time_s']:.2f} s to go from 0.1 to 0.9 m/s and need "
+            f"{facts['full_voltage_time_to_1mps_s']:.2f} s to reach 1 m/s: the rotor inertia J_m = 0.0025 kg m^2 seen through the gear ratio 25 dominates "
+            f"(mechanical poles {facts['mechanical_poles']}). No controller bounded by |duty| <= 1 can rise faster, "
+            f"so the paper's sub-0.1 s rise times are not reachable with its own motor data."
+        )
+        out.append(
+            f"**Speed bounds.** The paper's circle x = cos 2t, y = sin 2t asks for v = {facts['circle_v_demand']:.2f} "
+            f"m/s and omega = {facts['circle_omega_demand']:.2f} rad/s, beyond its own bounds |v|, |omega| <= 1.2; "
+            f"the figure-eight peaks at {facts['eight_v_peak']:.2f} m/s. The robot's full-voltage straight speed "
+            f"is {facts['top_speed_mps']:.2f} m/s. Our MPC holds the bounds, so on these references it falls behind "
+            f"and the pose errors (Table 3) are orders of magnitude above the paper's."
+        )
+    if "circle-feasible" in runs:
+        df = runs["circle-feasible"]
+        pos = np.hypot(df["e_x"], df["e_y"])
+        out.append(
+            f"**A feasible circle.** On x = cos t, y = sin t (1 m/s, inside the bounds), starting 1 m off, the same "
+            f"controller converges: position error {pos[df['time'] >= 6].max():.3f} m max from t = 6 s, "
+            f"{pos.iloc[-1]:.4f} m at the end."
+        )
+    out.append(
+        "**Integral indices.** The paper's indices for velocity tracking are of order 0.005; with a start at rest "
+        "and a 1 m/s step, the IAE of e_v cannot be below about the area under the fastest possible response, "
+        "which the rise time above puts near 1 m. Our larger values follow from the physics, not from tuning."
+    )
+    return out
+
+
+def _html_table(df: pd.DataFrame) -> str:
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+    body = []
+    for _, row in df.iterrows():
+        cells = []
+        for c in df.columns:
+            v = row[c]
+            text = "n/a" if isinstance(v, float) and math.isnan(v) else (f"{v:.4g}" if isinstance(v, float) else v)
+            cells.append(f"<td>{html.escape(str(text))}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def _md_inline(text: str) -> str:
+    parts = html.escape(text).split("**")
+    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def build_report(directory: str | Path) -> dict[str, Path]:
+    """Write tables, figures, ``report.md`` and a self-contained ``report.html`` into ``directory``."""
+    directory = Path(directory)
+    runs, metas = load_runs(directory)
+    facts_file = directory / "model_facts.json"
+    facts = json.loads(facts_file.read_text()) if facts_file.exists() else {}
+    tables_dir = directory / "tables"
+    fig_dir = directory / "figures"
+    tables_dir.mkdir(exist_ok=True)
+    tables = {}
+    for key in TABLE_TITLES:
+        df = comparison(runs, key)
+        tables[key] = df
+        df.to_csv(tables_dir / f".{key}.csv.tmp", index=False)
+        os.replace(tables_dir / f".{key}.csv.tmp", tables_dir / f"{key}.csv")
+        _atomic_write(tables_dir / f"{key}.md", f"## {TABLE_TITLES[key]}\n\n" + to_markdown(df, TABLE_COLUMNS) + "\n")
+    summary = _summary(runs, metas)
+    summary.to_csv(tables_dir / "summary.csv", index=False)
+    _atomic_write(tables_dir / "summary.md", to_markdown(summary) + "\n")
+    figures = {}
+    for name, df in runs.items():
+        desc = metas.get(name, {}).get("scenario", {}).get("description", "")
+        figures[name] = save(scenario_figure(df, f"{name}: {desc}"), fig_dir / name)[0]
+    any_meta = next((m for m in metas.values() if m), {})
+    params = any_meta.get("parameter_table", [])
+    gaps = _gaps(facts, runs)
+
+    md = ["# Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot", ""]
+    md += [
+        "Plant: SprayerRobot.fmu (FMI 2.0 co-simulation, our C source); controller: LTV MPC in cvxpy/Clarabel;",
+        "master: FMPy. Every figure below was computed from the saved time series in this directory.",
+        "",
+    ]
+    md += ["## Runs", "", to_markdown(summary), ""]
+    md += ["## Where and why our figures differ from the paper's", ""] + [f"- {g}" for g in gaps] + [""]
+    md += [NA_NOTE, ""]
+    for key, title in TABLE_TITLES.items():
+        md += [f"## {title}", "", to_markdown(tables[key], TABLE_COLUMNS), ""]
+    md += [
+        "## Assumptions",
+        "",
+        "Values the paper does not give are **assumed** (marked below); the MPC weights",
+        "W = diag(10, 10, 10), L = 0.1 I are assumed too.",
+        "",
+    ]
+    if params:
+        md += [to_markdown(pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]), ""]
+    md += ["## Figures", ""]
+    for name, png in figures.items():
+        md += [f"### {name}", "", f"![{name}]({png.relative_to(directory).as_posix()})", ""]
+    md += ["## Machine and versions", ""]
+    if any_meta:
+        md += [f"- machine: {any_meta.get('machine')}", f"- versions: {any_meta.get('versions')}"]
+    md += [f"- wall time of {n}: {m.get('wall_time_s', float('nan')):.3f} s" for n, m in metas.items()]
+    _atomic_write(directory / "report.md", "\n".join(md) + "\n")
+
+    h = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>Reproduction report</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+        "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #aaa;padding:2px 6px}"
+        "img{max-width:100%}</style></head><body>",
+        "<h1>Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot</h1>",
+        "<h2>Runs</h2>",
+        _html_table(summary),
+        "<h2>Where and why our figures differ from the paper's</h2><ul>",
+    ]
+    h += [f"<li>{_md_inline(g)}</li>" for g in gaps] + ["</ul>"]
+    h.append(f"<p>{html.escape(NA_NOTE)}</p>")
+    for key, title in TABLE_TITLES.items():
+        h += [f"<h2>{html.escape(title)}</h2>", _html_table(tables[key][TABLE_COLUMNS])]
+    h += [
+        "<h2>Assumptions</h2><p>Values the paper does not give are <strong>assumed</strong>; "
+        "the MPC weights W = diag(10, 10, 10), L = 0.1 I are assumed too.</p>"
+    ]
+    if params:
+        h.append(_html_table(pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]))
+    h.append("<h2>Figures</h2>")
+    for name, png in figures.items():
+        data = base64.b64encode(png.read_bytes()).decode()
+        h.append(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>")
+    h.append(
+        "<h2>Machine and versions</h2><pre>"
+        + html.escape(
+            json.dumps(
+                {
+                    "machine": any_meta.get("machine"),
+                    "versions": any_meta.get("versions"),
+                    "wall_time_s": {n: m.get("wall_time_s") for n, m in metas.items()},
+                },
+                indent=2,
+            )
+        )
+        + "</pre>"
+    )
+    h.append("</body></html>")
+    _atomic_write(directory / "report.html", "\n".join(h) + "\n")
+    return {"md": directory / "report.md", "html": directory / "report.html", "tables": tables_dir}

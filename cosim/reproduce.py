@@ -1,0 +1,66 @@
+"""`cosim reproduce`: every paper scenario plus circle-feasible, the tables and the report."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from analysis.metrics import step_info
+from analysis.report import build_report
+from cosim.plant_fmu import FMUPlant
+from cosim.results import write_json, write_run
+from cosim.runner import simulate
+from cosim.scenario import builtin_scenarios, load_scenario
+from models.parameters import Parameters
+from models.plant import body_velocity, initial_state, linear_model
+from models.plant import simulate as simulate_plant
+from models.trajectories import figure_eight, paper_circle, reference
+
+
+def model_facts(p: Parameters | None = None) -> dict:
+    """Figures the model computes that explain the gaps with the paper (for the report)."""
+    p = p or Parameters()
+    t = np.linspace(0.0, 10.0, 10001)
+    res = simulate_plant(p, initial_state(p), (0.0, 10.0), np.array([1.0, 1.0, 0, 0, 0]), t_eval=t, rtol=1e-9)
+    v, _ = body_velocity(p, res.y[2], res.y[3])
+    info = step_info(t, v)
+    poles = np.sort(linear_model(p).poles().real)
+    circle = reference(paper_circle(), np.linspace(0, 10, 1001))
+    eight = reference(figure_eight(), np.linspace(0, 10, 1001))
+    t10, t90 = (float(t[np.argmax(v >= level)]) for level in (0.1, 0.9))
+    return {
+        "full_voltage_rise_time_s": t90 - t10,  # 10-90 % of a 1 m/s step, as the paper's Table 2 run
+        "full_voltage_rise_to_top_speed_s": info.rise_time,
+        "full_voltage_time_to_1mps_s": float(t[np.argmax(v >= 1.0)]) if np.any(v >= 1.0) else None,
+        "top_speed_mps": float(v[-1]),
+        "mechanical_poles": [round(float(z), 3) for z in poles[-2:]],
+        "electrical_poles": [round(float(z), 1) for z in poles[:2]],
+        "circle_v_demand": float(circle.v.max()),
+        "circle_omega_demand": float(np.abs(circle.omega).max()),
+        "eight_v_peak": float(eight.v.max()),
+        "bound": 1.2,
+    }
+
+
+def reproduce(out: Path, progress: Callable[[str], None] = print) -> dict[str, Path]:
+    """Run all built-in scenarios into ``out``, then write the tables and the report."""
+    out = Path(out)
+    names = builtin_scenarios()
+    scenarios = [load_scenario(n) for n in names]  # validate all before running any
+    t0 = time.perf_counter()
+    with FMUPlant() as plant:  # one FMU instance, reset between runs
+        for k, sc in enumerate(scenarios, 1):
+            r = simulate(sc, plant=plant)
+            write_run(r, out)
+            progress(
+                f"[{k}/{len(scenarios)}] {sc.name:<17} wall {r.meta['wall_time_s']:.2f} s, "
+                f"controller median {1e3 * r.meta['solve_time_median_s']:.2f} ms/step"
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "model_facts.json", model_facts())
+    paths = build_report(out)
+    progress(f"report: {paths['html']} ({time.perf_counter() - t0:.1f} s in all)")
+    return paths
