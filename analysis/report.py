@@ -86,7 +86,8 @@ def _gaps(facts: dict, runs: dict[str, pd.DataFrame]) -> list[str]:
             f"**Rise times.** The paper reports a 10-90 % rise time of 0.0723 s for v. From rest at full voltage "
             f"(both duties 1), Table 1's motors with our assumed chassis take "
             f"{facts['full_voltage_rise_time_s']:.2f} s to go from 0.1 to 0.9 m/s and need "
-            f"{facts['full_voltage_time_to_1mps_s']:.2f} s to reach 1 m/s: the rotor inertia J_m = 0.0025 kg m^2 seen through the gear ratio 25 dominates "
+            f"{facts['full_voltage_time_to_1mps_s']:.2f} s to reach 1 m/s: the rotor inertia "
+            f"J_m = 0.0025 kg m^2 seen through the gear ratio 25 dominates "
             f"(mechanical poles {facts['mechanical_poles']}). No controller bounded by |duty| <= 1 can rise faster, "
             f"so the paper's sub-0.1 s rise times are not reachable with its own motor data."
         )
