@@ -93,7 +93,8 @@ def _gaps(facts: dict, runs: dict[str, pd.DataFrame]) -> list[str]:
         )
         out.append(
             f"**Speed bounds.** The paper's circle x = cos 2t, y = sin 2t asks for v = {facts['circle_v_demand']:.2f} "
-            f"m/s and omega = {facts['circle_omega_demand']:.2f} rad/s, beyond its own bounds |v|, |omega| <= 1.2; "
+            f"m/s and omega = {facts['circle_omega_demand']:.2f} rad/s, "
+            f"beyond its own bounds |v|, |omega| <= {facts['bound']:g}; "
             f"the figure-eight peaks at {facts['eight_v_peak']:.2f} m/s. The robot's full-voltage straight speed "
             f"is {facts['top_speed_mps']:.2f} m/s. Our MPC holds the bounds, so on these references it falls behind "
             f"and the pose errors (Table 3) are orders of magnitude above the paper's."
@@ -145,11 +146,10 @@ def build_report(directory: str | Path) -> dict[str, Path]:
     for key in TABLE_TITLES:
         df = comparison(runs, key)
         tables[key] = df
-        df.to_csv(tables_dir / f".{key}.csv.tmp", index=False)
-        os.replace(tables_dir / f".{key}.csv.tmp", tables_dir / f"{key}.csv")
+        _atomic_write(tables_dir / f"{key}.csv", df.to_csv(index=False))
         _atomic_write(tables_dir / f"{key}.md", f"## {TABLE_TITLES[key]}\n\n" + to_markdown(df, TABLE_COLUMNS) + "\n")
     summary = _summary(runs, metas)
-    summary.to_csv(tables_dir / "summary.csv", index=False)
+    _atomic_write(tables_dir / "summary.csv", summary.to_csv(index=False))
     _atomic_write(tables_dir / "summary.md", to_markdown(summary) + "\n")
     figures = {}
     for name, df in runs.items():

@@ -13,7 +13,7 @@ from analysis.report import build_report
 from cosim.plant_fmu import FMUPlant
 from cosim.results import write_json, write_run
 from cosim.runner import simulate
-from cosim.scenario import builtin_scenarios, load_scenario
+from cosim.scenario import MPCConfig, builtin_scenarios, load_scenario
 from models.parameters import Parameters
 from models.plant import body_velocity, initial_state, linear_model
 from models.plant import simulate as simulate_plant
@@ -41,7 +41,7 @@ def model_facts(p: Parameters | None = None) -> dict:
         "circle_v_demand": float(circle.v.max()),
         "circle_omega_demand": float(np.abs(circle.omega).max()),
         "eight_v_peak": float(eight.v.max()),
-        "bound": 1.2,
+        "bound": MPCConfig().v_max,  # the paper's |v|, |omega| bound, as the MPC applies it
     }
 
 
