@@ -12,15 +12,14 @@ import base64
 import html
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from analysis.figures import save, scenario_figure
-from analysis.tables import TABLE_TITLES, comparison, to_markdown
+from analysis.files import atomic_write_text
+from analysis.tables import BASELINE_NOTE, BASELINE_TITLE, TABLE_TITLES, comparison, controller_comparison, to_markdown
 
 NA_NOTE = (
     "In the tables, 'n/a' marks a figure that is undefined for our run: a signal that starts at its final value "
@@ -46,13 +45,6 @@ def load_runs(directory: Path) -> tuple[dict[str, pd.DataFrame], dict[str, dict]
     if not runs:
         raise ReportError(f"no results (no <scenario>/timeseries.parquet) in {directory}")
     return runs, metas
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 def _summary(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> pd.DataFrame:
@@ -115,6 +107,22 @@ def _gaps(facts: dict, runs: dict[str, pd.DataFrame]) -> list[str]:
     return out
 
 
+def _baseline_findings(table: pd.DataFrame) -> list[str]:
+    """One computed sentence per scenario: position IAE and controller time, MPC against each other controller."""
+    out = []
+    for scenario, rows in table.groupby("scenario", sort=False):
+        mpc, others = rows.iloc[0], rows.iloc[1:]
+        for _, o in others.iterrows():
+            col = "IAE e_v [m]" if scenario == "velocity-step" else "IAE position [m s]"
+            t_mpc, t_o = mpc["controller median [ms]"], o["controller median [ms]"]
+            out.append(
+                f"**{scenario}**: {col} {mpc[col]:.3g} (MPC) against {o[col]:.3g} ({o['controller']}), "
+                f"ratio {o[col] / mpc[col]:.2f}; the MPC costs {t_mpc / t_o:.0f}x more time per step "
+                f"({t_mpc:.2f} ms against {t_o:.3f} ms)."
+            )
+    return out
+
+
 def _html_table(df: pd.DataFrame) -> str:
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
     body = []
@@ -133,6 +141,77 @@ def _md_inline(text: str) -> str:
     return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
 
 
+# -- one section model, rendered twice (Markdown and self-contained HTML) --------------------------
+# A block is ("p", text), ("ul", [text, ...]), ("table", DataFrame), ("img", name, png_path) or ("pre", text);
+# text may use **bold**.
+Block = tuple
+Section = tuple[str, int, list[Block]]  # (title, heading level, blocks)
+
+
+def render_markdown(title: str, sections: list[Section], directory: Path) -> str:
+    md = [f"# {title}", ""]
+    for heading, level, blocks in sections:
+        md += ["#" * level + f" {heading}", ""]
+        for kind, *body in blocks:
+            if kind == "p":
+                md += [body[0], ""]
+            elif kind == "ul":
+                md += [f"- {item}" for item in body[0]] + [""]
+            elif kind == "table":
+                md += [to_markdown(body[0]), ""]
+            elif kind == "img":
+                md += [f"![{body[0]}]({Path(body[1]).relative_to(directory).as_posix()})", ""]
+            elif kind == "pre":
+                md += ["```", body[0], "```", ""]
+    return "\n".join(md) + "\n"
+
+
+def render_html(title: str, sections: list[Section]) -> str:
+    h = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+        "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #aaa;padding:2px 6px}"
+        "img{max-width:100%}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+    ]
+    for heading, level, blocks in sections:
+        h.append(f"<h{level}>{html.escape(heading)}</h{level}>")
+        for kind, *body in blocks:
+            if kind == "p":
+                h.append(f"<p>{_md_inline(body[0])}</p>")
+            elif kind == "ul":
+                h.append("<ul>" + "".join(f"<li>{_md_inline(item)}</li>" for item in body[0]) + "</ul>")
+            elif kind == "table":
+                h.append(_html_table(body[0]))
+            elif kind == "img":
+                data = base64.b64encode(Path(body[1]).read_bytes()).decode()
+                h.append(f"<img alt='{html.escape(body[0])}' src='data:image/png;base64,{data}'>")
+            elif kind == "pre":
+                h.append(f"<pre>{html.escape(body[0])}</pre>")
+    h.append("</body></html>")
+    return "\n".join(h) + "\n"
+
+
+def write_document(directory: Path, stem: str, title: str, sections: list[Section]) -> dict[str, Path]:
+    """``directory/<stem>.md`` and a self-contained ``directory/<stem>.html`` from one section list."""
+    paths = {"md": directory / f"{stem}.md", "html": directory / f"{stem}.html"}
+    atomic_write_text(paths["md"], render_markdown(title, sections, directory))
+    atomic_write_text(paths["html"], render_html(title, sections))
+    return paths
+
+
+def _write_table(tables_dir: Path, key: str, df: pd.DataFrame, title: str, columns: list[str] | None = None) -> None:
+    atomic_write_text(tables_dir / f"{key}.csv", df.to_csv(index=False))
+    atomic_write_text(tables_dir / f"{key}.md", f"## {title}\n\n" + to_markdown(df, columns) + "\n")
+
+
+TITLE = "Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot"
+ASSUMED_WEIGHTS = (
+    "Values the paper does not give are **assumed** (marked below); the MPC weights W = diag(10, 10, 10), "
+    "L = 0.1 I and the baseline's gains are assumed too."
+)
+
+
 def build_report(directory: str | Path) -> dict[str, Path]:
     """Write tables, figures, ``report.md`` and a self-contained ``report.html`` into ``directory``."""
     directory = Path(directory)
@@ -144,88 +223,52 @@ def build_report(directory: str | Path) -> dict[str, Path]:
     tables_dir.mkdir(exist_ok=True)
     tables = {}
     for key in TABLE_TITLES:
-        df = comparison(runs, key)
-        tables[key] = df
-        _atomic_write(tables_dir / f"{key}.csv", df.to_csv(index=False))
-        _atomic_write(tables_dir / f"{key}.md", f"## {TABLE_TITLES[key]}\n\n" + to_markdown(df, TABLE_COLUMNS) + "\n")
+        tables[key] = comparison(runs, key)
+        _write_table(tables_dir, key, tables[key], TABLE_TITLES[key], TABLE_COLUMNS)
     summary = _summary(runs, metas)
-    _atomic_write(tables_dir / "summary.csv", summary.to_csv(index=False))
-    _atomic_write(tables_dir / "summary.md", to_markdown(summary) + "\n")
+    _write_table(tables_dir, "summary", summary, "Runs")
+    baseline = controller_comparison(runs, metas)
+    if len(baseline):
+        _write_table(tables_dir, "baseline", baseline, BASELINE_TITLE)
     figures = {}
     for name, df in runs.items():
         desc = metas.get(name, {}).get("scenario", {}).get("description", "")
         figures[name] = save(scenario_figure(df, f"{name}: {desc}"), fig_dir / name)[0]
     any_meta = next((m for m in metas.values() if m), {})
     params = any_meta.get("parameter_table", [])
-    gaps = _gaps(facts, runs)
 
-    md = ["# Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot", ""]
-    md += [
-        "Plant: SprayerRobot.fmu (FMI 2.0 co-simulation, our C source); controller: LTV MPC in cvxpy/Clarabel;",
-        "master: FMPy. Every figure below was computed from the saved time series in this directory.",
-        "",
+    sections: list[Section] = [
+        (
+            "Runs",
+            2,
+            [
+                (
+                    "p",
+                    "Plant: SprayerRobot.fmu (FMI 2.0 co-simulation, our C source); controller: LTV MPC in "
+                    "cvxpy/Clarabel; master: FMPy. Every figure below was computed from the saved time series "
+                    "in this directory.",
+                ),
+                ("table", summary),
+            ],
+        ),
+        ("Where and why our figures differ from the paper's", 2, [("ul", _gaps(facts, runs)), ("p", NA_NOTE)]),
     ]
-    md += ["## Runs", "", to_markdown(summary), ""]
-    md += ["## Where and why our figures differ from the paper's", ""] + [f"- {g}" for g in gaps] + [""]
-    md += [NA_NOTE, ""]
-    for key, title in TABLE_TITLES.items():
-        md += [f"## {title}", "", to_markdown(tables[key], TABLE_COLUMNS), ""]
-    md += [
-        "## Assumptions",
-        "",
-        "Values the paper does not give are **assumed** (marked below); the MPC weights",
-        "W = diag(10, 10, 10), L = 0.1 I are assumed too.",
-        "",
-    ]
-    if params:
-        md += [to_markdown(pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]), ""]
-    md += ["## Figures", ""]
-    for name, png in figures.items():
-        md += [f"### {name}", "", f"![{name}]({png.relative_to(directory).as_posix()})", ""]
-    md += ["## Machine and versions", ""]
-    if any_meta:
-        md += [f"- machine: {any_meta.get('machine')}", f"- versions: {any_meta.get('versions')}"]
-    md += [f"- wall time of {n}: {m.get('wall_time_s', float('nan')):.3f} s" for n, m in metas.items()]
-    _atomic_write(directory / "report.md", "\n".join(md) + "\n")
-
-    h = [
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>Reproduction report</title>",
-        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-        "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #aaa;padding:2px 6px}"
-        "img{max-width:100%}</style></head><body>",
-        "<h1>Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot</h1>",
-        "<h2>Runs</h2>",
-        _html_table(summary),
-        "<h2>Where and why our figures differ from the paper's</h2><ul>",
-    ]
-    h += [f"<li>{_md_inline(g)}</li>" for g in gaps] + ["</ul>"]
-    h.append(f"<p>{html.escape(NA_NOTE)}</p>")
-    for key, title in TABLE_TITLES.items():
-        h += [f"<h2>{html.escape(title)}</h2>", _html_table(tables[key][TABLE_COLUMNS])]
-    h += [
-        "<h2>Assumptions</h2><p>Values the paper does not give are <strong>assumed</strong>; "
-        "the MPC weights W = diag(10, 10, 10), L = 0.1 I are assumed too.</p>"
-    ]
-    if params:
-        h.append(_html_table(pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]))
-    h.append("<h2>Figures</h2>")
-    for name, png in figures.items():
-        data = base64.b64encode(png.read_bytes()).decode()
-        h.append(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>")
-    h.append(
-        "<h2>Machine and versions</h2><pre>"
-        + html.escape(
-            json.dumps(
-                {
-                    "machine": any_meta.get("machine"),
-                    "versions": any_meta.get("versions"),
-                    "wall_time_s": {n: m.get("wall_time_s") for n, m in metas.items()},
-                },
-                indent=2,
-            )
+    sections += [(title, 2, [("table", tables[key][TABLE_COLUMNS])]) for key, title in TABLE_TITLES.items()]
+    if len(baseline):
+        sections.append(
+            (BASELINE_TITLE, 2, [("p", BASELINE_NOTE), ("ul", _baseline_findings(baseline)), ("table", baseline)])
         )
-        + "</pre>"
-    )
-    h.append("</body></html>")
-    _atomic_write(directory / "report.html", "\n".join(h) + "\n")
-    return {"md": directory / "report.md", "html": directory / "report.html", "tables": tables_dir}
+    assumptions: list[Block] = [("p", ASSUMED_WEIGHTS)]
+    if params:
+        assumptions.append(("table", pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]))
+    sections.append(("Assumptions", 2, assumptions))
+    sections.append(("Figures", 2, []))
+    sections += [(name, 3, [("img", name, png)]) for name, png in figures.items()]
+    machine = {
+        "machine": any_meta.get("machine"),
+        "versions": any_meta.get("versions"),
+        "wall_time_s": {n: m.get("wall_time_s") for n, m in metas.items()},
+    }
+    sections.append(("Machine and versions", 2, [("pre", json.dumps(machine, indent=2))]))
+    paths = write_document(directory, "report", TITLE, sections)
+    return {**paths, "tables": tables_dir}

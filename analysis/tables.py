@@ -74,6 +74,45 @@ def comparison(runs: Mapping[str, pd.DataFrame], table: str | None = None) -> pd
     return pd.DataFrame(rows)
 
 
+BASELINE_TITLE = "Beyond the paper: the MPC against a classical baseline (Kanayama tracking law over wheel-speed PI)"
+BASELINE_NOTE = (
+    "The paper says its MPC beats PID-type controllers but shows no comparison. Here both drive the same FMU "
+    "through the same master loop on the same scenarios, with the same duty saturation; the baseline clips its "
+    "speed commands to the same bounds but, unlike the MPC, cannot plan ahead for them. Its gains are "
+    "**assumed** (chosen by the grid search in benchmarks/tune_baseline.py on circle-feasible). Bound excess "
+    "is how far the recorded |v| or |omega| went beyond the 1.2 bound; controller time is the wall time of "
+    "one controller call. In velocity-step the baseline has no outer loop: its wheel PI loops track "
+    "(v_ref, omega_ref) directly."
+)
+
+
+def controller_comparison(runs: Mapping[str, pd.DataFrame], metas: Mapping[str, dict]) -> pd.DataFrame:
+    """Each scenario that has runs ``<scenario>.<controller>`` beside ``<scenario>`` (the MPC): one row per run."""
+    rows = []
+    for name in sorted(k for k in runs if "." not in k):
+        others = sorted(k for k in runs if k.startswith(name + "."))
+        for run in [name, *others] if others else []:
+            df, meta = runs[run], metas.get(run, {})
+            mpc = meta.get("scenario", {}).get("mpc", {})
+            t = df["time"].to_numpy()
+            st = df["solve_time"].dropna().to_numpy()
+            rows.append(
+                {
+                    "scenario": name,
+                    "controller": meta.get("controller", run[len(name) + 1 :] or "?"),
+                    "IAE position [m s]": integral_indices(t, np.hypot(df["e_x"], df["e_y"]).to_numpy())["IAE"],
+                    "IAE e_v [m]": integral_indices(t, df["e_v"].to_numpy())["IAE"],
+                    "IAE e_omega [rad]": integral_indices(t, df["e_omega"].to_numpy())["IAE"],
+                    "position error at end [m]": float(np.hypot(df["e_x"].iloc[-1], df["e_y"].iloc[-1])),
+                    "v bound excess [m/s]": max(0.0, float(df["v"].abs().max()) - mpc.get("v_max", 1.2)),
+                    "omega bound excess [rad/s]": max(0.0, float(df["omega"].abs().max()) - mpc.get("omega_max", 1.2)),
+                    "controller median [ms]": 1e3 * float(np.median(st)) if len(st) else math.nan,
+                    "controller p95 [ms]": 1e3 * float(np.percentile(st, 95)) if len(st) else math.nan,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
 def to_markdown(df: pd.DataFrame, columns: list[str] | None = None) -> str:
     """A GitHub-flavoured Markdown table (no extra dependency)."""
     columns = columns or list(df.columns)

@@ -45,6 +45,7 @@ class Plan:
     status: str
     solve_time: float  # wall time of the controller call [s]
     slack_max: float
+    ok: bool = True  # False when the solve failed and a fallback was applied
 
 
 class LTVMPC:
@@ -185,7 +186,8 @@ class LTVMPC:
             self.p_ak.value = np.vstack([-v * np.sin(a) * c.Ts, v * np.cos(a) * c.Ts])
             self.p_bk.value = np.vstack([np.cos(a) * c.Ts, np.sin(a) * c.Ts])
         status = self._solve_qp()
-        if status in OK_STATUSES:
+        ok = status in OK_STATUSES
+        if ok:
             seq = self._U.value @ self._hold + u_ref[:, :P]
             self._previous = seq
             slack = float(np.max(self._S.value))
@@ -194,7 +196,7 @@ class LTVMPC:
             status = f"{status}: applied previous plan shifted"
             slack = float("nan")
         u = np.clip(seq[:, 0], -1.0, 1.0)
-        return Plan(u, seq, status, time.perf_counter() - t0, slack)
+        return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
 
     def _solve_qp(self) -> str:
         try:

@@ -19,6 +19,8 @@ from models.plant import body_velocity, initial_state, linear_model
 from models.plant import simulate as simulate_plant
 from models.trajectories import figure_eight, paper_circle, reference
 
+BASELINE = "kanayama-pi"
+
 
 def model_facts(p: Parameters | None = None) -> dict:
     """Figures the model computes that explain the gaps with the paper (for the report)."""
@@ -49,18 +51,20 @@ def reproduce(out: Path, progress: Callable[[str], None] = print) -> dict[str, P
     """Run all built-in scenarios into ``out``, then write the tables and the report."""
     out = Path(out)
     names = builtin_scenarios()
-    scenarios = [load_scenario(n) for n in names]  # validate all before running any
+    # validate all before running any; every scenario runs with the MPC, then with the classical baseline
+    runs = [(n, load_scenario(n)) for n in names]
+    runs += [(f"{n}.{BASELINE}", load_scenario(n, {"controller": BASELINE})) for n in names]
     t0 = time.perf_counter()
     with FMUPlant() as plant:  # one FMU instance, reset between runs
-        for k, sc in enumerate(scenarios, 1):
+        for k, (name, sc) in enumerate(runs, 1):
             r = simulate(sc, plant=plant)
-            write_run(r, out)
+            write_run(r, out, name)
             progress(
-                f"[{k}/{len(scenarios)}] {sc.name:<17} wall {r.meta['wall_time_s']:.2f} s, "
+                f"[{k}/{len(runs)}] {name:<29} wall {r.meta['wall_time_s']:.2f} s, "
                 f"controller median {1e3 * r.meta['solve_time_median_s']:.2f} ms/step"
             )
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "model_facts.json", model_facts())
+    write_json(out / "model_facts.json", model_facts())  # atomic, like every result file
     paths = build_report(out)
     progress(f"report: {paths['html']} ({time.perf_counter() - t0:.1f} s in all)")
     return paths

@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from analysis.files import atomic_write_text
 from cosim.runner import RunResult
 
 
@@ -33,7 +34,8 @@ def _clean(obj: Any) -> Any:
 
 
 def write_json(path: Path, data: Any) -> None:
-    path.write_text(json.dumps(_clean(data), indent=2) + "\n")
+    """Write ``data`` as JSON to ``path`` atomically (a temporary sibling, then a rename)."""
+    atomic_write_text(Path(path), json.dumps(_clean(data), indent=2) + "\n")
 
 
 def write_run(result: RunResult, out: Path, name: str | None = None) -> Path:

@@ -50,6 +50,33 @@ def _fmu_parameters(sc: Scenario) -> dict[str, float]:
     return p
 
 
+def make_controller(sc: Scenario):
+    """The controller that scenario ``sc`` names (``controller = "ltv-mpc" | "kanayama-pi"``)."""
+    if sc.controller == "kanayama-pi":
+        from cosim.baseline import KanayamaPI
+
+        return KanayamaPI(sc.mpc, sc.parameters, sc.mode)
+    return LTVMPC(sc.mpc, sc.parameters, sc.mode)
+
+
+class Sensor:
+    """The FMU outputs as the controller sees them: Gaussian noise from the scenario's seed, and a delay."""
+
+    def __init__(self, sc: Scenario):
+        std = sc.measurement.noise_std
+        self.std = np.array([std.get(n, 0.0) for n in OUTPUT_NAMES])
+        self.rng = np.random.default_rng(sc.seed)
+        self.delay = sc.measurement.delay
+        self._queue: list[np.ndarray] = []
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        m = y + self.std * self.rng.standard_normal(len(y)) if self.std.any() else np.array(y, float)
+        self._queue.append(m)
+        if len(self._queue) > self.delay + 1:
+            self._queue.pop(0)
+        return self._queue[0]
+
+
 def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> RunResult:
     """Run scenario ``sc`` in closed loop over the FMU and return the recorded result.
 
@@ -64,7 +91,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     n_sub = int(round(Ts / sc.sim.record_step))
     h = Ts / n_sub
     N = sc.n_steps
-    ctrl = controller or LTVMPC(sc.mpc, sc.parameters, sc.mode)
+    ctrl = controller or make_controller(sc)
+    sensor = Sensor(sc)
     own_plant = plant is None
     plant = plant or FMUPlant()
     n_rows = N * n_sub + 1
@@ -73,6 +101,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     solve_time = np.full(n_rows, np.nan)
     status = np.full(n_rows, "", dtype=object)
     slack = np.full(n_rows, np.nan)
+    failures = 0
+    measured = np.full((n_rows, len(OUTPUT_NAMES)), np.nan)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
     try:
         plant.initialize(_fmu_parameters(sc))
@@ -80,12 +110,14 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         horizon = np.arange(P + 1) * Ts
         for k in range(N):
             t_k = k * Ts
-            meas = dict(zip(OUTPUT_NAMES, y, strict=True))
-            plan = ctrl.solve(meas, reference(traj, t_k + horizon))
             row = k * n_sub
+            measured[row] = sensor(y)
+            meas = dict(zip(OUTPUT_NAMES, measured[row], strict=True))
+            plan = ctrl.solve(meas, reference(traj, t_k + horizon))
             solve_time[row] = plan.solve_time
             status[row] = plan.status
             slack[row] = getattr(plan, "slack_max", np.nan)
+            failures += not getattr(plan, "ok", True)
             for j in range(n_sub):
                 t = t_k + j * h
                 u = [plan.u[0], plan.u[1], *(s(t) for s in signals)]
@@ -101,18 +133,22 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             plant.close()
     t = np.arange(n_rows) * h
     df = _frame(t, outs, ins, traj, solve_time, status, slack)
+    if sensor.std.any() or sensor.delay:  # what the controller saw, at the control instants
+        for k, name in enumerate(OUTPUT_NAMES):
+            if sensor.std[k] or sensor.delay:
+                df[f"meas_{name}"] = measured[:, k]
     metrics = {c: signal_metrics(df["time"].to_numpy(), df[c].to_numpy()) for c in ERROR_COLUMNS}
     st = solve_time[np.isfinite(solve_time)]
     wall = time.perf_counter() - wall0
     meta = {
         "scenario": sc.as_dict(),
-        "controller": type(ctrl).__name__,
+        "controller": getattr(ctrl, "name", type(ctrl).__name__),
         "wall_time_s": wall,
         "simulated_time_s": sc.duration,
         "realtime_factor": sc.duration / wall,
         "solve_time_median_s": float(np.median(st)),
         "solve_time_p95_s": float(np.percentile(st, 95)),
-        "solver_failures": int(sum(1 for s in status if s and not str(s).startswith("optimal"))),
+        "solver_failures": int(failures),
         "max_abs_v": float(np.max(np.abs(df["v"]))),
         "max_abs_omega": float(np.max(np.abs(df["omega"]))),
         "max_abs_duty": float(np.max(np.abs(df[["u_L", "u_R"]].to_numpy()))),

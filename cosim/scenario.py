@@ -66,7 +66,11 @@ TOP_KEYS = {
     "inputs",
     "parameters",
     "seed",
+    "controller",
+    "measurement",
 }
+CONTROLLERS = ("ltv-mpc", "kanayama-pi")
+MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
 
 
@@ -120,6 +124,43 @@ class SimConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class MeasurementConfig:
+    """What the controller sees: the FMU outputs plus Gaussian noise, ``delay`` control steps late.
+
+    ``noise`` maps output names to standard deviations (in the output's unit);
+    the noise is drawn from the scenario's ``seed``, so a run is repeatable.
+    """
+
+    noise: tuple[tuple[str, float], ...] = ()
+    delay: int = 0
+
+    @property
+    def noise_std(self) -> dict[str, float]:
+        return dict(self.noise)
+
+    def as_dict(self) -> dict:
+        return {"noise": dict(self.noise), "delay": self.delay}
+
+
+def _measurement(table: dict) -> MeasurementConfig:
+    bad = sorted(set(table) - {"noise", "delay"})
+    if bad:
+        raise ScenarioError(f"unknown key 'measurement.{bad[0]}'; known: noise, delay")
+    noise = table.get("noise", {})
+    if not isinstance(noise, dict):
+        raise ScenarioError(f"measurement.noise must be a table of output = standard deviation, got {noise!r}")
+    for k, v in noise.items():
+        if k not in MEASURABLE:
+            raise ScenarioError(f"unknown output 'measurement.noise.{k}'; outputs: {', '.join(MEASURABLE)}")
+        if not _finite(v) or v < 0:
+            raise ScenarioError(f"measurement.noise.{k} must be a standard deviation >= 0, got {v!r}")
+    delay = table.get("delay", 0)
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+        raise ScenarioError(f"measurement.delay must be a whole number of control steps >= 0, got {delay!r}")
+    return MeasurementConfig(tuple((k, float(noise[k])) for k in MEASURABLE if k in noise), delay)
+
+
+@dataclasses.dataclass(frozen=True)
 class Signal:
     """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``) or ramp."""
 
@@ -154,6 +195,8 @@ class Scenario:
     parameters: Parameters
     seed: int = 0
     source: str = "built-in"
+    controller: str = "ltv-mpc"
+    measurement: MeasurementConfig = MeasurementConfig()
 
     @property
     def reference(self) -> Harmonic:
@@ -172,6 +215,8 @@ class Scenario:
             "duration": self.duration,
             "seed": self.seed,
             "source": self.source,
+            "controller": self.controller,
+            "measurement": self.measurement.as_dict(),
             "reference": self.reference_spec,
             "start": dict(zip(("x", "y", "alpha"), self.start, strict=True)),
             "mpc": dataclasses.asdict(self.mpc),
@@ -362,6 +407,9 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
+    controller = raw.get("controller", "ltv-mpc")
+    if controller not in CONTROLLERS:
+        raise ScenarioError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     return Scenario(
         name=name,
         description=str(raw.get("description", "")),
@@ -375,4 +423,6 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         parameters=params,
         seed=seed,
         source=source,
+        controller=controller,
+        measurement=_measurement(_table(raw, "measurement")),
     )

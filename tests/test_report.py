@@ -32,7 +32,7 @@ def test_reproduce_writes_every_scenario_tables_and_report(results):
     for name in SCENARIOS:
         assert (results / "figures" / f"{name}.png").exists() and (results / "figures" / f"{name}.svg").exists()
     html = (results / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == len(SCENARIOS)
+    assert html.count("data:image/png;base64,") == 2 * len(SCENARIOS)  # the MPC and the baseline
     assert "<img" in html and "src='figures/" not in html  # self-contained
 
 
@@ -91,6 +91,15 @@ def test_report_opens_in_headless_chromium(results):
         n_tables = page.eval_on_selector_all("table", "ts => ts.length")
         page.screenshot(path=str(results / "report-screenshot.png"), full_page=False)
         browser.close()
-    assert len(widths) == len(SCENARIOS) and all(w > 0 for w in widths)
+    assert len(widths) == 2 * len(SCENARIOS) and all(w > 0 for w in widths)
     assert n_tables >= 6
     assert (results / "report-screenshot.png").stat().st_size > 10000
+
+
+def test_report_puts_the_baseline_beside_the_mpc(results):
+    table = pd.read_csv(results / "tables" / "baseline.csv")
+    assert len(table) == 2 * len(SCENARIOS) and set(table.scenario) == set(SCENARIOS)
+    assert set(table.controller) == {"LTVMPC", "kanayama-pi"}
+    assert (table["controller median [ms]"] > 0).all()
+    md = (results / "report.md").read_text()
+    assert "classical baseline" in md and "more time per step" in md
