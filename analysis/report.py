@@ -215,6 +215,10 @@ ASSUMED_WEIGHTS = (
 def build_report(directory: str | Path) -> dict[str, Path]:
     """Write tables, figures, ``report.md`` and a self-contained ``report.html`` into ``directory``."""
     directory = Path(directory)
+    if (directory / "runs.parquet").exists():  # a `cosim batch` directory
+        from analysis.sweep import build_batch_report
+
+        return build_batch_report(directory)
     runs, metas = load_runs(directory)
     facts_file = directory / "model_facts.json"
     facts = json.loads(facts_file.read_text()) if facts_file.exists() else {}

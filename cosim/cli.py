@@ -16,6 +16,7 @@ EXAMPLES = {
     "verify": "cosim verify --json",
     "build-fmu": "cosim build-fmu --out dist",
     "report": "cosim report results",
+    "batch": "cosim batch sweep.toml --workers 2 --out batch/mass",
 }
 
 
@@ -86,6 +87,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from cosim.batch import load_sweep, run_batch
+
+    sweep = load_sweep(args.sweep)  # the whole design is checked before anything runs
+    out = Path(args.out) if args.out else Path("batch") / sweep.name
+    if args.workers < 1:
+        raise CLIError(f"--workers must be >= 1, got {args.workers}")
+    res = run_batch(sweep, out, workers=args.workers, scheduler=args.scheduler, timeseries=not args.no_timeseries)
+    where = f"Dask at {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    print(
+        f"{sweep.name}: {len(sweep.samples)} runs ({res.skipped} resumed, {res.done} run now on {where}), "
+        f"{res.failed} failed, {res.wall_time_s:.1f} s -> {out / 'runs.parquet'}"
+    )
+    if res.failed:
+        for _, row in res.table[res.table.status != "ok"].head(5).iterrows():
+            print(f"  run {row['index']} failed: {row['error']}", file=sys.stderr)
+    return 1 if res.failed else 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import ReportError, build_report
 
@@ -144,7 +164,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=".", help="output directory (default: .)")
 
     p = add("report", "rebuild the report from saved results without re-running", _cmd_report)
-    p.add_argument("directory", help="a directory written by `cosim reproduce`")
+    p.add_argument("directory", help="a directory written by `cosim reproduce` or `cosim batch`")
+
+    p = add("batch", "run a parameter grid or Monte Carlo design, locally or on a Dask cluster", _cmd_batch)
+    p.add_argument("sweep", help="a sweep file (TOML): base scenario, [set], then [grid] or [montecarlo]")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--out", help="output directory (default: batch/<sweep name>); re-running resumes")
+    p.add_argument("--no-timeseries", action="store_true", help="keep only the table, not runs/<index>/")
     return parser
 
 

@@ -299,6 +299,41 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
     return out
 
 
+def check_setting(key: str, base: Mapping | None = None) -> None:
+    """Refuse a dotted setting that names no scenario key (for sweeps, before anything runs).
+
+    ``base`` is the raw scenario the setting will apply to; ``reference.*``
+    keys are checked against its reference table (their names depend on the
+    reference type).
+    """
+    parts = key.split(".")
+    head, rest = parts[0], parts[1:]
+    known: dict[str, Any] = {
+        "mpc": {f.name for f in dataclasses.fields(MPCConfig)},
+        "sim": {f.name for f in dataclasses.fields(SimConfig)},
+        "parameters": set(Parameters.__dataclass_fields__),
+        "start": {"x", "y", "alpha"},
+        "inputs": {n: {"type", "value", "time", "before", "slope"} for n in SIGNAL_NAMES},
+        "measurement": {"delay": None, "noise": set(MEASURABLE)},
+        "reference": set((base or {}).get("reference", {})) | {"type"},
+    }
+    if head not in TOP_KEYS or head == "base":
+        raise ScenarioError(f"unknown setting {key!r}; top-level keys are {', '.join(sorted(TOP_KEYS - {'base'}))}")
+    node: Any = known.get(head)
+    path = head
+    for part in rest:
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, set) and part in node:
+            node = None
+        else:
+            choices = ", ".join(sorted(node)) if isinstance(node, dict | set) else "none"
+            raise ScenarioError(f"unknown setting {key!r}: {path!r} has no key {part!r} (known: {choices})")
+        path += f".{part}"
+    if node is not None and head in known:
+        raise ScenarioError(f"setting {key!r} names a table, not a value")
+
+
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Load a built-in scenario by name or a user's TOML file, apply overrides, validate."""
     text = str(name_or_path)
