@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 from cosim.errors import ScenarioError
-from cosim.mpc import Plan
+from cosim.mpc import MASS_STEP, Plan
 from cosim.scenario import Mode, MPCConfig
 from models.parameters import Parameters
 from models.plant import linear_model, steady_state, wheel_speeds
@@ -80,7 +80,7 @@ class KanayamaPI:
     def set_mass(self, m_h: float) -> None:
         """Re-derive the feed-forward and the PI gains for herbicide mass ``m_h`` [kg]."""
         m_h = max(float(m_h), 0.0)
-        if self._model_mass is not None and abs(m_h - self._model_mass) < 1e-3:
+        if self._model_mass is not None and abs(m_h - self._model_mass) < MASS_STEP:
             return
         self._model_mass = m_h
         p = self.params

@@ -16,17 +16,32 @@ such as the circles. Cost (eq. 27): sum_{i=1..P} ||W^1/2 Y(i)||^2 +
 |v|, |omega| <= 1.2; the duty bounds are hard.
 
 In ``velocity`` mode the model is the 4-state one with outputs (v, omega).
+
+Two formulations of the same QP, both in cvxpy:
+
+- ``sparse``: the stage-by-stage form above, states as variables; the
+  readable reference;
+- ``condensed`` (default): the states eliminated (:meth:`LTVMPC.prediction`),
+  only the m moves and the slacks remain; about 40 canonical variables
+  instead of 130, so Clarabel is 2-3x faster. A test holds the two together.
+
+By default the problem is re-solved through :class:`cosim.qp.CompiledQP`,
+which maps the parameter values into cvxpy's canonical data and calls
+Clarabel directly (``fast_path=False`` uses ``problem.solve``; a test holds
+the two equal to 1e-6). ``python benchmarks/peers.py`` measures the result.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
+from typing import Literal
 
 import cvxpy as cp
 import numpy as np
 
 from cosim.errors import SolverError
+from cosim.qp import CompiledQP
 from cosim.scenario import Mode, MPCConfig
 from models.error_model import DiscreteDynamics, discrete_dynamics
 from models.parameters import Parameters
@@ -34,6 +49,10 @@ from models.plant import steady_state, velocity_output_matrix
 from models.trajectories import ReferencePoint, wrap_angle
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+Formulation = Literal["condensed", "sparse"]
+#: The model is relinearised when the tank mass has moved this far [kg] since the last time (0.1 % of the
+#: robot's 40 kg; at the default spray rate of 0.05 kg/s that is once a second).
+MASS_STEP = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,28 +79,44 @@ class LTVMPC:
     mode : {"tracking", "velocity"}
     """
 
-    def __init__(self, config: MPCConfig, params: Parameters, mode: Mode = "tracking"):
+    name = "LTVMPC"
+
+    def __init__(
+        self,
+        config: MPCConfig,
+        params: Parameters,
+        mode: Mode = "tracking",
+        formulation: Formulation = "condensed",
+        fast_path: bool = True,
+    ):
         config.validate()
+        if formulation not in ("condensed", "sparse"):
+            raise ValueError(f"formulation must be 'condensed' or 'sparse', got {formulation!r}")
         self.config = config
         self.params = params
         self.mode = mode
+        self.formulation = formulation
         self._model_mass: float | None = None
         self._previous: np.ndarray | None = None  # last planned duties (2, P)
-        self._build()
+        self.fast_path = fast_path
+        self._compiled: CompiledQP | None = None
+        self._values: dict[cp.Parameter, np.ndarray] = {}  # parameter values of the next solve
+        self.n_z = 9 if mode == "tracking" else 4
+        self._Cd = velocity_output_matrix(params)
+        self._hold = _hold_matrix(config.m, config.P)
+        self._build_condensed() if formulation == "condensed" else self._build_sparse()
         self.set_mass(params.m_h0)
 
     # -- problem -------------------------------------------------------------
-    def _build(self) -> None:
+    def _build_sparse(self) -> None:
+        """The readable form: states are variables, the dynamics are constraints, stage by stage."""
         c = self.config
         P, m = c.P, c.m
-        self.n_z = 9 if self.mode == "tracking" else 4
         nz = self.n_z
         Z = cp.Variable((nz, P + 1), name="Z")
         U = cp.Variable((2, m), name="u_tilde")
-        S = cp.Variable((2, P), nonneg=True, name="slack")
-        hold = np.zeros((m, P))
-        for i in range(P):
-            hold[min(i, m - 1), i] = 1.0
+        S = cp.Variable((2, P), name="slack")  # >= 0 as a constraint (an attribute would rename it)
+        hold = self._hold
         Uh = U @ hold  # (2, P): u~ held after m
 
         self.p_z0 = cp.Parameter(nz, name="z0")
@@ -90,7 +125,7 @@ class LTVMPC:
         self.p_dD = cp.Parameter((4, P), name="d_D")
         self.p_uref = cp.Parameter((2, P), name="u_ref")
         self.p_vref = cp.Parameter((2, P), name="y_ref")  # (v_r, omega_r) at stages 1..P
-        Cd = self._Cd = self._output_matrix()
+        Cd = self._Cd
         cons = [Z[:, 0] == self.p_z0]
         cons.append(Z[0:4, 1:] == self.p_Ad @ Z[0:4, :P] + self.p_Bd @ Uh + self.p_dD)
         if self.mode == "tracking":
@@ -105,14 +140,13 @@ class LTVMPC:
             ]
             Y = Z[6:9, 1:]
             V = Z[4:6, 1:]
-            w = np.sqrt(np.asarray(c.W[:3] if len(c.W) == 3 else (*c.W, c.W[-1])))
         else:
             V = Cd @ Z[0:4, 1:]
             Y = V
-            w = np.sqrt(np.asarray(c.W[:2]))
+        w = np.sqrt(self._output_weights())
         # soft speed bounds on the predicted (v, omega) = ref + error
         vmax = np.array([[c.v_max], [c.omega_max]])
-        cons += [V + self.p_vref <= vmax + S, V + self.p_vref >= -vmax - S]
+        cons += [S >= 0, V + self.p_vref <= vmax + S, V + self.p_vref >= -vmax - S]
         cons += [Uh + self.p_uref <= c.u_max, Uh + self.p_uref >= -c.u_max]
         sqrtL = np.sqrt(np.asarray(c.L))
         cost = (
@@ -122,20 +156,53 @@ class LTVMPC:
         )
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         assert self.problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
-        self._U, self._S, self._hold = U, S, hold
+        self._U, self._S = U, S
 
-    def _output_matrix(self) -> np.ndarray:
-        return velocity_output_matrix(self.params)
+    def _output_weights(self) -> np.ndarray:
+        W = self.config.W
+        if self.mode == "tracking":
+            return np.asarray(W[:3] if len(W) == 3 else (*W, W[-1]), float)
+        return np.asarray(W[:2], float)
+
+    def _build_condensed(self) -> None:
+        """The fast form of the same QP: the states are eliminated, only the moves and slacks remain.
+
+        With u the m moves stacked (2m) and the predictions affine in them,
+        Y = G_y u + h_y and V = G_v u + h_v (built by :meth:`_condense`), the
+        cost of eq. 27 is ||F u + f||^2 = ||R u||^2 + q'u + const with R the
+        Cholesky factor of F'F; the bounds are those of the sparse form.
+        """
+        c = self.config
+        P, m = c.P, c.m
+        u = cp.Variable(2 * m, name="u_tilde")  # [u~(0); u~(1); ...], each (u_L, u_R)
+        S = cp.Variable(2 * P, name="slack")  # per stage (v, omega), >= 0 by a constraint
+        self.p_R = cp.Parameter((2 * m, 2 * m), name="R")
+        self.p_q = cp.Parameter(2 * m, name="q")
+        self.p_Gv = cp.Parameter((2 * P, 2 * m), name="G_v")
+        self.p_hv = cp.Parameter(2 * P, name="h_v")  # V at u = 0, plus the reference speeds
+        self.p_uref_flat = cp.Parameter(2 * P, name="u_ref")
+        self._Hflat = np.kron(self._hold.T, np.eye(2))  # (2P, 2m): u~(i) = u~(min(i, m-1))
+        V = self.p_Gv @ u + self.p_hv
+        Uh = self._Hflat @ u + self.p_uref_flat
+        vmax = np.tile([c.v_max, c.omega_max], P)
+        cons = [S >= 0, V <= vmax + S, V >= -vmax - S, Uh <= c.u_max, Uh >= -c.u_max]
+        cost = cp.sum_squares(self.p_R @ u) + self.p_q @ u + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        assert self.problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
+        self._u, self._S = u, S
 
     def set_mass(self, m_h: float) -> None:
         """Relinearise the dynamic model at herbicide mass ``m_h`` [kg] (the tank drains)."""
         m_h = max(float(m_h), 0.0)
-        if self._model_mass is not None and abs(m_h - self._model_mass) < 1e-3:
+        if self._model_mass is not None and abs(m_h - self._model_mass) < MASS_STEP:
             return
         self._model_mass = m_h
         self.dyn: DiscreteDynamics = discrete_dynamics(self.params, self.config.Ts, m_h)
-        self.p_Ad.value = self.dyn.Ad
-        self.p_Bd.value = self.dyn.Bd
+        if self.formulation == "sparse":
+            self._values[self.p_Ad] = self.dyn.Ad
+            self._values[self.p_Bd] = self.dyn.Bd
+        else:
+            self._precompute_dynamics()
         # The equilibrium is linear in (v_r, omega_r): precompute its two columns.
         cols = [steady_state(self.params, *e, m_h) for e in ((1.0, 0.0), (0.0, 1.0))]
         self._x_of_ref = np.column_stack([c[0] for c in cols])  # (4, 2)
@@ -176,19 +243,24 @@ class LTVMPC:
         self.set_mass(meas.get("m_h", self.params.m_h0))
         x_ref, u_ref = self.steady_states(ref.v, ref.omega)  # (4, P+1), (2, P+1)
         Ad, Bd = self.dyn.Ad, self.dyn.Bd
-        self.p_z0.value = self.error_state(meas, _at(ref, 0), x_ref[:, 0])
-        self.p_dD.value = Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] - x_ref[:, 1:]
-        self.p_uref.value = u_ref[:, :P]
-        self.p_vref.value = np.vstack([ref.v[1:], ref.omega[1:]])
-        if self.mode == "tracking":
-            self.p_dV.value = np.vstack([ref.v[:P] - ref.v[1:], ref.omega[:P] - ref.omega[1:]])
-            a, v = ref.alpha[:P], ref.v[:P]
-            self.p_ak.value = np.vstack([-v * np.sin(a) * c.Ts, v * np.cos(a) * c.Ts])
-            self.p_bk.value = np.vstack([np.cos(a) * c.Ts, np.sin(a) * c.Ts])
+        stages = Stages(
+            z0=self.error_state(meas, _at(ref, 0), x_ref[:, 0]),
+            dD=Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] - x_ref[:, 1:],
+            dV=np.vstack([ref.v[:P] - ref.v[1:], ref.omega[:P] - ref.omega[1:]]),
+            ak=np.vstack([-ref.v[:P] * np.sin(ref.alpha[:P]) * c.Ts, ref.v[:P] * np.cos(ref.alpha[:P]) * c.Ts]),
+            bk=np.vstack([np.cos(ref.alpha[:P]) * c.Ts, np.sin(ref.alpha[:P]) * c.Ts]),
+            u_ref=u_ref[:, :P],
+            v_ref=np.vstack([ref.v[1:], ref.omega[1:]]),
+        )
+        if self.formulation == "condensed":
+            self._set_condensed(stages)
+        else:
+            self._set_sparse(stages)
         status = self._solve_qp()
         ok = status in OK_STATUSES
         if ok:
-            seq = self._U.value @ self._hold + u_ref[:, :P]
+            U = self._u.value.reshape(2, c.m, order="F") if self.formulation == "condensed" else self._U.value
+            seq = U @ self._hold + u_ref[:, :P]
             self._previous = seq
             slack = float(np.max(self._S.value))
         else:
@@ -198,10 +270,97 @@ class LTVMPC:
         u = np.clip(seq[:, 0], -1.0, 1.0)
         return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
 
+    def _set_sparse(self, st: Stages) -> None:
+        self._values[self.p_z0] = st.z0
+        self._values[self.p_dD] = st.dD
+        self._values[self.p_uref] = st.u_ref
+        self._values[self.p_vref] = st.v_ref
+        if self.mode == "tracking":
+            self._values[self.p_dV] = st.dV
+            self._values[self.p_ak] = st.ak
+            self._values[self.p_bk] = st.bk
+
+    def prediction(self, st: Stages) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The predictions as affine maps of the moves: Y = G_y u + h_y and V = G_v u + h_v (stages 1..P).
+
+        Y stacks the weighted outputs (pose errors, or (v, omega) errors in
+        velocity mode) stage by stage, V the (v, omega) errors; u stacks the m
+        moves u~(0..m-1), each held after the control horizon. These are the
+        sparse form's dynamics solved forward: the dynamic block's part
+        (``_Mx``, ``_T``) depends only on the mass and is precomputed in
+        :meth:`set_mass`; the pose block is a running sum over the stages.
+        """
+        c = self.config
+        P, Ts = c.P, c.Ts
+        xa = np.einsum("iab,b->ia", self._Apow, st.z0[0:4]) + np.einsum("ijab,jb->ia", self._T, st.dD.T)
+        if self.mode == "velocity":
+            Gv = self._Vx[1:].reshape(2 * P, -1)
+            hv = (xa[1:] @ self._Cd.T).reshape(-1)
+            return Gv, hv, Gv, hv
+        # velocity errors at stages 0..P: vel(0) = measured, vel(i) = C_D x_D(i-1) + d_V(i-1)
+        Vs = self._Vs  # (P+1, 2, 2m), precomputed: C_D Mx(i-1), zero at i = 0
+        va = np.empty((P + 1, 2))
+        va[0] = st.z0[4:6]
+        va[1:] = xa[:P] @ self._Cd.T + st.dV.T
+        # heading error: alpha(i) = alpha(0) + Ts sum_{k<i} vel_omega(k)
+        As = np.zeros((P + 1, Vs.shape[2]))
+        As[1:] = Ts * np.cumsum(Vs[:P, 1], axis=0)
+        aa = np.empty(P + 1)
+        aa[0] = st.z0[8]
+        aa[1:] = st.z0[8] + Ts * np.cumsum(va[:P, 1])
+        # position errors: e(i) = e(0) + sum_{k<i} (b_k vel_v(k) + a_k alpha(k))
+        bx, by, ax, ay = st.bk[0][:, None], st.bk[1][:, None], st.ak[0][:, None], st.ak[1][:, None]
+        Xs = np.cumsum(bx * Vs[:P, 0] + ax * As[:P], axis=0)
+        Ys = np.cumsum(by * Vs[:P, 0] + ay * As[:P], axis=0)
+        xe = st.z0[6] + np.cumsum(bx[:, 0] * va[:P, 0] + ax[:, 0] * aa[:P])
+        ye = st.z0[7] + np.cumsum(by[:, 0] * va[:P, 0] + ay[:, 0] * aa[:P])
+        Gy = np.stack([Xs, Ys, As[1:]], axis=1).reshape(3 * P, -1)
+        hy = np.stack([xe, ye, aa[1:]], axis=1).reshape(-1)
+        return Gy, hy, Vs[1:].reshape(2 * P, -1), va[1:].reshape(-1)
+
+    def _precompute_dynamics(self) -> None:
+        """The mass-dependent part of :meth:`prediction`: powers of A_D and the move sensitivities."""
+        c = self.config
+        P = c.P
+        Ad, Bd, Cd = self.dyn.Ad, self.dyn.Bd, self._Cd
+        Apow = np.empty((P + 1, 4, 4))
+        Apow[0] = np.eye(4)
+        for i in range(P):
+            Apow[i + 1] = Ad @ Apow[i]
+        # x_D(i) = A^i x0 + sum_{j<i} A^(i-1-j) (B u~(j) + d_D(j))
+        lag = np.arange(P + 1)[:, None] - 1 - np.arange(P)[None, :]  # i - 1 - j
+        T = np.where((lag >= 0)[:, :, None, None], Apow[np.maximum(lag, 0)], 0.0)
+        Mstage = np.einsum("ijab,bc->ijac", T, Bd)  # (P+1, P, 4, 2): d x_D(i) / d u~(j)
+        Mx = Mstage.transpose(0, 2, 1, 3).reshape(P + 1, 4, 2 * P) @ self._Hflat  # per move, not per stage
+        self._Apow, self._T = Apow, T
+        self._Vx = np.einsum("ab,ibk->iak", Cd, Mx)  # (P+1, 2, 2m): C_D x_D(i)
+        Vs = np.zeros_like(self._Vx)
+        Vs[1:] = self._Vx[:P]
+        self._Vs = Vs
+
+    def _set_condensed(self, st: Stages) -> None:
+        c = self.config
+        Gy, hy, Gv, hv = self.prediction(st)
+        w = np.sqrt(np.tile(self._output_weights(), c.P))
+        lam = np.sqrt(np.tile(np.asarray(c.L, float), c.P))
+        F = np.vstack([w[:, None] * Gy, lam[:, None] * self._Hflat])
+        f = np.concatenate([w * hy, np.zeros(2 * c.P)])
+        self._values[self.p_R] = np.linalg.cholesky(F.T @ F).T
+        self._values[self.p_q] = 2.0 * F.T @ f
+        self._values[self.p_Gv] = Gv
+        self._values[self.p_hv] = hv + st.v_ref.reshape(-1, order="F")
+        self._values[self.p_uref_flat] = st.u_ref.reshape(-1, order="F")
+
     def _solve_qp(self) -> str:
         try:
+            if self.fast_path:
+                if self._compiled is None:
+                    self._compiled = CompiledQP(self.problem)
+                return self._compiled.solve(self._values)
+            for param, value in self._values.items():
+                param.value = value
             self.problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
+        except (cp.error.SolverError, ValueError) as exc:
             return f"solver_error ({str(exc).splitlines()[0][:80]})"
         return str(self.problem.status)
 
@@ -215,6 +374,26 @@ class LTVMPC:
 
     def reset(self) -> None:
         self._previous = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Stages:
+    """The per-stage data of one solve (i = 0..P-1), shared by both formulations."""
+
+    z0: np.ndarray  # (n_z,) error state now
+    dD: np.ndarray  # (4, P) drift of the moving steady state
+    dV: np.ndarray  # (2, P) drift of the velocity reference
+    ak: np.ndarray  # (2, P) pose block: -v_r sin(a_r) Ts, v_r cos(a_r) Ts
+    bk: np.ndarray  # (2, P) pose block: cos(a_r) Ts, sin(a_r) Ts
+    u_ref: np.ndarray  # (2, P) steady-state duties
+    v_ref: np.ndarray  # (2, P) (v_r, omega_r) at stages 1..P
+
+
+def _hold_matrix(m: int, P: int) -> np.ndarray:
+    """(m, P) selection: stage i applies move min(i, m - 1)."""
+    hold = np.zeros((m, P))
+    hold[np.minimum(np.arange(P), m - 1), np.arange(P)] = 1.0
+    return hold
 
 
 def _at(ref: ReferencePoint, i: int) -> ReferencePoint:

@@ -113,6 +113,7 @@ def test_solver_failure_applies_previous_plan_shifted(monkeypatch):
         raise cp.error.SolverError("injected failure")
 
     monkeypatch.setattr(mpc.problem, "solve", fail)
+    monkeypatch.setattr(mpc._compiled, "solve", fail)  # the fast path (cosim.qp) fails the same way
     second = mpc.solve(meas, reference(sc.reference, 0.1 + np.arange(11) * 0.1))
     assert "applied previous plan shifted" in second.status
     np.testing.assert_allclose(second.u, np.clip(first.sequence[:, 1], -1, 1))

@@ -1,0 +1,161 @@
+"""A cvxpy problem compiled once and re-solved by Clarabel directly: the MPC's fast path.
+
+cvxpy canonicalises a DPP problem once; every ``problem.solve`` then still
+maps the parameter values into the canonical data in Python, re-formats the
+cones, builds a new Clarabel solver and unpacks the solution through the
+reduction chain: about 1 ms of overhead per call for a QP whose solve takes
+0.3-0.5 ms. :class:`CompiledQP` keeps the problem exactly as written in cvxpy
+and does only the arithmetic per call:
+
+1. ``problem.get_problem_data(CLARABEL)`` once; its ``param_prob`` holds the
+   canonical data as a linear map of the parameter vector (cvxpy's
+   ``ReducedMat``: values = ``reduced_mat @ [params; 1]`` on a fixed CSC
+   pattern);
+2. per call: the parameter vector from the ``cp.Parameter`` values, two
+   sparse mat-vecs for ``q`` and ``(A, b)``, ``clarabel.DefaultSolver.update``
+   (same sparsity, no re-allocation) and ``solve``;
+3. the variables' values read from the solution by their columns.
+
+This uses cvxpy's canonical program objects, which are not a documented
+API, so the compiled data are checked against ``get_problem_data`` on the
+first call and the class falls back to ``problem.solve`` if they ever differ.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+log = logging.getLogger(__name__)
+
+#: Clarabel's statuses in cvxpy's words (as cvxpy's own Clarabel interface maps them).
+STATUS = {
+    "Solved": cp.OPTIMAL,
+    "AlmostSolved": cp.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": cp.INFEASIBLE,
+    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
+    "DualInfeasible": cp.UNBOUNDED,
+    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
+}
+
+
+class CompiledQP:
+    """``problem`` (DPP, every parameter set) solved by Clarabel without cvxpy's per-call overhead.
+
+    After :meth:`solve`, ``var.value`` is set for every variable of the
+    problem, as ``problem.solve`` would.
+    """
+
+    def __init__(self, problem: cp.Problem):
+        if not problem.is_dcp(dpp=True):
+            raise ValueError("CompiledQP needs a DPP problem")
+        self.problem = problem
+        self.fast = True
+        self._solver: clarabel.DefaultSolver | None = None
+        self.iterations = 0
+        data, _, _ = problem.get_problem_data(cp.CLARABEL)
+        fpp = data["param_prob"]
+        self._n = fpp.x.size
+        self._params = [(p, fpp.param_id_to_col[p.id], p.size) for p in problem.parameters()]
+        self._n_param = fpp.total_param_size
+        self._const_col = fpp.param_id_to_col[-1] if -1 in fpp.param_id_to_col else self._n_param
+        self._q_tensor = sp.csr_array(fpp.q)
+        fpp.reduced_A.cache(False)
+        self._A_tensor = sp.csr_array(fpp.reduced_A.reduced_mat)
+        indices, indptr, shape = fpp.reduced_A.problem_data_index
+        n = self._n
+        end = indptr[n]  # the last CSC column of M is the offset b
+        self._A_indices, self._A_indptr = indices[:end], indptr[: n + 1]
+        self._A_shape = (shape[0], n)
+        self._A_end = end
+        self._b_rows = indices[end:]
+        self._m = shape[0]
+        self._P = sp.triu(data["P"]).tocsc() if "P" in data else sp.csc_array((n, n))
+        if fpp.reduced_P is not None and fpp.reduced_P.matrix_data is not None:
+            fpp.reduced_P.cache(False)
+            if not self._constant(fpp.reduced_P.reduced_mat):
+                self.fast = False  # a parameter-dependent Hessian: not handled here
+        self._cones = dims_to_solver_cones(data["dims"])
+        missing = [v.name() for v in problem.variables() if v.id not in fpp.var_id_to_col]
+        if missing:  # e.g. a variable with attributes, which cvxpy replaces by a new one
+            raise ValueError(f"CompiledQP cannot map variable(s) {', '.join(missing)}; declare bounds as constraints")
+        self._vars = [(v, fpp.var_id_to_col[v.id], v.size, v.shape) for v in problem.variables()]
+        self._settings = clarabel.DefaultSettings()
+        self._settings.verbose = False
+        self._checked = False
+
+    def _constant(self, tensor) -> bool:
+        """True when only the constant column of a parameter tensor has entries."""
+        t = sp.csc_array(tensor)
+        return t[:, [c for c in range(t.shape[1]) if c != self._const_col]].nnz == 0
+
+    def _param_vec(self, values: Mapping[cp.Parameter, np.ndarray] | None) -> np.ndarray:
+        vec = np.zeros(self._n_param + 1)
+        for p, col, size in self._params:
+            value = p.value if values is None or p not in values else values[p]
+            vec[col : col + size] = np.asarray(value, float).reshape(-1, order="F")
+        vec[self._const_col] = 1.0
+        return vec
+
+    def data(self, values=None) -> tuple[np.ndarray, sp.csc_array, np.ndarray]:
+        """(q, A, b) of Clarabel's ``min x'Px/2 + q'x  s.t.  A x + s = b, s in cones``.
+
+        ``values`` maps parameters to values; parameters not in it use their ``.value``.
+        """
+        vec = self._param_vec(values)
+        q = (self._q_tensor @ vec)[: self._n]
+        flat = self._A_tensor @ vec
+        A = sp.csc_array((-flat[: self._A_end], self._A_indices, self._A_indptr), shape=self._A_shape)
+        b = np.zeros(self._m)
+        b[self._b_rows] = flat[self._A_end :]
+        return q, A, b
+
+    def _check(self, q, A, b) -> bool:
+        data, _, _ = self.problem.get_problem_data(cp.CLARABEL)
+        ok = (
+            np.allclose(q, data["c"], rtol=0, atol=1e-12)
+            and np.allclose(b, data["b"], rtol=0, atol=1e-12)
+            and abs(A - sp.csc_array(data["A"])).max() <= 1e-12
+        )
+        if not ok:
+            log.warning("compiled QP data differ from cvxpy's; falling back to problem.solve")
+        return ok
+
+    def solve(self, values: Mapping[cp.Parameter, np.ndarray] | None = None) -> str:
+        """Solve at ``values`` (else the parameters' own values); return the status in cvxpy's words.
+
+        Passing the values here skips cvxpy's per-assignment validation, which
+        costs more than the arithmetic; they are checked for finiteness instead.
+        """
+        if not self.fast or not self._checked:
+            for p, value in (values or {}).items():
+                p.value = value  # validated by cvxpy; needed by problem.solve and the first check
+        if not self.fast:
+            self.problem.solve(solver=cp.CLARABEL)
+            return str(self.problem.status)
+        q, A, b = self.data(values)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(A.data)) and np.all(np.isfinite(b))):
+            raise ValueError("non-finite parameter value in the QP data")
+        if not self._checked:
+            self._checked = True
+            self.fast = self._check(q, A, b)
+            if not self.fast:
+                return self.solve(values)
+        if self._solver is None or not self._solver.is_data_update_allowed():
+            self._solver = clarabel.DefaultSolver(self._P, q, A, b, self._cones, self._settings)
+        else:
+            self._solver.update(q=q, A=A.data, b=b)
+        sol = self._solver.solve()
+        status = STATUS.get(str(sol.status), f"solver_error ({sol.status})")
+        self.iterations = sol.iterations
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            x = np.asarray(sol.x)
+            for v, col, size, shape in self._vars:
+                v.value = x[col : col + size].reshape(shape, order="F")
+        return status
