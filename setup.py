@@ -1,4 +1,4 @@
-"""Build hook: compile SprayerRobot.fmu from C source into the installed ``fmu`` package.
+"""Build hook: compile SprayerRobot.fmu (FMI 2.0 and 3.0) from C source into the installed ``fmu`` package.
 
 All metadata lives in pyproject.toml; this file only adds the FMU build to
 ``build_py`` so that ``pip install .`` yields a ready FMU.
@@ -21,8 +21,9 @@ class BuildPyWithFMU(build_py):
         finally:
             sys.path.pop(0)
         target = Path(self.build_lib) / "fmu"
-        print(f"building SprayerRobot.fmu into {target}")
+        print(f"building SprayerRobot.fmu (FMI 2.0 and 3.0) into {target}")
         build_fmu(target)
+        build_fmu(target / "fmi3", fmi_version=3)
 
 
 setup(cmdclass={"build_py": BuildPyWithFMU})

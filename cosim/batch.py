@@ -263,6 +263,7 @@ def run_one(task: dict) -> dict:
     from cosim.results import write_run
     from cosim.runner import simulate
     from cosim.scenario import load_scenario
+    from fmu import fmu_path
 
     t0 = time.perf_counter()
     settings = task["settings"]
@@ -275,7 +276,8 @@ def run_one(task: dict) -> dict:
         overrides = {"seed": task["seed"], **task["fixed"], **settings}
         sc = load_scenario(task["base"], overrides)
         sc = dataclasses.replace(sc, name=f"{task['sweep']}-{task['index']}")
-        plant = _worker_plant(task["fmu"])
+        fmu = task["fmu"] if sc.sim.fmi_version == 2 else str(fmu_path(3))
+        plant = _worker_plant(fmu)
         try:
             result = simulate(sc, plant=plant)
         except CosimError:

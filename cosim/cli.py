@@ -14,9 +14,11 @@ EXAMPLES = {
     "reproduce": "cosim reproduce --out results",
     "scenarios": "cosim scenarios",
     "verify": "cosim verify --json",
-    "build-fmu": "cosim build-fmu --out dist",
+    "build-fmu": "cosim build-fmu --out dist --fmi 3",
     "report": "cosim report results",
     "batch": "cosim batch sweep.toml --workers 2 --out batch/mass",
+    "export-ssp": "cosim export-ssp circle-disturbed --out exchange",
+    "export-crosscheck": "cosim export-crosscheck exchange/cross-check",
 }
 
 
@@ -38,7 +40,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_build_fmu(args: argparse.Namespace) -> int:
     from fmu.build import build_fmu
 
-    path = build_fmu(args.out)
+    path = build_fmu(args.out, fmi_version=args.fmi)
     print(path)
     return 0
 
@@ -106,6 +108,23 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 1 if res.failed else 0
 
 
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from cosim.exchange import export_ssp
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)  # validated before anything is written
+    print(export_ssp(sc, Path(args.out), fmi_version=args.fmi))
+    return 0
+
+
+def _cmd_export_crosscheck(args: argparse.Namespace) -> int:
+    from cosim.exchange import export_crosscheck
+
+    for folder in export_crosscheck(Path(args.directory)):
+        print(folder)
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import ReportError, build_report
 
@@ -162,9 +181,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("build-fmu", "rebuild SprayerRobot.fmu from its C source", _cmd_build_fmu)
     p.add_argument("--out", default=".", help="output directory (default: .)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version, 2 or 3 (default 2)")
 
     p = add("report", "rebuild the report from saved results without re-running", _cmd_report)
     p.add_argument("directory", help="a directory written by `cosim reproduce` or `cosim batch`")
+
+    p = add("export-ssp", "write SCENARIO.ssp: the FMU with the scenario's parameter set (SSP 1.0)", _cmd_export_ssp)
+    p.add_argument("scenario", help="built-in scenario name or a TOML file")
+    p.add_argument("--out", default=".", help="output directory (default: .)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMU inside (default 2)")
+
+    p = add(
+        "export-crosscheck",
+        "write both FMUs in the FMI Cross-Check layout, with inputs and oracle reference results",
+        _cmd_export_crosscheck,
+    )
+    p.add_argument("directory", help="the repository root to write fmus/<version>/cs/... into")
 
     p = add("batch", "run a parameter grid or Monte Carlo design, locally or on a Dask cluster", _cmd_batch)
     p.add_argument("sweep", help="a sweep file (TOML): base scenario, [set], then [grid] or [montecarlo]")

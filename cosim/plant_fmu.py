@@ -1,4 +1,4 @@
-"""A thin, checked layer over FMPy's ``FMU2Slave`` for SprayerRobot.fmu.
+"""A thin, checked layer over FMPy's ``FMU2Slave`` / ``FMU3Slave`` for SprayerRobot.fmu (FMI 2.0 or 3.0).
 
 Raw FMPy calls below, a Pythonic plant above: a status worse than Warning
 raises :class:`~cosim.errors.FMUError` naming the function and carrying the
@@ -24,6 +24,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
 from cosim.errors import FMUError
 from fmu import MODEL_IDENTIFIER, fmu_path
@@ -45,30 +46,40 @@ class FMUPlant:
     path : path-like, optional
         The ``.fmu``; default: the one this package built (:func:`fmu.fmu_path`).
     instance_name : str
+    fmi_version : {2, 3}
+        Which of the package's FMUs to load when ``path`` is not given; with a
+        path, the FMU's own model description decides.
     """
 
-    def __init__(self, path: str | Path | None = None, instance_name: str = "plant"):
-        self.path = Path(path) if path else fmu_path()
+    def __init__(self, path: str | Path | None = None, instance_name: str = "plant", fmi_version: int = 2):
+        self.path = Path(path) if path else fmu_path(fmi_version)
         self.md = read_model_description(str(self.path))
+        self.fmi_version = int(self.md.fmiVersion[0])
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self._unzip = extract(str(self.path))
         atexit.register(shutil.rmtree, self._unzip, ignore_errors=True)
         self.messages: list[tuple[int, str, str]] = []
         self._callbacks = self._make_callbacks()
-        self._slave = FMU2Slave(
+        slave_class = FMU3Slave if self.fmi_version == 3 else FMU2Slave
+        self._slave = slave_class(
             guid=self.md.guid,
             unzipDirectory=self._unzip,
             modelIdentifier=MODEL_IDENTIFIER,
             instanceName=instance_name,
         )
+        # the same calls under each version's names
+        self._get, self._set = ("getFloat64", "setFloat64") if self.fmi_version == 3 else ("getReal", "setReal")
         self._out_vr = [self.vr[n] for n in OUTPUT_NAMES]
         self._in_vr = [self.vr[n] for n in INPUT_NAMES]
         self._instantiated = False
         self.time = 0.0
 
+    def _log(self, status, category, message) -> None:
+        self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
+
     def _make_callbacks(self) -> fmi2CallbackFunctions:
         def logger(env, instance, status, category, message):
-            self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
+            self._log(status, category, message)
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -90,34 +101,77 @@ class FMUPlant:
     def initialize(self, parameters: Mapping[str, float], start_time: float = 0.0) -> None:
         """(Re)start the FMU with ``parameters`` (any parameter names of the FMU)."""
         if not self._instantiated:
-            self.call("instantiate", False, self._callbacks, False)
+            if self.fmi_version == 3:
+                self.call("instantiate", False, False, False, False, lambda env, st, cat, msg: self._log(st, cat, msg))
+            else:
+                self.call("instantiate", False, self._callbacks, False)
             self._instantiated = True
         else:
             self.call("reset")
         unknown = sorted(set(parameters) - set(self.vr))
         if unknown:
             raise FMUError(f"the FMU has no variable {unknown[0]!r}")
-        self.call("setupExperiment", None, start_time)
-        self.call("enterInitializationMode")
+        if self.fmi_version == 3:
+            self.call("enterInitializationMode", None, start_time)
+        else:
+            self.call("setupExperiment", None, start_time)
+            self.call("enterInitializationMode")
         if parameters:
-            self.call("setReal", [self.vr[k] for k in parameters], [float(v) for v in parameters.values()])
+            self.call(self._set, [self.vr[k] for k in parameters], [float(v) for v in parameters.values()])
         self.call("exitInitializationMode")
         self.time = start_time
 
     def set_inputs(self, values: Sequence[float]) -> None:
         """Set u_L, u_R, F_d, T_d, spray (in that order)."""
-        self.call("setReal", self._in_vr, [float(v) for v in values])
+        self.call(self._set, self._in_vr, [float(v) for v in values])
 
     def outputs(self) -> np.ndarray:
         """The 10 outputs in :data:`OUTPUT_NAMES` order."""
-        return np.asarray(self.call("getReal", self._out_vr))
+        return np.asarray(self.call(self._get, self._out_vr))
 
     def do_step(self, t: float, h: float) -> None:
-        self.call("doStep", t, h)
+        result = self.call("doStep", t, h)
         self.time = t + h
+        if self.fmi_version == 3:  # (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
+            self.last_successful_time = float(result[3])
+
+    # -- rollback (both FMI versions) ----------------------------------------------------
+    def _state_call(self, fmi2_name: str, *args):
+        names = {
+            "getFMUstate": "getFMUState",
+            "setFMUstate": "setFMUState",
+            "freeFMUstate": "freeFMUState",
+            "serializeFMUstate": "serializeFMUState",
+            "deSerializeFMUstate": "deserializeFMUState",
+        }
+        return self.call(names[fmi2_name] if self.fmi_version == 3 else fmi2_name, *args)
+
+    def get_state(self):
+        """A snapshot of the FMU's state (free it with :meth:`free_state`)."""
+        return self._state_call("getFMUstate")
+
+    def set_state(self, state) -> None:
+        self._state_call("setFMUstate", state)
+
+    def free_state(self, state) -> None:
+        self._state_call("freeFMUstate", state)
+
+    def serialize_state(self, state) -> bytes:
+        return bytes(self._state_call("serializeFMUstate", state))
+
+    def deserialize_state(self, blob: bytes):
+        return self._state_call("deSerializeFMUstate", blob)
+
+    def set_real(self, names_or_vrs: Sequence, values: Sequence[float]) -> None:
+        """Set variables by name or value reference (the FMU refuses what it must)."""
+        vrs = [self.vr[n] if isinstance(n, str) else int(n) for n in names_or_vrs]
+        self.call(self._set, vrs, [float(v) for v in values])
+
+    def get_real_vr(self, vrs: Sequence[int]) -> list[float]:
+        return self.call(self._get, [int(v) for v in vrs])
 
     def get_real(self, names: Sequence[str]) -> list[float]:
-        return self.call("getReal", [self.vr[n] for n in names])
+        return self.call(self._get, [self.vr[n] for n in names])
 
     def close(self) -> None:
         """Terminate (if possible) and free the instance."""

@@ -22,6 +22,7 @@ import pandas as pd
 
 from analysis.metrics import signal_metrics
 from cosim import __version__
+from cosim.errors import ScenarioError
 from cosim.mpc import LTVMPC
 from cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
 from cosim.scenario import Scenario, load_scenario
@@ -94,7 +95,9 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     ctrl = controller or make_controller(sc)
     sensor = Sensor(sc)
     own_plant = plant is None
-    plant = plant or FMUPlant()
+    plant = plant or FMUPlant(fmi_version=sc.sim.fmi_version)
+    if plant.fmi_version != sc.sim.fmi_version:
+        raise ScenarioError(f"sim.fmi_version = {sc.sim.fmi_version} but the plant given is FMI {plant.fmi_version}.0")
     n_rows = N * n_sub + 1
     outs = np.empty((n_rows, len(OUTPUT_NAMES)))
     ins = np.empty((n_rows, 5))

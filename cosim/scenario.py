@@ -112,8 +112,11 @@ class SimConfig:
 
     record_step: float = 0.01
     h_int: float = 1e-3
+    fmi_version: int = 2  # which SprayerRobot.fmu the master drives: FMI 2.0 or 3.0
 
     def validate(self, Ts: float) -> None:
+        if self.fmi_version not in (2, 3):
+            raise ScenarioError(f"sim.fmi_version must be 2 or 3, got {self.fmi_version!r}")
         _positive("sim.record_step", self.record_step)
         _positive("sim.h_int", self.h_int)
         n = Ts / self.record_step
@@ -374,7 +377,7 @@ def _fields(cls, table: dict, prefix: str) -> dict:
             if not isinstance(v, list | tuple) or not all(_finite(x) for x in v):
                 raise ScenarioError(f"{prefix}.{k} must be a list of numbers, got {v!r}")
             out[k] = tuple(float(x) for x in v)
-        elif isinstance(default, int) and not isinstance(default, bool) and k in ("P", "m"):
+        elif isinstance(default, int) and not isinstance(default, bool) and k in ("P", "m", "fmi_version"):
             if isinstance(v, bool) or not isinstance(v, int):
                 raise ScenarioError(f"{prefix}.{k} must be an integer, got {v!r}")
             out[k] = v

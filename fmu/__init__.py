@@ -1,4 +1,4 @@
-"""SprayerRobot.fmu: the plant as an FMI 2.0 co-simulation FMU built from C source.
+"""SprayerRobot.fmu: the plant as an FMI 2.0 or 3.0 co-simulation FMU built from C source.
 
 :func:`fmu_path` returns the FMU that ``pip install .`` built into this
 package; from a source checkout it builds one into a cache folder keyed by the
@@ -14,7 +14,8 @@ from pathlib import Path
 from fmu.build import BuildError, build_fmu, instantiation_token
 from fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, VARIABLES
 
-PACKAGED_FMU = Path(__file__).parent / f"{MODEL_IDENTIFIER}.fmu"
+PACKAGED_FMU = Path(__file__).parent / f"{MODEL_IDENTIFIER}.fmu"  # FMI 2.0
+PACKAGED_FMU3 = Path(__file__).parent / "fmi3" / f"{MODEL_IDENTIFIER}.fmu"  # FMI 3.0
 
 
 def _cache_dir() -> Path:
@@ -22,27 +23,29 @@ def _cache_dir() -> Path:
     return Path(base) / "sprayer-cosim"
 
 
-def fmu_path() -> Path:
-    """Path to a ``SprayerRobot.fmu`` that matches these sources (built on first use if needed)."""
+def fmu_path(fmi_version: int = 2) -> Path:
+    """Path to a ``SprayerRobot.fmu`` (FMI 2.0 or 3.0) that matches these sources (built on first use if needed)."""
     token = instantiation_token()
-    if PACKAGED_FMU.exists() and _packaged_token() == token:
-        return PACKAGED_FMU
-    target = _cache_dir() / token.strip("{}") / f"{MODEL_IDENTIFIER}.fmu"
+    packaged = PACKAGED_FMU if fmi_version == 2 else PACKAGED_FMU3
+    if packaged.exists() and _packaged_token(packaged) == token:
+        return packaged
+    target = _cache_dir() / token.strip("{}") / f"fmi{fmi_version}" / f"{MODEL_IDENTIFIER}.fmu"
     if not target.exists():
-        build_fmu(target.parent)
+        build_fmu(target.parent, fmi_version=fmi_version)
     return target
 
 
-def _packaged_token() -> str | None:
+def _packaged_token(path: Path = PACKAGED_FMU) -> str | None:
+    import re
     import zipfile
 
     try:
-        with zipfile.ZipFile(PACKAGED_FMU) as zf:
+        with zipfile.ZipFile(path) as zf:
             text = zf.read("modelDescription.xml").decode()
     except (OSError, KeyError, zipfile.BadZipFile):
         return None
-    start = text.find('guid="')
-    return text[start + 6 : text.find('"', start + 6)] if start >= 0 else None
+    m = re.search(r'(?:guid|instantiationToken)="([^"]+)"', text)
+    return m.group(1) if m else None
 
 
 __all__ = [
@@ -51,6 +54,7 @@ __all__ = [
     "MODEL_IDENTIFIER",
     "OUTPUTS",
     "PACKAGED_FMU",
+    "PACKAGED_FMU3",
     "PARAMETERS",
     "VARIABLES",
     "build_fmu",

@@ -1,4 +1,4 @@
-"""Generate, compile and package SprayerRobot.fmu (FMI 2.0 co-simulation).
+"""Generate, compile and package SprayerRobot.fmu (FMI 2.0 or 3.0 co-simulation).
 
 Standard library only: ``pip install .`` runs this before any runtime
 dependency is installed. The generated files (``config.h``, ``variables.c``,
@@ -21,9 +21,23 @@ from xml.sax.saxutils import quoteattr
 from fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, UNITS, VARIABLES, Variable
 
 C_DIR = Path(__file__).parent / "c"
-HAND_WRITTEN = ("core.h", "core.c", "model.c", "fmi2_cs.c")
+HAND_WRITTEN = ("core.h", "core.c", "model.c", "fmi2_cs.c", "fmi3_cs.c")
 GENERATED = ("config.h", "variables.c")
-SOURCE_FILES = ("core.c", "model.c", "fmi2_cs.c", "variables.c")  # compiled, in order
+FMI_VERSIONS = (2, 3)
+
+
+def source_files(fmi_version: int = 2) -> tuple[str, ...]:
+    """The C files compiled into the binary, in order: the core, the model, one FMI front end, the table."""
+    _check_version(fmi_version)
+    return ("core.c", "model.c", f"fmi{fmi_version}_cs.c", "variables.c")
+
+
+def _check_version(fmi_version: int) -> None:
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version must be 2 or 3, got {fmi_version!r}")
+
+
+SOURCE_FILES = source_files(2)
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden"]
 DESCRIPTION = (
     "Differential-drive pesticide-spraying robot: DC motors, chassis, kinematics and tank "
@@ -166,11 +180,83 @@ def generate_model_description(token: str) -> str:
 """
 
 
-def generate_build_description() -> str:
-    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in SOURCE_FILES)
+def _float64(v: Variable) -> str:
+    attrs = f'name="{v.name}" valueReference="{v.vr}" causality="{v.causality}" variability="{v.variability}"'
+    if v.causality == "parameter":
+        attrs += ' initial="exact"'
+    elif v.causality == "output":
+        attrs += ' initial="calculated"'
+    attrs += f" description={quoteattr(v.description)}"
+    attrs += f' unit="{v.unit}"'
+    if v.causality != "output":
+        attrs += f' start="{_num(v.start)}"'
+    if v.min is not None:
+        attrs += f' min="{_num(v.min)}" max="{_num(v.max)}"'
+    return f"    <Float64 {attrs}/>"
+
+
+def generate_model_description_fmi3(token: str) -> str:
+    """``modelDescription.xml`` for FMI 3.0 co-simulation, from the same variable table."""
+    units = []
+    for name, exps in UNITS.items():
+        base = "".join(f' {k}="{e}"' for k, e in exps.items())
+        units.append(f'    <Unit name="{name}">\n      <BaseUnit{base}/>\n    </Unit>')
+    cats = "\n".join(f'    <Category name="{n}" description="{d}"/>' for n, d in LOG_CATEGORIES)
+    time_var = (
+        '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
+        'description="simulation time" unit="s"/>'
+    )
+    fvars = "\n".join([time_var, *(_float64(v) for v in VARIABLES)])
+    outputs = "\n".join(f'    <Output valueReference="{v.vr}"/>' for v in OUTPUTS)
+    initial = "\n".join(f'    <InitialUnknown valueReference="{v.vr}"/>' for v in OUTPUTS)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="3.0"
+  modelName="{MODEL_IDENTIFIER}"
+  instantiationToken="{token}"
+  description="{DESCRIPTION}"
+  generationTool="sprayer-cosim fmu/build.py"
+  version="1"
+  variableNamingConvention="flat">
+  <CoSimulation
+    modelIdentifier="{MODEL_IDENTIFIER}"
+    needsExecutionTool="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canGetAndSetFMUState="true"
+    canSerializeFMUState="true"
+    providesDirectionalDerivative="false"
+    providesAdjointDerivatives="false"
+    providesPerElementDependencies="false"
+    canHandleVariableCommunicationStepSize="true"
+    maxOutputDerivativeOrder="0"
+    providesIntermediateUpdate="false"
+    mightReturnEarlyFromDoStep="false"
+    canReturnEarlyAfterIntermediateUpdate="false"
+    hasEventMode="false"
+    providesEvaluateDiscreteStates="false"/>
+  <UnitDefinitions>
+{chr(10).join(units)}
+  </UnitDefinitions>
+  <LogCategories>
+{cats}
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.1"/>
+  <ModelVariables>
+{fvars}
+  </ModelVariables>
+  <ModelStructure>
+{outputs}
+{initial}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def generate_build_description(fmi_version: int = 2) -> str:
+    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in source_files(fmi_version))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="FMI 2.0 co-simulation build">
+  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="FMI {fmi_version}.0 co-simulation build">
     <SourceFileSet language="C99">
 {files}
     </SourceFileSet>
@@ -187,23 +273,30 @@ def platform_folder() -> str:
     return "linux64" if machine in ("x86_64", "amd64") else "aarch64-linux"
 
 
-def write_sources(dest: Path) -> str:
-    """Write every source (hand-written and generated) into ``dest``; return the token."""
+def platform_folder_fmi3() -> str:
+    """FMI 3.0's platform tuple (``x86_64-linux``) for this machine."""
+    return {"linux64": "x86_64-linux"}.get(platform_folder(), platform_folder())
+
+
+def write_sources(dest: Path, fmi_version: int = 2) -> str:
+    """Write the sources of one FMI version's FMU (hand-written and generated) into ``dest``; return the token."""
     dest.mkdir(parents=True, exist_ok=True)
     token = instantiation_token()
-    for name in HAND_WRITTEN:
+    for name in ("core.h", *source_files(fmi_version)[:-1]):
         shutil.copy2(C_DIR / name, dest / name)
     (dest / "config.h").write_text(generate_config_h(token))
     (dest / "variables.c").write_text(generate_variables_c())
-    (dest / "buildDescription.xml").write_text(generate_build_description())
+    (dest / "buildDescription.xml").write_text(generate_build_description(fmi_version))
     return token
 
 
-def compile_binary(sources: Path, output: Path, cc: str | None = None, extra_flags: list[str] | None = None) -> None:
+def compile_binary(
+    sources: Path, output: Path, cc: str | None = None, extra_flags: list[str] | None = None, fmi_version: int = 2
+) -> None:
     """Compile the shared library from ``sources`` with warnings as errors."""
     cc = cc or os.environ.get("CC", "gcc")
-    cmd = [cc, *CFLAGS, *(extra_flags or []), "-shared", f"-I{sources}", f"-I{C_DIR / 'fmi2'}"]
-    cmd += [str(sources / f) for f in SOURCE_FILES] + ["-o", str(output), "-lm"]
+    cmd = [cc, *CFLAGS, *(extra_flags or []), "-shared", f"-I{sources}", f"-I{C_DIR / f'fmi{fmi_version}'}"]
+    cmd += [str(sources / f) for f in source_files(fmi_version)] + ["-o", str(output), "-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except FileNotFoundError:
@@ -212,8 +305,8 @@ def compile_binary(sources: Path, output: Path, cc: str | None = None, extra_fla
         raise BuildError(f"compiling the FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
 
 
-def build_fmu(out_dir: str | Path, name: str = f"{MODEL_IDENTIFIER}.fmu") -> Path:
-    """Build ``out_dir/SprayerRobot.fmu`` (binary, sources, model description); return its path.
+def build_fmu(out_dir: str | Path, name: str = f"{MODEL_IDENTIFIER}.fmu", fmi_version: int = 2) -> Path:
+    """Build ``out_dir/SprayerRobot.fmu`` (binary, sources, model description) for FMI 2.0 or 3.0; return its path.
 
     The archive is written to a temporary name and renamed, so a failed
     build never leaves a partial FMU.
@@ -223,11 +316,13 @@ def build_fmu(out_dir: str | Path, name: str = f"{MODEL_IDENTIFIER}.fmu") -> Pat
     target = out_dir / name
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "fmu"
-        token = write_sources(root / "sources")
-        (root / "modelDescription.xml").write_text(generate_model_description(token))
-        folder = platform_folder()
+        token = write_sources(root / "sources", fmi_version)
+        md = generate_model_description(token) if fmi_version == 2 else generate_model_description_fmi3(token)
+        (root / "modelDescription.xml").write_text(md)
+        folder = platform_folder() if fmi_version == 2 else platform_folder_fmi3()
         (root / "binaries" / folder).mkdir(parents=True)
-        compile_binary(root / "sources", root / "binaries" / folder / f"{MODEL_IDENTIFIER}.so")
+        binary = root / "binaries" / folder / f"{MODEL_IDENTIFIER}.so"
+        compile_binary(root / "sources", binary, fmi_version=fmi_version)
         partial = out_dir / f".{name}.partial"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):

@@ -24,9 +24,23 @@ STATE_OUTPUTS = ["i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h"]
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def fmu_file(request) -> Path:
+    """Every test that takes the FMU runs on both: FMI 2.0 and FMI 3.0, one core, one variable table."""
+    return fmu_path(request.param)
+
+
 @pytest.fixture(scope="module")
-def fmu_file() -> Path:
-    return fmu_path()
+def fmu2_file() -> Path:
+    return fmu_path(2)
+
+
+def _version(path) -> int:
+    return int(read_model_description(str(path)).fmiVersion[0])
+
+
+def _binary(path) -> str:
+    return "binaries/linux64/SprayerRobot.so" if _version(path) == 2 else "binaries/x86_64-linux/SprayerRobot.so"
 
 
 @pytest.fixture
@@ -41,27 +55,38 @@ def test_fmpy_validate_reports_no_problem(fmu_file):
 
 
 def test_archive_carries_binary_sources_and_build_description(fmu_file):
+    v = _version(fmu_file)
     with zipfile.ZipFile(fmu_file) as zf:
         names = set(zf.namelist())
         md = ET.fromstring(zf.read("modelDescription.xml"))
-    assert "binaries/linux64/SprayerRobot.so" in names
+        build = ET.fromstring(zf.read("sources/buildDescription.xml"))
+    assert _binary(fmu_file) in names
     assert {
         "sources/core.c",
         "sources/model.c",
-        "sources/fmi2_cs.c",
+        f"sources/fmi{v}_cs.c",
         "sources/variables.c",
         "sources/config.h",
         "sources/core.h",
         "sources/buildDescription.xml",
     } <= names
-    listed = [f.get("name") for f in md.find("CoSimulation/SourceFiles")]
-    assert all(f"sources/{f}" in names for f in listed)
+    assert f"sources/fmi{5 - v}_cs.c" not in names  # one front end per FMU
+    assert build.get("fmiVersion") == "3.0"  # the FMI 3.0 build description, read by FMPy's builder
+    in_build = [f.get("name") for f in build.iter("SourceFile")]
+    assert all(f"sources/{f}" in names for f in in_build) and f"fmi{v}_cs.c" in in_build
+    if v == 2:
+        listed = [f.get("name") for f in md.find("CoSimulation/SourceFiles")]
+        assert listed == in_build
 
 
 def test_model_description_and_c_header_come_from_one_table(fmu_file):
     md = read_model_description(str(fmu_file))
     by_name = {v.name: v for v in md.modelVariables}
-    assert [v.name for v in md.modelVariables] == [v.name for v in VARIABLES]
+    names = [v.name for v in md.modelVariables if v.causality != "independent"]
+    assert names == [v.name for v in VARIABLES]
+    if md.fmiVersion == "3.0":
+        assert by_name["time"].valueReference == 0 and by_name["time"].causality == "independent"
+        assert all(v.type == "Float64" for v in md.modelVariables)
     header = generate_config_h(instantiation_token())
     for v in VARIABLES:
         assert by_name[v.name].valueReference == v.vr
@@ -128,28 +153,27 @@ def test_save_run_restore_rerun_is_identical(plant):
     plant.initialize({})
     plant.set_inputs([0.6, 0.8, 1.0, 0.2, 1.0])
     plant.do_step(0.0, 0.3)
-    slave = plant._slave
-    state = slave.getFMUstate()
-    blob = slave.serializeFMUstate(state)
+    state = plant.get_state()
+    blob = plant.serialize_state(state)
     runs = []
     for restore in ("state", "serialized"):
         if restore == "state":
-            slave.setFMUstate(state)
+            plant.set_state(state)
         else:
-            s2 = slave.deSerializeFMUstate(blob)
-            slave.setFMUstate(s2)
-            slave.freeFMUstate(s2)
+            s2 = plant.deserialize_state(blob)
+            plant.set_state(s2)
+            plant.free_state(s2)
         out = []
         for k in range(5):
             plant.do_step(0.3 + k * 0.1, 0.1)
             out.append(plant.outputs())
         runs.append(np.array(out))
-    slave.setFMUstate(state)
+    plant.set_state(state)
     first = []
     for k in range(5):
         plant.do_step(0.3 + k * 0.1, 0.1)
         first.append(plant.outputs())
-    slave.freeFMUstate(state)
+    plant.free_state(state)
     np.testing.assert_array_equal(runs[0], runs[1])
     np.testing.assert_array_equal(runs[0], np.array(first))
 
@@ -179,7 +203,10 @@ def test_step_not_a_multiple_of_h_int_ends_with_shorter_step(plant):
     u = np.array([0.5, 0.7, 0.3, 0.1, 1.0])
     plant.set_inputs(u)
     plant.do_step(0.0, 0.0075)  # three steps of 2 ms, then one of 1.5 ms
-    assert plant._slave.getRealStatus(2) == pytest.approx(0.0075)  # fmi2LastSuccessfulTime
+    if plant.fmi_version == 2:
+        assert plant._slave.getRealStatus(2) == pytest.approx(0.0075)  # fmi2LastSuccessfulTime
+    else:
+        assert plant.last_successful_time == pytest.approx(0.0075)  # from fmi3DoStep
     s = initial_state(p)
     for h in (0.002, 0.002, 0.002, 0.0015):
         s = _rk4(p, s, u, h)
@@ -214,7 +241,7 @@ def test_non_finite_input_refused_and_instance_stays_failed(plant):
     plant.initialize({})
     with pytest.raises(FMUError, match="input F_d must be finite"):
         plant.set_inputs([0, 0, float("inf"), 0, 0])
-    with pytest.raises(FMUError, match="fmi2DoStep: not allowed in state 'error'"):
+    with pytest.raises(FMUError, match="fmi[23]DoStep: not allowed in state 'error'"):
         plant.do_step(0.0, 0.1)
 
 
@@ -237,16 +264,16 @@ def test_out_of_sequence_calls_refused(plant):
         plant.do_step(0.0, -0.1)
     plant.initialize({})
     with pytest.raises(FMUError, match="parameter m_b is fixed"):
-        plant.call("setReal", [plant.vr["m_b"]], [31.0])
+        plant.set_real(["m_b"], [31.0])
     plant.initialize({})
     with pytest.raises(FMUError, match="variable x is an output"):
-        plant.call("setReal", [plant.vr["x"]], [1.0])
+        plant.set_real(["x"], [1.0])
     plant.initialize({})
     with pytest.raises(FMUError, match="unknown value reference 9999"):
-        plant.call("getReal", [9999])
+        plant.get_real_vr([9999])
     plant.initialize({})
     plant.call("terminate")
-    with pytest.raises(FMUError, match="fmi2DoStep: not allowed in state 'terminated'"):
+    with pytest.raises(FMUError, match="fmi[23]DoStep: not allowed in state 'terminated'"):
         plant.do_step(0.0, 0.1)
 
 
@@ -274,7 +301,7 @@ def test_fmutool_check_reports_compliant(fmu_file):
     proc = subprocess.run([exe, "-input", str(fmu_file), "-check"], capture_output=True, text=True)
     text = proc.stdout + proc.stderr
     assert proc.returncode == 0, text
-    assert "compliant with FMI-2.0" in text
+    assert f"compliant with FMI-{_version(fmu_file)}.0" in text
     assert "No semantic error" in text
     assert "ERROR" not in text
 
@@ -293,33 +320,41 @@ def _run_direct(path, inputs, h=0.1):
         p.close()
 
 
-def test_fmucontainer_around_ours_gives_same_outputs(fmu_file, tmp_path):
+@pytest.mark.parametrize("outside", [2, 3], ids=["fmi2-container", "fmi3-container"])
+def test_fmucontainer_around_our_fmi2_fmu_gives_same_outputs(fmu2_file, tmp_path, outside):
+    """fmu-manipulation-toolbox wraps our FMI 2.0 FMU in a container with FMI `outside` on the outside."""
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
-    shutil.copy(fmu_file, tmp_path / "SprayerRobot.fmu")
+    shutil.copy(fmu2_file, tmp_path / "SprayerRobot.fmu")
     (tmp_path / "c.csv").write_text("rule;from_fmu;from_port;to_fmu;to_port\nFMU;SprayerRobot.fmu;;;\n")
     exe = shutil.which("fmucontainer") or str(Path(sys.executable).parent / "fmucontainer")
-    proc = subprocess.run(
-        [exe, "-container", "c.csv:0.1", "-fmu-directory", str(tmp_path)], capture_output=True, text=True
-    )
+    cmd = [exe, "-container", "c.csv:0.1", "-fmu-directory", str(tmp_path), "-fmi", str(outside)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
     assert (tmp_path / "c.fmu").exists(), proc.stdout + proc.stderr
     rng = np.random.default_rng(7)
     inputs = [[rng.uniform(-1, 1), rng.uniform(-1, 1), rng.normal(), rng.normal(0, 0.2), 1.0] for _ in range(30)]
-    direct = _run_direct(fmu_file, inputs)
+    direct = _run_direct(fmu2_file, inputs)
     md = read_model_description(str(tmp_path / "c.fmu"))
+    assert md.fmiVersion == f"{outside}.0"
     vr = {v.name: v.valueReference for v in md.modelVariables}
     d = extract(str(tmp_path / "c.fmu"))
-    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+    cls = FMU3Slave if outside == 3 else FMU2Slave
+    s = cls(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+    get, put = ("getFloat64", "setFloat64") if outside == 3 else ("getReal", "setReal")
     s.instantiate()
     try:
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
+        if outside == 3:
+            s.enterInitializationMode(startTime=0.0)
+        else:
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
         s.exitInitializationMode()
         got = []
         for k, u in enumerate(inputs):
-            s.setReal([vr[n] for n in ("u_L", "u_R", "F_d", "T_d", "spray")], u)
+            getattr(s, put)([vr[n] for n in ("u_L", "u_R", "F_d", "T_d", "spray")], u)
             s.doStep(k * 0.1, 0.1)
-            got.append(s.getReal([vr[n] for n in OUTPUT_NAMES]))
+            got.append(getattr(s, get)([vr[n] for n in OUTPUT_NAMES]))
         s.terminate()
     finally:
         s.freeInstance()
@@ -335,7 +370,7 @@ def test_fmpy_rebuilds_binary_from_sources_with_identical_outputs(fmu_file, tmp_
     unzip = tmp_path / "unzipped"
     with zipfile.ZipFile(fmu_file) as zf:
         zf.extractall(unzip)
-    (unzip / "binaries" / "linux64" / "SprayerRobot.so").unlink()
+    (unzip / _binary(fmu_file)).unlink()
     (tmp_path / "build").mkdir()
     build_platform_binary(unzip, build_dir=tmp_path / "build")
     rebuilt = tmp_path / "rebuilt.fmu"
@@ -348,25 +383,41 @@ def test_fmpy_rebuilds_binary_from_sources_with_identical_outputs(fmu_file, tmp_
     np.testing.assert_array_equal(_run_direct(rebuilt, inputs), _run_direct(fmu_file, inputs))
 
 
-def test_build_is_atomic_and_cli_rebuilds(tmp_path):
+@pytest.mark.parametrize("version", [2, 3])
+def test_build_is_atomic_and_cli_rebuilds(tmp_path, version):
     from cosim.cli import main
 
-    assert main(["build-fmu", "--out", str(tmp_path)]) == 0
+    assert main(["build-fmu", "--out", str(tmp_path), "--fmi", str(version)]) == 0
     assert (tmp_path / "SprayerRobot.fmu").exists()
     assert not list(tmp_path.glob(".*partial"))
     assert validate_fmu(str(tmp_path / "SprayerRobot.fmu")) == []
+    assert _version(tmp_path / "SprayerRobot.fmu") == version
+
+
+def test_master_loop_gives_identical_results_on_fmi2_and_fmi3():
+    from cosim.runner import run_scenario
+
+    a = run_scenario("circle-disturbed", duration=3.0)
+    b = run_scenario("circle-disturbed", {"sim.fmi_version": 3, "duration": 3.0})
+    cols = [*OUTPUT_NAMES, "u_L", "u_R"]
+    assert b.meta["fmu"].endswith("fmi3/SprayerRobot.fmu") or "fmi3" in b.meta["fmu"]
+    np.testing.assert_allclose(b.timeseries[cols].to_numpy(), a.timeseries[cols].to_numpy(), rtol=1e-12, atol=1e-12)
 
 
 def test_installed_package_carries_a_ready_fmu(tmp_path):
     """`pip install .` builds the FMU into the installed package (skipped when running from a source tree)."""
-    code = "import fmu, sys; print(fmu.PACKAGED_FMU); sys.exit(0 if fmu.PACKAGED_FMU.exists() else 3)"
+    code = (
+        "import fmu, sys; print(fmu.PACKAGED_FMU)\n"
+        "sys.exit(0 if fmu.PACKAGED_FMU.exists() and fmu.PACKAGED_FMU3.exists() else 3)"
+    )
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     if "site-packages" not in proc.stdout:
         pytest.skip("the project is not installed (running from a source tree)")
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_harness_under_valgrind_has_no_errors_or_leaks(fmu_file, tmp_path):
+def test_harness_under_valgrind_has_no_errors_or_leaks(fmu2_file, tmp_path):
+    fmu_file = fmu2_file
     valgrind = shutil.which("valgrind")
     if not valgrind or not shutil.which("gcc"):
         pytest.skip("valgrind or gcc not installed")
