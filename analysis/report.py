@@ -19,7 +19,17 @@ import pandas as pd
 
 from analysis.figures import save, scenario_figure
 from analysis.files import atomic_write_text
-from analysis.tables import BASELINE_NOTE, BASELINE_TITLE, TABLE_TITLES, comparison, controller_comparison, to_markdown
+from analysis.tables import (
+    BASELINE_NOTE,
+    BASELINE_TITLE,
+    ESTIMATION_NOTE,
+    ESTIMATION_TITLE,
+    TABLE_TITLES,
+    comparison,
+    controller_comparison,
+    estimation_comparison,
+    to_markdown,
+)
 
 NA_NOTE = (
     "In the tables, 'n/a' marks a figure that is undefined for our run: a signal that starts at its final value "
@@ -231,7 +241,11 @@ def build_report(directory: str | Path) -> dict[str, Path]:
         _write_table(tables_dir, key, tables[key], TABLE_TITLES[key], TABLE_COLUMNS)
     summary = _summary(runs, metas)
     _write_table(tables_dir, "summary", summary, "Runs")
-    baseline = controller_comparison(runs, metas)
+    baseline = controller_comparison(runs, metas, suffixes=("kanayama-pi",))
+    estimation = None
+    if "circle-disturbed" in runs and "circle-disturbed.estimated" in runs:
+        estimation = estimation_comparison(runs, "circle-disturbed", "circle-disturbed.estimated")
+        _write_table(tables_dir, "estimation", estimation, ESTIMATION_TITLE)
     if len(baseline):
         _write_table(tables_dir, "baseline", baseline, BASELINE_TITLE)
     figures = {}
@@ -262,6 +276,15 @@ def build_report(directory: str | Path) -> dict[str, Path]:
         sections.append(
             (BASELINE_TITLE, 2, [("p", BASELINE_NOTE), ("ul", _baseline_findings(baseline)), ("table", baseline)])
         )
+    if estimation is not None:
+        r = estimation["ratio"].dropna()
+        finding = (
+            f"Over these rows the estimated, offset-free MPC's figures are {r.min():.3f} to {r.max():.3f} times the "
+            f"full-state MPC's: on this circle the errors are set by its infeasible speed demand (see above), which "
+            f"neither controller can meet, so measuring instead of knowing the state costs little here. The "
+            f"disturbance states pay off under a persistent load (`python benchmarks/estimation.py` measures it)."
+        )
+        sections.append((ESTIMATION_TITLE, 2, [("p", ESTIMATION_NOTE), ("p", finding), ("table", estimation)]))
     assumptions: list[Block] = [("p", ASSUMED_WEIGHTS)]
     if params:
         assumptions.append(("table", pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]))

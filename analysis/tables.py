@@ -86,11 +86,18 @@ BASELINE_NOTE = (
 )
 
 
-def controller_comparison(runs: Mapping[str, pd.DataFrame], metas: Mapping[str, dict]) -> pd.DataFrame:
-    """Each scenario that has runs ``<scenario>.<controller>`` beside ``<scenario>`` (the MPC): one row per run."""
+def controller_comparison(
+    runs: Mapping[str, pd.DataFrame], metas: Mapping[str, dict], suffixes: tuple[str, ...] | None = None
+) -> pd.DataFrame:
+    """Each scenario that has runs ``<scenario>.<suffix>`` beside ``<scenario>`` (the MPC): one row per run.
+
+    ``suffixes`` limits the other runs to those (default: every one).
+    """
     rows = []
     for name in sorted(k for k in runs if "." not in k):
-        others = sorted(k for k in runs if k.startswith(name + "."))
+        others = sorted(
+            k for k in runs if k.startswith(name + ".") and (suffixes is None or k[len(name) + 1 :] in suffixes)
+        )
         for run in [name, *others] if others else []:
             df, meta = runs[run], metas.get(run, {})
             mpc = meta.get("scenario", {}).get("mpc", {})
@@ -111,6 +118,36 @@ def controller_comparison(runs: Mapping[str, pd.DataFrame], metas: Mapping[str, 
                 }
             )
     return pd.DataFrame(rows)
+
+
+ESTIMATION_TITLE = "Beyond the paper: full-state MPC against the estimated, offset-free MPC (circle-disturbed)"
+ESTIMATION_NOTE = (
+    "The paper's MPC reads the true state. The second column runs the same MPC on what a robot can measure: the "
+    "pose with noise (1 cm, 0.01 rad) and the two wheel encoders (0.2 rad/s), through an extended Kalman filter with "
+    "integrating disturbance states on the chassis force and yaw torque, whose estimate also sets the offset-free "
+    "steady-state target. The noise levels are **assumed**. Same rows and metrics as the disturbance table above."
+)
+
+
+def estimation_comparison(runs: Mapping[str, pd.DataFrame], full: str, estimated: str) -> pd.DataFrame:
+    """The disturbance table's rows for the full-state run and the estimated run side by side."""
+    a = comparison({"circle-disturbed": runs[full]}, "disturbance")
+    b = comparison({"circle-disturbed": runs[estimated]}, "disturbance")
+    out = a[["signal", "metric", "paper"]].copy()
+    out["full-state MPC"] = a["ours"]
+    out["estimated, offset-free MPC"] = b["ours"].to_numpy()
+    out["ratio"] = out["estimated, offset-free MPC"] / out["full-state MPC"]
+    pos = {k: np.hypot(runs[k]["e_x"], runs[k]["e_y"]) for k in (full, estimated)}
+    tail = {k: runs[k]["time"] >= runs[k]["time"].iloc[-1] - 4.0 for k in (full, estimated)}
+    extra = {
+        "signal": "position error",
+        "metric": "mean, last 4 s [m]",
+        "paper": math.nan,
+        "full-state MPC": float(pos[full][tail[full]].mean()),
+        "estimated, offset-free MPC": float(pos[estimated][tail[estimated]].mean()),
+    }
+    extra["ratio"] = extra["estimated, offset-free MPC"] / extra["full-state MPC"]
+    return pd.concat([out, pd.DataFrame([extra])], ignore_index=True)
 
 
 def to_markdown(df: pd.DataFrame, columns: list[str] | None = None) -> str:

@@ -17,6 +17,7 @@ EXAMPLES = {
     "build-fmu": "cosim build-fmu --out dist --fmi 3",
     "report": "cosim report results",
     "batch": "cosim batch sweep.toml --workers 2 --out batch/mass",
+    "review": "cosim review circle-feasible --set estimator.type=ekf",
     "export-ssp": "cosim export-ssp circle-disturbed --out exchange",
     "export-crosscheck": "cosim export-crosscheck exchange/cross-check",
 }
@@ -108,6 +109,16 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 1 if res.failed else 0
 
 
+def _cmd_review(args: argparse.Namespace) -> int:
+    from cosim.review import FAIL, format_checks, review, to_json
+    from cosim.scenario import load_scenario, parse_set_value
+
+    overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
+    checks = review(load_scenario(args.scenario, overrides))
+    print(to_json(checks) if args.json else format_checks(checks))
+    return 1 if any(c.status == FAIL for c in checks) else 0
+
+
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from cosim.exchange import export_ssp
     from cosim.scenario import load_scenario
@@ -185,6 +196,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("report", "rebuild the report from saved results without re-running", _cmd_report)
     p.add_argument("directory", help="a directory written by `cosim reproduce` or `cosim batch`")
+
+    p = add("review", "check a controller design before running it (pass / warn / fail per check)", _cmd_review)
+    p.add_argument("scenario", help="built-in scenario name or a TOML file")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
     p = add("export-ssp", "write SCENARIO.ssp: the FMU with the scenario's parameter set (SSP 1.0)", _cmd_export_ssp)
     p.add_argument("scenario", help="built-in scenario name or a TOML file")

@@ -43,9 +43,9 @@ import numpy as np
 from cosim.errors import SolverError
 from cosim.qp import CompiledQP
 from cosim.scenario import Mode, MPCConfig
-from models.error_model import DiscreteDynamics, discrete_dynamics
+from models.error_model import DiscreteDynamics, augmented, discrete_dynamics, zoh
 from models.parameters import Parameters
-from models.plant import steady_state, velocity_output_matrix
+from models.plant import disturbance_matrix, linear_matrices, steady_state, velocity_output_matrix
 from models.trajectories import ReferencePoint, wrap_angle
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
@@ -92,6 +92,11 @@ class LTVMPC:
         config.validate()
         if formulation not in ("condensed", "sparse"):
             raise ValueError(f"formulation must be 'condensed' or 'sparse', got {formulation!r}")
+        if formulation == "sparse" and config.beyond_paper:
+            raise ValueError(
+                "the sparse form is eq. 27 as the paper writes it; mpc.terminal, du_weight and du_max need "
+                "formulation='condensed'"
+            )
         self.config = config
         self.params = params
         self.mode = mode
@@ -101,6 +106,8 @@ class LTVMPC:
         self.fast_path = fast_path
         self._compiled: CompiledQP | None = None
         self._values: dict[cp.Parameter, np.ndarray] = {}  # parameter values of the next solve
+        self._last_u = np.zeros(2)  # the duty applied last (the robot starts at rest)
+        self._terminal_cache: dict[tuple, np.ndarray | None] = {}
         self.n_z = 9 if mode == "tracking" else 4
         self._Cd = velocity_output_matrix(params)
         self._hold = _hold_matrix(config.m, config.P)
@@ -187,6 +194,19 @@ class LTVMPC:
         vmax = np.tile([c.v_max, c.omega_max], P)
         cons = [S >= 0, V <= vmax + S, V >= -vmax - S, Uh <= c.u_max, Uh >= -c.u_max]
         cost = cp.sum_squares(self.p_R @ u) + self.p_q @ u + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
+        # duty increments: delta = D u + delta0 (delta0: the increments of u_ref, the first from the last duty)
+        diff = np.eye(2 * P) - np.eye(2 * P, k=-2)
+        self._Dflat = diff @ self._Hflat
+        self._diff = diff
+        if c.du_max > 0:
+            self.p_delta0 = cp.Parameter(2 * P, name="delta0")
+            dU = self._Dflat @ u + self.p_delta0
+            if c.du_bound == "soft":
+                S_du = cp.Variable(2 * P, name="slack_du")
+                cons += [S_du >= 0, dU <= c.du_max + S_du, dU >= -c.du_max - S_du]
+                cost = cost + c.slack_weight * (cp.sum_squares(S_du) + cp.sum(S_du))
+            else:
+                cons += [dU <= c.du_max, dU >= -c.du_max]
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         assert self.problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
         self._u, self._S = u, S
@@ -203,16 +223,30 @@ class LTVMPC:
             self._values[self.p_Bd] = self.dyn.Bd
         else:
             self._precompute_dynamics()
-        # The equilibrium is linear in (v_r, omega_r): precompute its two columns.
+        # The equilibrium is linear in (v_r, omega_r) and in the disturbance (F_d, T_d): precompute its columns.
         cols = [steady_state(self.params, *e, m_h) for e in ((1.0, 0.0), (0.0, 1.0))]
         self._x_of_ref = np.column_stack([c[0] for c in cols])  # (4, 2)
         self._u_of_ref = np.column_stack([c[1] for c in cols])  # (2, 2)
+        dcols = [steady_state(self.params, 0.0, 0.0, m_h, *e) for e in ((1.0, 0.0), (0.0, 1.0))]
+        self._x_of_d = np.column_stack([c[0] for c in dcols])
+        self._u_of_d = np.column_stack([c[1] for c in dcols])
+        A, B, _ = linear_matrices(self.params, m_h)
+        self._Ed = zoh(A, disturbance_matrix(self.params, m_h), self.config.Ts)[1]  # (4, 2)
+        self._terminal_cache.clear()
 
     # -- references ------------------------------------------------------------
-    def steady_states(self, v_r: np.ndarray, omega_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """x_D,ref (4, n) and u_D,ref (2, n) for arrays of (v_r, omega_r)."""
+    def steady_states(self, v_r: np.ndarray, omega_r: np.ndarray, d: np.ndarray | None = None):
+        """x_D,ref (4, n) and u_D,ref (2, n) for arrays of (v_r, omega_r), under the disturbance d = (F_d, T_d).
+
+        With an estimated disturbance this is the offset-free target: the duties
+        that hold the reference speeds against the load.
+        """
         r = np.vstack([np.asarray(v_r, float), np.asarray(omega_r, float)])
-        return self._x_of_ref @ r, self._u_of_ref @ r
+        x, u = self._x_of_ref @ r, self._u_of_ref @ r
+        if d is not None and np.any(d):
+            x = x + (self._x_of_d @ d)[:, None]
+            u = u + (self._u_of_d @ d)[:, None]
+        return x, u
 
     def error_state(self, meas: dict[str, float], ref0: ReferencePoint, x_ref0: np.ndarray) -> np.ndarray:
         """Z(0) from the measured outputs and the reference at the current time."""
@@ -241,11 +275,12 @@ class LTVMPC:
         c = self.config
         P = c.P
         self.set_mass(meas.get("m_h", self.params.m_h0))
-        x_ref, u_ref = self.steady_states(ref.v, ref.omega)  # (4, P+1), (2, P+1)
+        d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
+        x_ref, u_ref = self.steady_states(ref.v, ref.omega, d)  # (4, P+1), (2, P+1)
         Ad, Bd = self.dyn.Ad, self.dyn.Bd
         stages = Stages(
             z0=self.error_state(meas, _at(ref, 0), x_ref[:, 0]),
-            dD=Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] - x_ref[:, 1:],
+            dD=Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] + (self._Ed @ d)[:, None] - x_ref[:, 1:],
             dV=np.vstack([ref.v[:P] - ref.v[1:], ref.omega[:P] - ref.omega[1:]]),
             ak=np.vstack([-ref.v[:P] * np.sin(ref.alpha[:P]) * c.Ts, ref.v[:P] * np.cos(ref.alpha[:P]) * c.Ts]),
             bk=np.vstack([np.cos(ref.alpha[:P]) * c.Ts, np.sin(ref.alpha[:P]) * c.Ts]),
@@ -253,7 +288,7 @@ class LTVMPC:
             v_ref=np.vstack([ref.v[1:], ref.omega[1:]]),
         )
         if self.formulation == "condensed":
-            self._set_condensed(stages)
+            self._set_condensed(stages, ref)
         else:
             self._set_sparse(stages)
         status = self._solve_qp()
@@ -268,7 +303,56 @@ class LTVMPC:
             status = f"{status}: applied previous plan shifted"
             slack = float("nan")
         u = np.clip(seq[:, 0], -1.0, 1.0)
+        self._last_u = u
         return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
+
+    def terminal_weight(self, v_r: float, alpha_r: float) -> np.ndarray | None:
+        """The LQR cost-to-go beyond the horizon, z' (P_dare - Q) z, at the reference point (v_r, alpha_r).
+
+        P_dare solves the discrete Riccati equation of the linearised model (the
+        augmented model of eq. 21 in tracking mode, eq. 9 discretised in velocity
+        mode) with the stage weights Q = C'WC and L. The stage-P output cost is
+        already in the sum, hence P_dare - Q. The tracking model depends on the
+        heading only through a rotation of the pose errors, so P_dare is solved
+        once per speed (in the reference's own frame) and rotated. None when no
+        stabilising solution exists (e.g. v_r = 0, where e_y cannot be steered).
+        """
+        key = (round(v_r, 6), self.mode)
+        if key not in self._terminal_cache:
+            self._terminal_cache[key] = self._solve_dare(v_r)
+        P0 = self._terminal_cache[key]
+        if P0 is None or self.mode == "velocity":
+            return P0
+        ca, sa = np.cos(alpha_r), np.sin(alpha_r)
+        T = np.eye(9)
+        T[6:8, 6:8] = [[ca, sa], [-sa, ca]]  # world-frame position errors -> the reference's frame
+        return T.T @ P0 @ T
+
+    def _solve_dare(self, v_r: float) -> np.ndarray | None:
+        from scipy.linalg import solve_discrete_are
+
+        c = self.config
+        if self.mode == "tracking":
+            A, B, C = augmented(self.dyn, v_r, 0.0)
+        else:
+            A, B, C = self.dyn.Ad, self.dyn.Bd, self._Cd
+        Q = C.T @ np.diag(self._output_weights()) @ C
+        try:
+            Pd = solve_discrete_are(A, B, Q, np.diag(np.asarray(c.L, float)))
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        if not np.all(np.isfinite(Pd)):
+            return None
+        W = Pd - Q
+        return 0.5 * (W + W.T)
+
+    def terminal_factor(self, v_r: float, alpha_r: float) -> np.ndarray | None:
+        """A matrix L_f with L_f' L_f = the terminal weight (an eigen-factor: the weight may be singular)."""
+        W = self.terminal_weight(v_r, alpha_r)
+        if W is None:
+            return None
+        vals, vecs = np.linalg.eigh(W)
+        return (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
 
     def _set_sparse(self, st: Stages) -> None:
         self._values[self.p_z0] = st.z0
@@ -296,6 +380,7 @@ class LTVMPC:
         if self.mode == "velocity":
             Gv = self._Vx[1:].reshape(2 * P, -1)
             hv = (xa[1:] @ self._Cd.T).reshape(-1)
+            self._zP = (self._Mx[P], xa[P])  # the state at stage P, for the terminal cost
             return Gv, hv, Gv, hv
         # velocity errors at stages 0..P: vel(0) = measured, vel(i) = C_D x_D(i-1) + d_V(i-1)
         Vs = self._Vs  # (P+1, 2, 2m), precomputed: C_D Mx(i-1), zero at i = 0
@@ -316,6 +401,10 @@ class LTVMPC:
         ye = st.z0[7] + np.cumsum(by[:, 0] * va[:P, 0] + ay[:, 0] * aa[:P])
         Gy = np.stack([Xs, Ys, As[1:]], axis=1).reshape(3 * P, -1)
         hy = np.stack([xe, ye, aa[1:]], axis=1).reshape(-1)
+        # the whole error state at stage P, for the terminal cost
+        GzP = np.vstack([self._Mx[P], Vs[P], Xs[P - 1], Ys[P - 1], As[P]])
+        hzP = np.concatenate([xa[P], va[P], [xe[P - 1], ye[P - 1], aa[P]]])
+        self._zP = (GzP, hzP)
         return Gy, hy, Vs[1:].reshape(2 * P, -1), va[1:].reshape(-1)
 
     def _precompute_dynamics(self) -> None:
@@ -332,19 +421,34 @@ class LTVMPC:
         T = np.where((lag >= 0)[:, :, None, None], Apow[np.maximum(lag, 0)], 0.0)
         Mstage = np.einsum("ijab,bc->ijac", T, Bd)  # (P+1, P, 4, 2): d x_D(i) / d u~(j)
         Mx = Mstage.transpose(0, 2, 1, 3).reshape(P + 1, 4, 2 * P) @ self._Hflat  # per move, not per stage
-        self._Apow, self._T = Apow, T
+        self._Apow, self._T, self._Mx = Apow, T, Mx
         self._Vx = np.einsum("ab,ibk->iak", Cd, Mx)  # (P+1, 2, 2m): C_D x_D(i)
         Vs = np.zeros_like(self._Vx)
         Vs[1:] = self._Vx[:P]
         self._Vs = Vs
 
-    def _set_condensed(self, st: Stages) -> None:
+    def _set_condensed(self, st: Stages, ref: ReferencePoint) -> None:
         c = self.config
         Gy, hy, Gv, hv = self.prediction(st)
         w = np.sqrt(np.tile(self._output_weights(), c.P))
         lam = np.sqrt(np.tile(np.asarray(c.L, float), c.P))
-        F = np.vstack([w[:, None] * Gy, lam[:, None] * self._Hflat])
-        f = np.concatenate([w * hy, np.zeros(2 * c.P)])
+        Fs, fs = [w[:, None] * Gy, lam[:, None] * self._Hflat], [w * hy, np.zeros(2 * c.P)]
+        if any(c.du_weight) or c.du_max > 0:
+            delta0 = self._diff @ st.u_ref.reshape(-1, order="F")
+            delta0[:2] -= self._last_u
+            if any(c.du_weight):
+                sw = np.sqrt(np.tile(np.asarray(c.du_weight, float), c.P))
+                Fs.append(sw[:, None] * self._Dflat)
+                fs.append(sw * delta0)
+            if c.du_max > 0:
+                self._values[self.p_delta0] = delta0
+        if c.terminal == "lqr":
+            Lf = self.terminal_factor(float(ref.v[c.P]), float(ref.alpha[c.P]))
+            if Lf is not None:
+                GzP, hzP = self._zP
+                Fs.append(Lf @ GzP)
+                fs.append(Lf @ hzP)
+        F, f = np.vstack(Fs), np.concatenate(fs)
         self._values[self.p_R] = np.linalg.cholesky(F.T @ F).T
         self._values[self.p_q] = 2.0 * F.T @ f
         self._values[self.p_Gv] = Gv

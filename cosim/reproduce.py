@@ -20,6 +20,18 @@ from models.plant import simulate as simulate_plant
 from models.trajectories import figure_eight, paper_circle, reference
 
 BASELINE = "kanayama-pi"
+ESTIMATED = "estimated"
+#: measurement noise of the estimated run (assumed: 1 cm and 0.01 rad on the pose, 0.2 rad/s on the encoders)
+ESTIMATED_SETTINGS = {
+    "estimator.type": "ekf",
+    "estimator.disturbance": True,
+    "measurement.noise.x": 0.01,
+    "measurement.noise.y": 0.01,
+    "measurement.noise.alpha": 0.01,
+    "measurement.noise.omega_L": 0.2,
+    "measurement.noise.omega_R": 0.2,
+    "seed": 2024,
+}
 
 
 def model_facts(p: Parameters | None = None) -> dict:
@@ -54,6 +66,9 @@ def reproduce(out: Path, progress: Callable[[str], None] = print) -> dict[str, P
     # validate all before running any; every scenario runs with the MPC, then with the classical baseline
     runs = [(n, load_scenario(n)) for n in names]
     runs += [(f"{n}.{BASELINE}", load_scenario(n, {"controller": BASELINE})) for n in names]
+    # beyond the paper: the same disturbed circle with a noisy pose-plus-encoder measurement, an EKF with
+    # disturbance states, and the offset-free target (the report compares it with the full-state MPC)
+    runs.append((f"circle-disturbed.{ESTIMATED}", load_scenario("circle-disturbed", ESTIMATED_SETTINGS)))
     t0 = time.perf_counter()
     with FMUPlant() as plant:  # one FMU instance, reset between runs
         for k, (name, sc) in enumerate(runs, 1):

@@ -51,6 +51,16 @@ def _fmu_parameters(sc: Scenario) -> dict[str, float]:
     return p
 
 
+def make_estimator(sc: Scenario):
+    """The scenario's state estimator, or None for the paper's full-state feedback."""
+    if sc.estimator.type == "none":
+        return None
+    from cosim.estimation import KalmanEstimator
+
+    m = sc.measurement
+    return KalmanEstimator(sc.estimator, sc.parameters, sc.mpc.Ts, m.outputs, m.noise_std, sc.start, m.delay)
+
+
 def make_controller(sc: Scenario):
     """The controller that scenario ``sc`` names (``controller = "ltv-mpc" | "kanayama-pi"``)."""
     if sc.controller == "kanayama-pi":
@@ -94,6 +104,10 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     N = sc.n_steps
     ctrl = controller or make_controller(sc)
     sensor = Sensor(sc)
+    est = make_estimator(sc)
+    est_log: list[tuple[int, dict, np.ndarray, np.ndarray]] = []
+    out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
+    u_prev = None
     own_plant = plant is None
     plant = plant or FMUPlant(fmi_version=sc.sim.fmi_version)
     if plant.fmi_version != sc.sim.fmi_version:
@@ -105,6 +119,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     status = np.full(n_rows, "", dtype=object)
     slack = np.full(n_rows, np.nan)
     failures = 0
+    nees = np.full(n_rows, np.nan)
+    est_times: list[float] = []
     measured = np.full((n_rows, len(OUTPUT_NAMES)), np.nan)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
     try:
@@ -115,8 +131,23 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             t_k = k * Ts
             row = k * n_sub
             measured[row] = sensor(y)
-            meas = dict(zip(OUTPUT_NAMES, measured[row], strict=True))
+            if est is None:
+                meas = dict(zip(OUTPUT_NAMES, measured[row], strict=True))
+            else:
+                y_meas = {n: measured[row][out_index[n]] for n in sc.measurement.outputs}
+                t_lin = (k - sc.measurement.delay - 1) * Ts  # where the filter's predicted step began
+                r0 = reference(traj, max(t_lin, 0.0))
+                s_ref = est.reference_state(r0.x, r0.y, r0.alpha, r0.v, r0.omega) if k else None
+                t_est = time.perf_counter()
+                meas = est.step(y_meas, u_prev, s_ref, spray=signals[2](max(t_k - Ts, 0.0)))
+                est_times.append(time.perf_counter() - t_est)
+                est_log.append((row, meas, np.diag(est.P).copy(), est.innovation.copy()))
+                if not sc.measurement.delay:  # NEES of the 7 physical states against the FMU's true state
+                    e = np.array([y[out_index[n]] - meas[n] for n in est.names[:7]])
+                    e[6] = wrap_angle(e[6])
+                    nees[row] = float(e @ np.linalg.solve(est.P[:7, :7], e))
             plan = ctrl.solve(meas, reference(traj, t_k + horizon))
+            u_prev = np.asarray(plan.u, float)
             solve_time[row] = plan.solve_time
             status[row] = plan.status
             slack[row] = getattr(plan, "slack_max", np.nan)
@@ -136,6 +167,23 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             plant.close()
     t = np.arange(n_rows) * h
     df = _frame(t, outs, ins, traj, solve_time, status, slack)
+    if est is not None:  # the estimate, its covariance diagonal and the innovation, at the control instants
+        for name in (*est.names, "v", "omega", "m_h"):
+            col = np.full(n_rows, np.nan)
+            for row, m, _, _ in est_log:
+                col[row] = m[name]
+            df[f"est_{name}"] = col
+        for j, name in enumerate(est.names):
+            col = np.full(n_rows, np.nan)
+            for row, _, var, _ in est_log:
+                col[row] = var[j]
+            df[f"var_{name}"] = col
+        df["est_nees"] = nees
+        for j, name in enumerate(est.filtered):
+            col = np.full(n_rows, np.nan)
+            for row, _, _, innov in est_log:
+                col[row] = innov[j]
+            df[f"innov_{name}"] = col
     if sensor.std.any() or sensor.delay:  # what the controller saw, at the control instants
         for k, name in enumerate(OUTPUT_NAMES):
             if sensor.std[k] or sensor.delay:
@@ -152,6 +200,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         "solve_time_median_s": float(np.median(st)),
         "solve_time_p95_s": float(np.percentile(st, 95)),
         "solver_failures": int(failures),
+        "estimator_time_median_s": float(np.median(est_times)) if est_times else None,
         "max_abs_v": float(np.max(np.abs(df["v"]))),
         "max_abs_omega": float(np.max(np.abs(df["omega"]))),
         "max_abs_duty": float(np.max(np.abs(df[["u_L", "u_R"]].to_numpy()))),

@@ -47,12 +47,15 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+
 from cosim.errors import ScenarioError
+from cosim.estimation import EstimatorConfig
 from models.parameters import ParameterError, Parameters
 from models.trajectories import Harmonic, TrajectoryError, from_mapping
 
 Mode = Literal["tracking", "velocity"]
-SignalKind = Literal["constant", "step", "ramp"]
+SignalKind = Literal["constant", "step", "ramp", "noise"]
 TOP_KEYS = {
     "name",
     "base",
@@ -68,7 +71,9 @@ TOP_KEYS = {
     "seed",
     "controller",
     "measurement",
+    "estimator",
 }
+DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
 CONTROLLERS = ("ltv-mpc", "kanayama-pi")
 MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
@@ -87,6 +92,11 @@ class MPCConfig:
     omega_max: float = 1.2
     u_max: float = 1.0
     slack_weight: float = 1e4
+    # beyond the paper's eq. 27 (condensed form only): weights on and bounds of the duty increments, a terminal cost
+    du_weight: tuple[float, float] = (0.0, 0.0)  # on (delta u_L, delta u_R) per step
+    du_max: float = 0.0  # |delta u| per control step; 0 means no bound
+    du_bound: str = "hard"  # or "soft" (a slack with slack_weight)
+    terminal: str = "lqr"  # "lqr": the LQR cost-to-go of the linearised model; "none": the paper's eq. 27
 
     def validate(self) -> None:
         if not isinstance(self.P, int) or self.P < 1:
@@ -104,6 +114,19 @@ class MPCConfig:
             _positive(f"mpc.{key}", getattr(self, key))
         if self.u_max > 1.0:
             raise ScenarioError(f"mpc.u_max must be <= 1 (the FMU saturates duties at 1), got {self.u_max}")
+        if len(self.du_weight) != 2 or any(not _finite(w) or w < 0 for w in self.du_weight):
+            raise ScenarioError(f"mpc.du_weight must be 2 non-negative numbers, got {list(self.du_weight)!r}")
+        if not _finite(self.du_max) or self.du_max < 0:
+            raise ScenarioError(f"mpc.du_max must be >= 0 (0: no bound), got {self.du_max!r}")
+        if self.du_bound not in ("hard", "soft"):
+            raise ScenarioError(f"mpc.du_bound must be 'hard' or 'soft', got {self.du_bound!r}")
+        if self.terminal not in ("lqr", "none"):
+            raise ScenarioError(f"mpc.terminal must be 'lqr' or 'none', got {self.terminal!r}")
+
+    @property
+    def beyond_paper(self) -> bool:
+        """True when the cost or the bounds go beyond eq. 27 (then only the condensed form applies)."""
+        return self.terminal != "none" or any(self.du_weight) or self.du_max > 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,19 +159,23 @@ class MeasurementConfig:
 
     noise: tuple[tuple[str, float], ...] = ()
     delay: int = 0
+    outputs: tuple[str, ...] = DEFAULT_MEASURED  # what an estimator gets (the paper's MPC reads the full state)
 
     @property
     def noise_std(self) -> dict[str, float]:
         return dict(self.noise)
 
     def as_dict(self) -> dict:
-        return {"noise": dict(self.noise), "delay": self.delay}
+        return {"noise": dict(self.noise), "delay": self.delay, "outputs": list(self.outputs)}
 
 
 def _measurement(table: dict) -> MeasurementConfig:
-    bad = sorted(set(table) - {"noise", "delay"})
+    bad = sorted(set(table) - {"noise", "delay", "outputs"})
     if bad:
-        raise ScenarioError(f"unknown key 'measurement.{bad[0]}'; known: noise, delay")
+        raise ScenarioError(f"unknown key 'measurement.{bad[0]}'; known: noise, delay, outputs")
+    outputs = table.get("outputs", list(DEFAULT_MEASURED))
+    if not isinstance(outputs, list) or not outputs or any(o not in MEASURABLE for o in outputs):
+        raise ScenarioError(f"measurement.outputs must be a non-empty list of {', '.join(MEASURABLE)}; got {outputs!r}")
     noise = table.get("noise", {})
     if not isinstance(noise, dict):
         raise ScenarioError(f"measurement.noise must be a table of output = standard deviation, got {noise!r}")
@@ -160,25 +187,56 @@ def _measurement(table: dict) -> MeasurementConfig:
     delay = table.get("delay", 0)
     if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
         raise ScenarioError(f"measurement.delay must be a whole number of control steps >= 0, got {delay!r}")
-    return MeasurementConfig(tuple((k, float(noise[k])) for k in MEASURABLE if k in noise), delay)
+    noise_t = tuple((k, float(noise[k])) for k in MEASURABLE if k in noise)
+    return MeasurementConfig(noise_t, delay, tuple(o for o in MEASURABLE if o in outputs))
+
+
+def _estimator(table: dict) -> EstimatorConfig:
+    cfg = EstimatorConfig(**_fields(EstimatorConfig, table, "estimator"))
+    if cfg.type not in ("none", "kf", "ekf"):
+        raise ScenarioError(f"estimator.type must be 'none', 'kf' or 'ekf', got {cfg.type!r}")
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        if f.name not in ("type", "disturbance") and (not _finite(v) or v <= 0):
+            raise ScenarioError(f"estimator.{f.name} must be a positive number, got {v!r}")
+    if int(cfg.n_sub) != cfg.n_sub:
+        raise ScenarioError(f"estimator.n_sub must be a whole number, got {cfg.n_sub!r}")
+    return dataclasses.replace(cfg, n_sub=int(cfg.n_sub))
 
 
 @dataclasses.dataclass(frozen=True)
 class Signal:
-    """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``) or ramp."""
+    """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``), ramp, or noise.
+
+    ``noise``: ``value`` plus Gaussian noise of standard deviation ``std``,
+    held over intervals of ``period`` seconds, from ``seed`` (for example a
+    random force on the chassis: process noise for estimator tests).
+    """
 
     kind: SignalKind = "constant"
     value: float = 0.0
     time: float = 0.0
     before: float = 0.0
     slope: float = 0.0
+    std: float = 0.0
+    period: float = 0.1
+    seed: float = 0.0
 
     def __call__(self, t: float) -> float:
         if self.kind == "constant":
             return self.value
         if self.kind == "step":
             return self.value if t >= self.time - 1e-12 else self.before
+        if self.kind == "noise":
+            return self.value + self.std * float(self._draws(int(t / self.period + 1e-9)))
         return self.before if t < self.time else self.before + self.slope * (t - self.time)
+
+    def _draws(self, k: int) -> float:
+        block, i = divmod(k, 4096)  # blocks of draws, each from (seed, block): any t, in any order
+        cache = self.__dict__.setdefault("_cache", {})
+        if block not in cache:
+            cache[block] = np.random.default_rng([int(self.seed), block]).standard_normal(4096)
+        return cache[block][i]
 
     def as_dict(self) -> dict:
         return {"type": self.kind, **{k: v for k, v in dataclasses.asdict(self).items() if k != "kind"}}
@@ -200,6 +258,7 @@ class Scenario:
     source: str = "built-in"
     controller: str = "ltv-mpc"
     measurement: MeasurementConfig = MeasurementConfig()
+    estimator: EstimatorConfig = EstimatorConfig()
 
     @property
     def reference(self) -> Harmonic:
@@ -220,6 +279,7 @@ class Scenario:
             "source": self.source,
             "controller": self.controller,
             "measurement": self.measurement.as_dict(),
+            "estimator": dataclasses.asdict(self.estimator),
             "reference": self.reference_spec,
             "start": dict(zip(("x", "y", "alpha"), self.start, strict=True)),
             "mpc": dataclasses.asdict(self.mpc),
@@ -316,8 +376,9 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "sim": {f.name for f in dataclasses.fields(SimConfig)},
         "parameters": set(Parameters.__dataclass_fields__),
         "start": {"x", "y", "alpha"},
-        "inputs": {n: {"type", "value", "time", "before", "slope"} for n in SIGNAL_NAMES},
-        "measurement": {"delay": None, "noise": set(MEASURABLE)},
+        "inputs": {n: {"type", "value", "time", "before", "slope", "std", "period", "seed"} for n in SIGNAL_NAMES},
+        "measurement": {"delay": None, "outputs": None, "noise": set(MEASURABLE)},
+        "estimator": {f.name for f in dataclasses.fields(EstimatorConfig)},
         "reference": set((base or {}).get("reference", {})) | {"type"},
     }
     if head not in TOP_KEYS or head == "base":
@@ -381,6 +442,14 @@ def _fields(cls, table: dict, prefix: str) -> dict:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise ScenarioError(f"{prefix}.{k} must be an integer, got {v!r}")
             out[k] = v
+        elif isinstance(default, str):
+            if not isinstance(v, str):
+                raise ScenarioError(f"{prefix}.{k} must be a string, got {v!r}")
+            out[k] = v
+        elif isinstance(default, bool):
+            if not isinstance(v, bool):
+                raise ScenarioError(f"{prefix}.{k} must be true or false, got {v!r}")
+            out[k] = v
         else:
             out[k] = _number(f"{prefix}.{k}", v)
     return out
@@ -391,15 +460,22 @@ def _signal(name: str, table: Any) -> Signal:
         raise ScenarioError(f"inputs.{name} must be a table, got {table!r}")
     table = dict(table)
     kind = table.pop("type", "constant")
-    if kind not in ("constant", "step", "ramp"):
-        raise ScenarioError(f"inputs.{name}.type must be constant, step or ramp, got {kind!r}")
-    allowed = {"constant": {"value"}, "step": {"value", "time", "before"}, "ramp": {"time", "before", "slope"}}[kind]
+    if kind not in ("constant", "step", "ramp", "noise"):
+        raise ScenarioError(f"inputs.{name}.type must be constant, step, ramp or noise, got {kind!r}")
+    allowed = {
+        "constant": {"value"},
+        "step": {"value", "time", "before"},
+        "ramp": {"time", "before", "slope"},
+        "noise": {"value", "std", "period", "seed"},
+    }[kind]
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ScenarioError(
             f"unknown key 'inputs.{name}.{unknown[0]}' for a {kind}; known: {', '.join(sorted(allowed))}"
         )
     values = {k: _number(f"inputs.{name}.{k}", v) for k, v in table.items()}
+    if kind == "noise" and (values.get("std", 0.0) < 0 or values.get("period", 0.1) <= 0):
+        raise ScenarioError(f"inputs.{name}: a noise needs std >= 0 and period > 0")
     return Signal(kind=kind, **values)
 
 
@@ -463,4 +539,5 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         source=source,
         controller=controller,
         measurement=_measurement(_table(raw, "measurement")),
+        estimator=_estimator(_table(raw, "estimator")),
     )

@@ -90,6 +90,13 @@ def linear_matrices(p: Parameters, m_h: float | None = None) -> tuple[np.ndarray
     return A, B, C
 
 
+def disturbance_matrix(p: Parameters, m_h: float | None = None) -> np.ndarray:
+    """E (4x2): how [F_d, T_d] enter the 4-state model, x' = A x + B u + E [F_d, T_d]."""
+    k = coefficients(p, m_h)
+    g = p.r_G / k.S
+    return np.array([[0.0, 0.0], [0.0, 0.0], [k.d_r * g, -k.b_r * g], [k.d_l * g, k.b_l * g]])
+
+
 def velocity_output_matrix(p: Parameters) -> np.ndarray:
     """C (2x4): [v, omega_B] from the motor-shaft speeds (eqs. 7-8)."""
     g = p.r_G / p.D
@@ -124,8 +131,10 @@ def wheel_speeds(p: Parameters, v: float, omega: float) -> tuple[float, float]:
     return w_L, w_L + b
 
 
-def steady_state(p: Parameters, v_r: float, omega_r: float, m_h: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The equilibrium (x_D,ref, u_D,ref) of eq. 9 that holds (v_r, omega_r).
+def steady_state(
+    p: Parameters, v_r: float, omega_r: float, m_h: float | None = None, F_d: float = 0.0, T_d: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The equilibrium (x_D,ref, u_D,ref) of eq. 9 that holds (v_r, omega_r), under constant F_d, T_d.
 
     Returns
     -------
@@ -135,8 +144,9 @@ def steady_state(p: Parameters, v_r: float, omega_r: float, m_h: float | None = 
         Duties [u_L, u_R] (may exceed 1 if the speed is out of reach).
     """
     A, B, _ = linear_matrices(p, m_h)
+    E = disturbance_matrix(p, m_h)
     w = np.array(wheel_speeds(p, v_r, omega_r))
-    i = -np.linalg.solve(A[2:4, 0:2], A[2:4, 2:4] @ w)
+    i = -np.linalg.solve(A[2:4, 0:2], A[2:4, 2:4] @ w + E[2:4] @ np.array([F_d, T_d]))
     x = np.concatenate([i, w])
     u = -np.linalg.solve(B[0:2, :], A[0:2, :] @ x)
     return x, u

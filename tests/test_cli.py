@@ -94,7 +94,7 @@ def test_user_file_with_base_and_overrides(tmp_path):
         (["run", "circle", "--set", "colour=red"], "unknown setting 'colour'"),
         (["run", "circle", "--set", "mpc.P=ten"], "mpc.P must be an integer"),
         (["run", "circle", "--set", "duration"], "--set expects key=value"),
-        (["run", "circle", "--set", "inputs.F_d.type=sine"], "inputs.F_d.type must be constant, step or ramp"),
+        (["run", "circle", "--set", "inputs.F_d.type=sine"], "inputs.F_d.type must be constant, step, ramp or noise"),
         (["run", "missing.toml"], "does not exist"),
     ],
     ids=["unknown", "ts", "p-lt-m", "neg-mass", "unknown-key", "unknown-top", "type", "no-eq", "signal", "file"],

@@ -1,5 +1,6 @@
 """The MPC against oracles (LQR, a fresh build) and in closed loop over the FMU."""
 
+import control
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -45,8 +46,10 @@ def _measurement(z, v_r, alpha_r, ref0):
     }
 
 
-def test_first_move_equals_finite_horizon_lqr_when_constraints_inactive():
-    cfg = MPCConfig(P=10, m=10, v_max=50, omega_max=50)  # no move blocking, bounds far away
+@pytest.mark.parametrize("terminal", ["none", "lqr"])
+def test_first_move_equals_lqr_when_constraints_inactive(terminal):
+    """Eq. 27 alone is the finite-horizon LQR; with the LQR cost-to-go as terminal weight, the infinite one."""
+    cfg = MPCConfig(P=10, m=10, v_max=50, omega_max=50, terminal=terminal)  # no move blocking, bounds far away
     mpc = LTVMPC(cfg, P, "tracking")
     v_r, a_r = 0.5, 0.3
     traj = straight_line(v_r, a_r)
@@ -55,7 +58,10 @@ def test_first_move_equals_finite_horizon_lqr_when_constraints_inactive():
     A, B, C = augmented(dyn, v_r, a_r)
     Q = C.T @ np.diag(cfg.W) @ C
     R = np.diag(cfg.L)
-    K = finite_horizon_lqr_gain(A, B, Q, R, cfg.P)
+    if terminal == "none":
+        K = finite_horizon_lqr_gain(A, B, Q, R, cfg.P)
+    else:
+        K = control.dlqr(A, B, Q, R)[0]  # python-control's infinite-horizon LQR, an independent oracle
     rng = np.random.default_rng(0)
     for _ in range(3):
         pose = rng.normal(0, 0.005, 3)

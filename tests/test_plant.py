@@ -76,3 +76,18 @@ def test_disturbance_force_accelerates_forward():
     assert d[2] > 0 and d[3] > 0 and d[2] == pytest.approx(d[3])
     d = rhs(initial_state(P), np.array([0, 0, 0, 1.0, 0]), P)
     assert d[2] < 0 < d[3]  # positive yaw torque turns the chassis left (omega_R > omega_L)
+
+
+def test_disturbance_matrix_and_loaded_steady_state_match_the_nonlinear_rhs():
+    from models.plant import disturbance_matrix, rhs, steady_state
+
+    p = Parameters()
+    F_d, T_d = -30.0, 1.5
+    x, u = steady_state(p, 0.8, 0.2, None, F_d, T_d)
+    s = np.array([*x, 0.0, 0.0, 0.3, p.m_h0])
+    ds = rhs(s, np.array([*u, F_d, T_d, 0.0]), p)
+    np.testing.assert_allclose(ds[:4], 0.0, atol=1e-9)  # an equilibrium of the full plant under the load
+    A, B, _ = linear_matrices(p)
+    E = disturbance_matrix(p)
+    d0 = rhs(s, np.array([*u, 0.0, 0.0, 0.0]), p)[:4]
+    np.testing.assert_allclose(ds[:4] - d0, E @ [F_d, T_d], rtol=1e-12, atol=1e-9)

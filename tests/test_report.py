@@ -32,7 +32,8 @@ def test_reproduce_writes_every_scenario_tables_and_report(results):
     for name in SCENARIOS:
         assert (results / "figures" / f"{name}.png").exists() and (results / "figures" / f"{name}.svg").exists()
     html = (results / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 2 * len(SCENARIOS)  # the MPC and the baseline
+    # the MPC and the baseline on every scenario, plus the estimated, offset-free run of circle-disturbed
+    assert html.count("data:image/png;base64,") == 2 * len(SCENARIOS) + 1
     assert "<img" in html and "src='figures/" not in html  # self-contained
 
 
@@ -91,7 +92,7 @@ def test_report_opens_in_headless_chromium(results):
         n_tables = page.eval_on_selector_all("table", "ts => ts.length")
         page.screenshot(path=str(results / "report-screenshot.png"), full_page=False)
         browser.close()
-    assert len(widths) == 2 * len(SCENARIOS) and all(w > 0 for w in widths)
+    assert len(widths) == 2 * len(SCENARIOS) + 1 and all(w > 0 for w in widths)
     assert n_tables >= 6
     assert (results / "report-screenshot.png").stat().st_size > 10000
 
@@ -103,3 +104,14 @@ def test_report_puts_the_baseline_beside_the_mpc(results):
     assert (table["controller median [ms]"] > 0).all()
     md = (results / "report.md").read_text()
     assert "classical baseline" in md and "more time per step" in md
+
+
+def test_report_compares_full_state_and_estimated_offset_free_mpc(results):
+    table = pd.read_csv(results / "tables" / "estimation.csv")
+    disturbance = pd.read_csv(results / "tables" / "disturbance.csv")
+    assert list(table.columns) == ["signal", "metric", "paper", "full-state MPC", "estimated, offset-free MPC", "ratio"]
+    assert len(table) == len(disturbance) + 1  # the disturbance table's rows plus the tail position error
+    assert table["full-state MPC"].iloc[:-1].tolist() == pytest.approx(disturbance["ours"].tolist())
+    est = pd.read_parquet(results / "circle-disturbed.estimated" / "timeseries.parquet")
+    assert {"est_x", "var_x", "innov_x", "est_d_F"} <= set(est.columns)
+    assert "estimated, offset-free MPC" in (results / "report.md").read_text()

@@ -1,0 +1,252 @@
+"""State estimation for the MPC: a Kalman filter along the reference, or an extended one, with disturbance states.
+
+The paper feeds its MPC the true state. Here the controller sees only the
+measured outputs (``[measurement] outputs``, default pose plus the two
+encoders), with noise and an optional delay, and an estimator rebuilds the
+state the MPC needs:
+
+    s = [i_L, i_R, omega_L, omega_R, x, y, alpha]  (+ [d_F, d_T] when ``disturbance = true``)
+
+Model (per control step Ts, duties and spray held, as the master applies them):
+
+- the four dynamic states: the exact ZOH discretisation of eq. 9 at the
+  current tank mass, x_D+ = A_D x_D + B_D u + E_D d, taken over ``n_sub`` sub-steps;
+- the pose: eqs. 10-12 integrated over the same sub-steps (trapezoidal rule
+  on v and omega);
+- d = (F_d, T_d): integrating (random-walk) disturbances on the chassis force
+  and the yaw torque.
+
+**Why input disturbances and not MATLAB's default (an integrator on each
+measured output):** a load (a slope, a dragging hose) is a force on the
+chassis; an integrator on the pose outputs would read it as a drifting pose
+offset and leave the velocity biased, while (d_F, d_T) enter where the load
+acts, are observable from pose plus encoders (``cosim review`` checks the
+rank), and give the MPC a steady-state target that holds the speed under the
+load: offset-free tracking.
+
+``type = "kf"`` linearises the model along the reference (a time-varying
+Kalman filter on the model that the MPC's augmented model comes from);
+``type = "ekf"`` linearises at the estimate and predicts with the nonlinear
+model. Noise covariances: R from the measurement noise of the scenario (a
+floor of 1e-6 for an output measured without noise), Q from the
+``[estimator]`` settings, all **assumed**. A measurement ``delay`` of d
+steps is handled exactly: the filter runs at the measurement's time and the
+estimate is predicted d steps forward with the duties applied since.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import deque
+
+import numpy as np
+
+from models.error_model import zoh
+from models.parameters import Parameters
+from models.plant import disturbance_matrix, linear_matrices, velocity_output_matrix
+from models.trajectories import wrap_angle
+
+STATE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha")
+DIST = ("d_F", "d_T")
+MASS_STEP = 0.05  # relinearise when the tank moved this far [kg] (as the MPC does)
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorConfig:
+    """``[estimator]`` of a scenario. Every standard deviation is an assumption, per control step."""
+
+    type: str = "none"  # "none" (the paper: full state), "kf" or "ekf"
+    disturbance: bool = True  # carry the integrating disturbances d_F, d_T
+    q_force: float = 0.5  # N: white force on the chassis (unmodelled friction, bumps)
+    q_torque: float = 0.1  # N.m: white yaw torque
+    q_dist_force: float = 1.0  # N: random-walk step of d_F
+    q_dist_torque: float = 0.1  # N.m: random-walk step of d_T
+    q_pose: float = 1e-4  # m or rad: slip of the pose per step
+    p0_pose: float = 0.05  # m or rad: initial pose uncertainty
+    p0_speed: float = 1.0  # rad/s: initial shaft-speed uncertainty
+    p0_current: float = 0.5  # A
+    p0_dist_force: float = 10.0  # N
+    p0_dist_torque: float = 1.0  # N.m
+    n_sub: int = 10  # sub-steps of the pose integration per control step
+
+
+class KalmanEstimator:
+    """Kalman filter (``kf``, along the reference) or extended Kalman filter (``ekf``) of the robot's state.
+
+    Parameters
+    ----------
+    config : EstimatorConfig
+    params : Parameters
+        The model the estimator believes (the nominal one).
+    Ts : float
+        Control step.
+    measured : sequence of str
+        Names of the measured FMU outputs.
+    noise_std : dict
+        Measurement noise standard deviation per output name.
+    start : (x0, y0, alpha0)
+        The scenario's start pose (the filter's initial pose; the robot starts at rest).
+    delay : int
+        Measurement delay in whole control steps.
+    """
+
+    def __init__(self, config, params: Parameters, Ts: float, measured, noise_std, start, delay: int = 0):
+        self.cfg, self.p, self.Ts = config, params, Ts
+        self.ekf = config.type == "ekf"
+        self.measured = tuple(measured)
+        self.nd = 2 if config.disturbance else 0
+        self.n = len(STATE) + self.nd
+        self.delay = int(delay)
+        std = np.array([max(float(noise_std.get(n, 0.0)), 1e-6) for n in self.measured])
+        self.R = np.diag(std**2)
+        c = config
+        self.x = np.zeros(self.n)
+        self.x[4:7] = start
+        p0 = [c.p0_current] * 2 + [c.p0_speed] * 2 + [c.p0_pose] * 3 + [c.p0_dist_force, c.p0_dist_torque][: self.nd]
+        self.P = np.diag(np.square(p0))
+        self.m_h = params.m_h0
+        self._mass = None
+        self._history: deque = deque(maxlen=self.delay + 1)  # duties applied since the measured instant
+        self._H = self._measurement_matrix()
+        filtered = [n for n in self.measured if n != "m_h"]  # m_h, if measured, sets the model's mass instead
+        keep = [i for i, n in enumerate(self.measured) if n != "m_h"]
+        self._Rf = self.R[np.ix_(keep, keep)]
+        self._alpha_row = filtered.index("alpha") if "alpha" in filtered else None
+        self.filtered = tuple(filtered)
+        self.innovation = np.zeros(len(filtered))
+
+    # -- model ---------------------------------------------------------------------------------
+    def _relinearise(self, m_h: float) -> None:
+        if self._mass is not None and abs(m_h - self._mass) < MASS_STEP:
+            return
+        self._mass = m_h
+        A, B, _ = linear_matrices(self.p, m_h)
+        E = disturbance_matrix(self.p, m_h)
+        h = self.Ts / self.cfg.n_sub
+        self.Ad, BE = zoh(A, np.hstack([B, E]), h)
+        self.Bd, self.Ed = BE[:, :2], BE[:, 2:]
+        self.Cd = velocity_output_matrix(self.p)
+        q = self.cfg
+        # white force/torque held over one control step, mapped through the whole-step ZOH
+        AdT, BET = zoh(A, E, self.Ts)
+        Qd = BET @ np.diag([q.q_force**2, q.q_torque**2]) @ BET.T + np.eye(4) * 1e-10
+        Q = np.zeros((self.n, self.n))
+        Q[:4, :4] = Qd
+        Q[4:7, 4:7] = np.eye(3) * q.q_pose**2
+        if self.nd:
+            Q[7:, 7:] = np.diag([q.q_dist_force**2, q.q_dist_torque**2])
+        self.Q = Q
+
+    def f(self, s: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """One control step of the estimator's model from state ``s`` with duties ``u`` held."""
+        xD = s[:4].copy()
+        x, y, a = s[4], s[5], s[6]
+        d = s[7:9] if self.nd else np.zeros(2)
+        v0, w0 = self.Cd @ xD
+        drive = self.Bd @ np.clip(u, -1.0, 1.0) + self.Ed @ d
+        h = self.Ts / self.cfg.n_sub
+        for _ in range(self.cfg.n_sub):
+            xD = self.Ad @ xD + drive
+            v1, w1 = self.Cd @ xD
+            a1 = a + 0.5 * h * (w0 + w1)
+            am = 0.5 * (a + a1)
+            x += 0.5 * h * (v0 + v1) * np.cos(am)
+            y += 0.5 * h * (v0 + v1) * np.sin(am)
+            a, v0, w0 = a1, v1, w1
+        out = np.empty_like(s)
+        out[:4], out[4:7] = xD, (x, y, a)
+        out[7:] = s[7:]
+        return out
+
+    def jacobian(self, s: np.ndarray, u: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+        """d f / d s by central differences (the model is smooth away from duty saturation)."""
+        J = np.empty((self.n, self.n))
+        for k in range(self.n):
+            ds = np.zeros(self.n)
+            ds[k] = eps * max(1.0, abs(s[k]))
+            J[:, k] = (self.f(s + ds, u) - self.f(s - ds, u)) / (2 * ds[k])
+        return J
+
+    def _measurement_matrix(self) -> np.ndarray:
+        C = velocity_output_matrix(self.p)
+        rows = {n: np.eye(self.n)[k] for k, n in enumerate(STATE)}
+        for k, n in enumerate(("v", "omega")):
+            r = np.zeros(self.n)
+            r[:4] = C[k]
+            rows[n] = r
+        unknown = [n for n in self.measured if n not in rows and n != "m_h"]
+        if unknown:
+            raise ValueError(f"the estimator cannot use measured output {unknown[0]!r}")
+        return np.array([rows[n] for n in self.measured if n != "m_h"])
+
+    # -- filter -----------------------------------------------------------------------------------
+    def _predict(self, u: np.ndarray, s_lin: np.ndarray | None) -> None:
+        if self.ekf or s_lin is None:
+            F = self.jacobian(self.x, u)
+            self.x = self.f(self.x, u)
+        else:  # linearised along the reference: x+ = f(s_ref) + F (x - s_ref)
+            s_lin = s_lin.copy()
+            s_lin[6] = self.x[6] + float(wrap_angle(s_lin[6] - self.x[6]))  # the heading branch of the estimate
+            F = self.jacobian(s_lin, u)
+            self.x = self.f(s_lin, u) + F @ (self.x - s_lin)
+        self.P = F @ self.P @ F.T + self.Q
+
+    def _update(self, y: np.ndarray) -> None:
+        H, R = self._H, self._Rf
+        r = y - H @ self.x
+        if self._alpha_row is not None:
+            r[self._alpha_row] = float(wrap_angle(r[self._alpha_row]))
+        S = H @ self.P @ H.T + R
+        K = np.linalg.solve(S, H @ self.P).T
+        self.x = self.x + K @ r
+        I_KH = np.eye(self.n) - K @ H
+        self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
+        self.innovation = r
+
+    def reference_state(self, x, y, alpha, v, omega) -> np.ndarray:
+        """The state on the reference (steady currents and shaft speeds, reference pose, current d)."""
+        from models.plant import steady_state
+
+        s = np.empty(self.n)
+        s[:4] = steady_state(self.p, float(v), float(omega), self.m_h)[0]
+        s[4:7] = (x, y, alpha)
+        s[7:] = self.x[7:]
+        return s
+
+    def step(
+        self, y: dict[str, float], u_prev: np.ndarray | None, s_ref: np.ndarray | None = None, spray: float = 0.0
+    ) -> dict[str, float]:
+        """Advance one control step and fold in the measurement ``y`` (of the state ``delay`` steps ago).
+
+        ``u_prev`` are the duties applied over the step that just ended (None
+        at the first call); ``s_ref`` the reference state where that step began
+        (``kf`` linearises there); ``spray`` the valve command over that step
+        (the tank mass follows it unless ``m_h`` is measured). Returns the
+        estimate now, as the MPC's measurement dictionary.
+        """
+        if "m_h" in y:
+            self.m_h = float(y["m_h"])
+        elif u_prev is not None:
+            self.m_h = max(0.0, self.m_h - self.p.spray_rate * min(max(spray, 0.0), 1.0) * self.Ts)
+        self._relinearise(self.m_h)
+        if u_prev is not None:
+            self._history.append(np.asarray(u_prev, float))
+            if len(self._history) > self.delay:  # the step that leads to the measured instant
+                self._predict(self._history[0], s_ref)
+        self._update(np.array([y[n] for n in self.measured if n != "m_h"]))
+        est = self.x.copy()
+        for u in list(self._history)[1:] if len(self._history) > self.delay else []:
+            est = self.f(est, u)  # forward over the delay with the duties applied since
+        return self.as_measurement(est)
+
+    def as_measurement(self, s: np.ndarray) -> dict[str, float]:
+        v, w = self.Cd @ s[:4]
+        out = dict(zip(STATE, (float(x) for x in s[:7]), strict=True))
+        out.update(v=float(v), omega=float(w), m_h=self.m_h)
+        if self.nd:
+            out.update(d_F=float(s[7]), d_T=float(s[8]))
+        return out
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return STATE + DIST[: self.nd]

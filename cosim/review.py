@@ -1,0 +1,237 @@
+"""``cosim review SCENARIO``: is the controller design sound, before it runs? (cf. MATLAB's ``review``).
+
+Each check gives pass, warn or fail and one line of explanation:
+
+- the QP Hessian is positive definite (and how well conditioned);
+- the unconstrained closed loop is stable at representative reference
+  points (the spectral radius of A + B K, K the MPC's unconstrained gain);
+- the prediction model is controllable there, and the estimator's model is
+  observable from the measured outputs (with its disturbance states);
+- the bounds are feasible at the start (the first QP);
+- the reference asks for speeds and duties within the bounds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from cosim.mpc import LTVMPC, Stages
+from cosim.scenario import Scenario
+from models.error_model import augmented
+from models.plant import steady_state
+from models.trajectories import reference
+
+PASS, WARN, FAIL = "pass", "warn", "fail"
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    name: str
+    status: str
+    detail: str
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _start_measurement(sc: Scenario) -> dict[str, float]:
+    """The FMU's outputs at t = 0: at rest at the start pose, the tank full."""
+    x0, y0, a0 = sc.start
+    z = dict(i_L=0.0, i_R=0.0, omega_L=0.0, omega_R=0.0, v=0.0, omega=0.0)
+    return {**z, "x": x0, "y": y0, "alpha": a0, "m_h": sc.parameters.m_h0}
+
+
+def _sample_times(sc: Scenario, n: int = 5) -> np.ndarray:
+    return np.linspace(0.0, sc.duration, n)
+
+
+def _stages_at(ctl: LTVMPC, ref_point, z0: np.ndarray) -> Stages:
+    """Stages of an LTI problem frozen at one reference point (constant v_r, omega_r, alpha_r)."""
+    c = ctl.config
+    P = c.P
+    v, w, a = float(ref_point.v), float(ref_point.omega), float(ref_point.alpha)
+    _, u_ref = ctl.steady_states(np.full(P + 1, v), np.full(P + 1, w))
+    return Stages(
+        z0=z0,
+        dD=np.zeros((4, P)),
+        dV=np.zeros((2, P)),
+        ak=np.tile([[-v * np.sin(a) * c.Ts], [v * np.cos(a) * c.Ts]], P),
+        bk=np.tile([[np.cos(a) * c.Ts], [np.sin(a) * c.Ts]], P),
+        u_ref=u_ref[:, :P],
+        v_ref=np.tile([[v], [w]], P),
+    )
+
+
+def unconstrained_gain(ctl: LTVMPC, ref_point) -> np.ndarray:
+    """K with u~(0) = K z0 for the unconstrained QP at a frozen reference point (condensed form)."""
+    c = ctl.config
+    frozen = type(ref_point)(
+        *(np.full(c.P + 1, float(getattr(ref_point, f))) for f in ("x", "y", "alpha", "v", "omega"))
+    )
+    cols = []
+    base = None
+    for j in range(-1, ctl.n_z):
+        z0 = np.zeros(ctl.n_z)
+        if j >= 0:
+            z0[j] = 1.0
+        ctl._set_condensed(_stages_at(ctl, ref_point, z0), frozen)
+        R, q = ctl._values[ctl.p_R], ctl._values[ctl.p_q]
+        u = -0.5 * np.linalg.solve(R.T @ R, q)[:2]
+        if j < 0:
+            base = u
+        else:
+            cols.append(u - base)
+    return np.column_stack(cols)
+
+
+def review(sc: Scenario) -> list[Check]:
+    """Every check of the design of scenario ``sc``."""
+    ctl = LTVMPC(sc.mpc, sc.parameters, sc.mode)
+    c = sc.mpc
+    checks: list[Check] = []
+    t = np.arange(sc.n_steps + 1) * c.Ts
+    ref = reference(sc.reference, t)
+
+    # 1. the reference against the bounds
+    v_peak, w_peak = float(np.max(np.abs(ref.v))), float(np.max(np.abs(ref.omega)))
+    over = []
+    if v_peak > c.v_max:
+        over.append(f"|v_ref| reaches {v_peak:.2f} m/s > v_max = {c.v_max:g}")
+    if w_peak > c.omega_max:
+        over.append(f"|omega_ref| reaches {w_peak:.2f} rad/s > omega_max = {c.omega_max:g}")
+    _, u_ref = ctl.steady_states(ref.v, ref.omega)
+    u_peak = float(np.max(np.abs(u_ref)))
+    if u_peak > c.u_max:
+        over.append(f"holding it needs a duty of {u_peak:.2f} > u_max = {c.u_max:g}")
+    if over:
+        checks.append(Check("reference within the bounds", FAIL, "; ".join(over) + ": the robot cannot follow it"))
+    else:
+        checks.append(
+            Check(
+                "reference within the bounds",
+                PASS,
+                f"peak |v_ref| {v_peak:.2f} <= {c.v_max:g} m/s, |omega_ref| {w_peak:.2f} <= {c.omega_max:g} rad/s, "
+                f"steady duty {u_peak:.2f} <= {c.u_max:g}",
+            )
+        )
+
+    # 2. the first QP: Hessian and feasibility at the start
+    meas = _start_measurement(sc)
+    plan = ctl.solve(meas, reference(sc.reference, np.arange(c.P + 1) * c.Ts))
+    R = ctl._values[ctl.p_R]
+    eig = np.linalg.eigvalsh(R.T @ R)
+    cond = float(eig.max() / eig.min()) if eig.min() > 0 else np.inf
+    if eig.min() <= 0:
+        checks.append(Check("QP Hessian positive definite", FAIL, f"smallest eigenvalue {eig.min():.3g} <= 0"))
+    else:
+        status = WARN if cond > 1e10 else PASS
+        checks.append(
+            Check(
+                "QP Hessian positive definite",
+                status,
+                f"eigenvalues {eig.min():.3g} .. {eig.max():.3g} (condition {cond:.3g}); the slacks add "
+                f"{2 * c.slack_weight:g} I",
+            )
+        )
+    if not plan.ok:
+        checks.append(Check("bounds feasible at the start", FAIL, f"the first QP failed: {plan.status}"))
+    elif plan.slack_max > 1e-6:
+        checks.append(
+            Check(
+                "bounds feasible at the start",
+                WARN,
+                f"the first QP needs the soft speed bounds relaxed by {plan.slack_max:.3g}",
+            )
+        )
+    else:
+        checks.append(
+            Check("bounds feasible at the start", PASS, f"the first QP is {plan.status}, with no slack needed")
+        )
+
+    # 3. closed loop and controllability at representative reference points
+    radii, ranks = [], []
+    for tk in _sample_times(sc):
+        rp = reference(sc.reference, float(tk))
+        v, a = float(rp.v), float(rp.alpha)
+        if sc.mode == "tracking":
+            A, B, _ = augmented(ctl.dyn, v, a)
+        else:
+            A, B = ctl.dyn.Ad, ctl.dyn.Bd
+        K = unconstrained_gain(ctl, rp)
+        radii.append(float(np.max(np.abs(np.linalg.eigvals(A + B @ K)))))
+        ranks.append(int(np.linalg.matrix_rank(np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(len(A))]))))
+    worst = max(radii)
+    where = ", ".join(f"{r:.3f}" for r in radii)
+    if worst < 1 - 1e-6:
+        checks.append(Check("unconstrained closed loop stable", PASS, f"spectral radii {where} at t = {_times(sc)} s"))
+    elif worst <= 1 + 1e-6:
+        checks.append(
+            Check(
+                "unconstrained closed loop stable", WARN, f"spectral radius reaches 1 ({where}): a mode is not steered"
+            )
+        )
+    else:
+        checks.append(Check("unconstrained closed loop stable", FAIL, f"spectral radius {worst:.3f} > 1 ({where})"))
+    n = ctl.n_z
+    if min(ranks) == n:
+        checks.append(Check("prediction model controllable", PASS, f"rank {n} of {n} at every sampled point"))
+    else:
+        checks.append(
+            Check(
+                "prediction model controllable",
+                WARN,
+                f"rank {min(ranks)} of {n} somewhere (ranks {ranks}); at v_r = 0 the lateral error cannot be steered",
+            )
+        )
+
+    # 4. observability from the measured outputs
+    checks.append(_observability(sc))
+    return checks
+
+
+def _times(sc: Scenario) -> str:
+    return ", ".join(f"{x:g}" for x in _sample_times(sc))
+
+
+def _observability(sc: Scenario) -> Check:
+    if sc.estimator.type == "none":
+        return Check(
+            "observable from the measured outputs", PASS, "full-state feedback (the paper): nothing to estimate"
+        )
+    from cosim.runner import make_estimator
+
+    est = make_estimator(sc)
+    est._relinearise(sc.parameters.m_h0)
+    ranks = []
+    for tk in _sample_times(sc):
+        rp = reference(sc.reference, float(tk))
+        s = est.reference_state(float(rp.x), float(rp.y), float(rp.alpha), float(rp.v), float(rp.omega))
+        _, u = steady_state(sc.parameters, float(rp.v), float(rp.omega))
+        F = est.jacobian(s, u)
+        H = est._H
+        obs = np.vstack([H @ np.linalg.matrix_power(F, k) for k in range(est.n)])
+        ranks.append(int(np.linalg.matrix_rank(obs, tol=1e-9 * np.abs(obs).max())))
+    names = ", ".join(est.filtered)
+    if min(ranks) == est.n:
+        return Check(
+            "observable from the measured outputs",
+            PASS,
+            f"rank {est.n} of {est.n} ({', '.join(est.names)}) from {names}",
+        )
+    return Check(
+        "observable from the measured outputs",
+        FAIL,
+        f"rank {min(ranks)} of {est.n} from {names}: some of {', '.join(est.names)} cannot be estimated",
+    )
+
+
+def format_checks(checks: list[Check]) -> str:
+    width = max(len(c.name) for c in checks)
+    return "\n".join(f"{c.status.upper():<4}  {c.name:<{width}}  {c.detail}" for c in checks)
+
+
+def to_json(checks: list[Check]) -> str:
+    return json.dumps([c.as_dict() for c in checks], indent=2)

@@ -1,0 +1,183 @@
+"""Measured outputs with noise, the Kalman filters, offset-free tracking, rate limits, terminal weight, review."""
+
+import control
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from cosim.cli import main
+from cosim.mpc import LTVMPC
+from cosim.plant_fmu import FMUPlant
+from cosim.review import FAIL, PASS, review
+from cosim.runner import run_scenario, simulate
+from cosim.scenario import MPCConfig, ScenarioError, load_scenario
+from models.parameters import Parameters
+from models.plant import steady_state
+from models.trajectories import reference
+
+NOISY = {  # pose with 1 cm / 0.01 rad, encoders with 0.2 rad/s (the default measured set: pose + encoders)
+    "measurement.noise.x": 0.01,
+    "measurement.noise.y": 0.01,
+    "measurement.noise.alpha": 0.01,
+    "measurement.noise.omega_L": 0.2,
+    "measurement.noise.omega_R": 0.2,
+}
+
+
+def _tail_position_error(df, seconds=4.0):
+    pos = np.hypot(df["e_x"], df["e_y"]).to_numpy()
+    tail = df["time"].to_numpy() >= df["time"].iloc[-1] - seconds
+    return float(pos[tail].mean()), float(np.percentile(pos[tail], 95))
+
+
+@pytest.mark.parametrize(
+    "kind, mean_bound, p95_bound",
+    # measured over seeds 0-4: ekf mean 3.3-7.0 mm, p95 9.5-17.5 mm; kf mean 41-47 mm, p95 79-91 mm
+    [("ekf", 0.015, 0.03), ("kf", 0.08, 0.15)],
+)
+def test_noisy_pose_plus_encoders_still_converge_on_the_feasible_circle(kind, mean_bound, p95_bound):
+    r = run_scenario("circle-feasible", {**NOISY, "estimator.type": kind, "seed": 3})
+    mean, p95 = _tail_position_error(r.timeseries)
+    assert mean < mean_bound and p95 < p95_bound, (mean, p95)
+    df = r.timeseries.dropna(subset=["est_x"])
+    for col in ("est_x", "var_x", "innov_x", "est_d_F", "var_d_F", "est_nees", "meas_x"):
+        assert col in df and df[col].notna().all(), col
+    assert set(r.meta["scenario"]["measurement"]["outputs"]) == {"x", "y", "alpha", "omega_L", "omega_R"}
+
+
+def test_ekf_is_consistent_nees_within_its_chi_square_band():
+    """Monte Carlo NEES (Bar-Shalom): 20 runs with process noise the filter models (random force and torque
+    on the chassis, held per step) and measurement noise; at each instant the run-average NEES of the 7 states
+    should lie in its 95 % chi-square band."""
+    M, n = 20, 7
+    runs = []
+    with FMUPlant() as plant:
+        for seed in range(M):
+            over = {
+                **NOISY,
+                "estimator.type": "ekf",
+                "estimator.disturbance": False,
+                "estimator.q_force": 2.0,
+                "estimator.q_torque": 0.3,
+                "estimator.q_pose": 1e-6,
+                "seed": seed,
+                "start.x": 1.0,
+                "duration": 6.0,
+                "inputs.F_d.type": "noise",
+                "inputs.F_d.std": 2.0,
+                "inputs.F_d.seed": seed + 100,
+                "inputs.T_d.type": "noise",
+                "inputs.T_d.std": 0.3,
+                "inputs.T_d.seed": seed + 200,
+            }
+            df = simulate(load_scenario("circle-feasible", over), plant=plant).timeseries
+            runs.append(df["est_nees"].dropna().to_numpy())
+    avg = np.mean(runs, axis=0)[10:]  # after the first second
+    lo, hi = chi2.ppf(0.025, n * M) / M, chi2.ppf(0.975, n * M) / M
+    inside = np.mean((avg >= lo) & (avg <= hi))
+    assert inside >= 0.9, inside  # measured: 1.0
+    assert lo < avg.mean() < hi  # measured: 6.9 against the expected 7
+
+
+def _loaded_straight(disturbance: bool, estimator: str = "ekf"):
+    over = {
+        "reference.v": 0.8,
+        "reference.omega": 0.0,
+        "inputs.F_d.value": -30.0,  # about a 4 degree slope for 40 kg
+        "duration": 15.0,
+        "estimator.type": estimator,
+        "estimator.disturbance": disturbance,
+        "measurement.noise.omega_L": 0.05,
+        "measurement.noise.omega_R": 0.05,
+        "seed": 1,
+    }
+    df = run_scenario("velocity-step", over).timeseries
+    tail = df["time"] >= 12.0
+    return float(np.mean(df["v_ref"][tail] - df["v"][tail]) / 0.8), df
+
+
+def test_disturbance_states_make_the_mpc_offset_free_under_a_constant_load():
+    with_d, df = _loaded_straight(True)
+    without_d, _ = _loaded_straight(False)
+    assert abs(with_d) < 0.01  # measured 0.007 %
+    assert without_d > 0.03  # measured 5.8 %: the load drags the robot below its set-point
+    assert df["est_d_F"].dropna().iloc[-1] == pytest.approx(-30.0, abs=1.5)  # the load was identified
+
+
+@pytest.mark.parametrize("bound", ["hard", "soft"])
+def test_duty_rate_limits_hold_in_the_recorded_duties(bound):
+    r = run_scenario("circle-feasible", {"mpc.du_max": 0.05, "mpc.du_bound": bound})
+    u = r.timeseries[["u_L", "u_R"]].to_numpy()[::10]  # one row per control step
+    du = np.abs(np.diff(np.vstack([[0.0, 0.0], u]), axis=0))
+    assert du.max() <= 0.05 + 1e-6
+    assert r.meta["solver_failures"] == 0
+    free = run_scenario("circle-feasible").timeseries[["u_L", "u_R"]].to_numpy()[::10]
+    assert np.abs(np.diff(free, axis=0)).max() > 0.3  # without the limit the duties jump (measured 0.50)
+
+
+def test_du_weight_smooths_the_duties():
+    def increments(over):
+        u = run_scenario("circle-feasible", over).timeseries[["u_L", "u_R"]].to_numpy()[::10]
+        return np.sum(np.diff(np.vstack([[0.0, 0.0], u]), axis=0) ** 2)  # from rest, as the weight counts them
+
+    assert increments({"mpc.du_weight": [5.0, 5.0]}) < 0.6 * increments({})  # measured ratio 0.43
+
+
+def test_lqr_terminal_weight_gives_the_infinite_horizon_lqr_in_velocity_mode():
+    p = Parameters()
+    cfg = MPCConfig(P=10, m=10, terminal="lqr")
+    mpc = LTVMPC(cfg, p, "velocity")
+    ref = reference(load_scenario("velocity-step").reference, np.arange(cfg.P + 1) * cfg.Ts)
+    x_ref, u_ref = steady_state(p, 1.0, 1.0)
+    dyn = mpc.dyn
+    K = control.dlqr(dyn.Ad, dyn.Bd, dyn.Cd.T @ np.diag(cfg.W[:2]) @ dyn.Cd, np.diag(cfg.L))[0]
+    z0 = np.array([0.05, -0.03, 0.4, -0.2])
+    x = x_ref + z0
+    meas = dict(i_L=x[0], i_R=x[1], omega_L=x[2], omega_R=x[3], x=0, y=0, alpha=0, v=0, omega=0, m_h=p.m_h0)
+    plan = mpc.solve(meas, ref)
+    np.testing.assert_allclose(plan.u - u_ref, -K @ z0, rtol=1e-5, atol=1e-7)
+
+
+def test_sparse_form_refuses_what_only_the_condensed_form_has():
+    with pytest.raises(ValueError, match="sparse form is eq. 27"):
+        LTVMPC(MPCConfig(terminal="lqr"), Parameters(), formulation="sparse")
+
+
+def test_measurement_delay_is_handled_and_the_loop_still_converges():
+    r = run_scenario("circle-feasible", {**NOISY, "estimator.type": "ekf", "measurement.delay": 2, "seed": 1})
+    mean, _ = _tail_position_error(r.timeseries)
+    assert mean < 0.02  # measured 0.005 m with two steps (0.2 s) of delay
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ({"estimator.type": "ukf"}, "estimator.type must be 'none', 'kf' or 'ekf'"),
+        ({"estimator.q_force": -1.0}, "estimator.q_force must be a positive number"),
+        ({"measurement.outputs": ["x", "speed"]}, "measurement.outputs must be a non-empty list"),
+        ({"mpc.terminal": "infinite"}, "mpc.terminal must be 'lqr' or 'none'"),
+        ({"mpc.du_max": -0.1}, "mpc.du_max must be >= 0"),
+        ({"inputs.F_d.type": "noise", "inputs.F_d.std": -1.0}, "a noise needs std >= 0"),
+    ],
+)
+def test_bad_estimation_settings_are_refused(override, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario("circle-feasible", override)
+
+
+def test_unobservable_measurement_set_is_reported_by_review():
+    sc = load_scenario("circle-feasible", {"estimator.type": "ekf", "measurement.outputs": ["omega_L", "omega_R"]})
+    checks = {c.name: c for c in review(sc)}
+    assert checks["observable from the measured outputs"].status == FAIL  # encoders alone cannot give the pose
+
+
+def test_review_fails_the_papers_circle_on_its_demanded_speed_and_passes_the_feasible_one(capsys):
+    checks = {c.name: c for c in review(load_scenario("circle"))}
+    bad = checks["reference within the bounds"]
+    assert bad.status == FAIL and "2.00 m/s > v_max = 1.2" in bad.detail
+    assert main(["review", "circle"]) == 1
+    assert main(["review", "circle-feasible", "--set", "estimator.type=ekf"]) == 0
+    out = capsys.readouterr().out
+    assert "FAIL  reference within the bounds" in out and "PASS  observable from the measured outputs" in out
+    good = review(load_scenario("circle-feasible", {"estimator.type": "ekf"}))
+    assert all(c.status == PASS for c in good), [c for c in good if c.status != PASS]
