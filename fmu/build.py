@@ -109,6 +109,39 @@ def generate_variables_c() -> str:
 
 
 def _scalar_variable(v: Variable) -> str:
+    attrs, real = _attributes(v)
+    return f"    <ScalarVariable {attrs}>\n      <Real {real}/>\n    </ScalarVariable>"
+
+
+def _unit_definitions() -> str:
+    """The <Unit> elements (the same in FMI 2.0 and 3.0)."""
+    units = []
+    for name, exps in UNITS.items():
+        base = "".join(f' {k}="{e}"' for k, e in exps.items())
+        units.append(f'    <Unit name="{name}">\n      <BaseUnit{base}/>\n    </Unit>')
+    return "\n".join(units)
+
+
+def _middle_sections(variables: str) -> str:
+    """Units, log categories, default experiment and the variables: the same layout in FMI 2.0 and 3.0."""
+    return f"""  <UnitDefinitions>
+{_unit_definitions()}
+  </UnitDefinitions>
+  <LogCategories>
+{_log_categories()}
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.1"/>
+  <ModelVariables>
+{variables}
+  </ModelVariables>"""
+
+
+def _log_categories() -> str:
+    return "\n".join(f'    <Category name="{n}" description="{d}"/>' for n, d in LOG_CATEGORIES)
+
+
+def _attributes(v: Variable) -> tuple[str, str]:
+    """(the variable's own attributes, its value attributes) in both versions' spelling."""
     attrs = f'name="{v.name}" valueReference="{v.vr}" causality="{v.causality}" variability="{v.variability}"'
     if v.causality == "parameter":
         attrs += ' initial="exact"'
@@ -120,15 +153,10 @@ def _scalar_variable(v: Variable) -> str:
         real += f' start="{_num(v.start)}"'
     if v.min is not None:
         real += f' min="{_num(v.min)}" max="{_num(v.max)}"'
-    return f"    <ScalarVariable {attrs}>\n      <Real {real}/>\n    </ScalarVariable>"
+    return attrs, real
 
 
 def generate_model_description(token: str) -> str:
-    units = []
-    for name, exps in UNITS.items():
-        base = "".join(f' {k}="{e}"' for k, e in exps.items())
-        units.append(f'    <Unit name="{name}">\n      <BaseUnit{base}/>\n    </Unit>')
-    cats = "\n".join(f'    <Category name="{n}" description="{d}"/>' for n, d in LOG_CATEGORIES)
     files = "\n".join(f'        <File name="{f}"/>' for f in SOURCE_FILES)
     svars = "\n".join(_scalar_variable(v) for v in VARIABLES)
     out_idx = [VARIABLES.index(v) + 1 for v in OUTPUTS]
@@ -158,16 +186,7 @@ def generate_model_description(token: str) -> str:
 {files}
     </SourceFiles>
   </CoSimulation>
-  <UnitDefinitions>
-{chr(10).join(units)}
-  </UnitDefinitions>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.1"/>
-  <ModelVariables>
-{svars}
-  </ModelVariables>
+{_middle_sections(svars)}
   <ModelStructure>
     <Outputs>
 {outputs}
@@ -181,27 +200,12 @@ def generate_model_description(token: str) -> str:
 
 
 def _float64(v: Variable) -> str:
-    attrs = f'name="{v.name}" valueReference="{v.vr}" causality="{v.causality}" variability="{v.variability}"'
-    if v.causality == "parameter":
-        attrs += ' initial="exact"'
-    elif v.causality == "output":
-        attrs += ' initial="calculated"'
-    attrs += f" description={quoteattr(v.description)}"
-    attrs += f' unit="{v.unit}"'
-    if v.causality != "output":
-        attrs += f' start="{_num(v.start)}"'
-    if v.min is not None:
-        attrs += f' min="{_num(v.min)}" max="{_num(v.max)}"'
-    return f"    <Float64 {attrs}/>"
+    attrs, values = _attributes(v)
+    return f"    <Float64 {attrs} {values}/>"
 
 
 def generate_model_description_fmi3(token: str) -> str:
     """``modelDescription.xml`` for FMI 3.0 co-simulation, from the same variable table."""
-    units = []
-    for name, exps in UNITS.items():
-        base = "".join(f' {k}="{e}"' for k, e in exps.items())
-        units.append(f'    <Unit name="{name}">\n      <BaseUnit{base}/>\n    </Unit>')
-    cats = "\n".join(f'    <Category name="{n}" description="{d}"/>' for n, d in LOG_CATEGORIES)
     time_var = (
         '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
         'description="simulation time" unit="s"/>'
@@ -234,16 +238,7 @@ def generate_model_description_fmi3(token: str) -> str:
     canReturnEarlyAfterIntermediateUpdate="false"
     hasEventMode="false"
     providesEvaluateDiscreteStates="false"/>
-  <UnitDefinitions>
-{chr(10).join(units)}
-  </UnitDefinitions>
-  <LogCategories>
-{cats}
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.1"/>
-  <ModelVariables>
-{fvars}
-  </ModelVariables>
+{_middle_sections(fvars)}
   <ModelStructure>
 {outputs}
 {initial}

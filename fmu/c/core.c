@@ -299,3 +299,77 @@ CoreStatus core_deserialize(CoreInstance *inst, const char *buffer, size_t size,
     memcpy(snap, buffer + SERIAL_MAGIC_LEN + sizeof stored, sizeof(Snapshot));
     return CORE_OK;
 }
+
+/* -- what both FMI front ends do the same way -------------------------------- */
+
+void core_enter_initialization(CoreInstance *inst, double start_time) {
+    inst->snap.time = start_time;
+    inst->snap.mode = MODE_INITIALIZATION;
+}
+
+void core_terminate(CoreInstance *inst) { inst->snap.mode = MODE_TERMINATED; }
+
+void core_reset_logged(CoreInstance *inst, const char *function) {
+    core_reset(inst);
+    core_log(inst, CORE_OK, "%s: back to the instantiated state", function);
+}
+
+CoreStatus core_set_debug_logging(CoreInstance *inst, int on, size_t n, const char *const categories[]) {
+    size_t k;
+    static const char *const all[] = {"logEvents", "logStatusWarning", "logStatusError"};
+    if (n == 0) {
+        for (k = 0; k < sizeof all / sizeof all[0]; k++) core_set_log_category(inst, all[k], on);
+        inst->log_mask |= LOG_STATUS_ERROR;
+        return CORE_OK;
+    }
+    for (k = 0; k < n; k++)
+        if (core_set_log_category(inst, categories[k], on) != CORE_OK) return CORE_ERROR;
+    return CORE_OK;
+}
+
+CoreStatus core_get_state(CoreInstance *inst, const char *function, Snapshot **state, CoreAlloc alloc) {
+    if (!state) return CORE_ERROR;
+    if (!*state) {
+        *state = (Snapshot *)alloc(1, sizeof(Snapshot));
+        if (!*state) {
+            core_log(inst, CORE_ERROR, "%s: out of memory", function);
+            return CORE_ERROR;
+        }
+    }
+    **state = inst->snap;
+    return CORE_OK;
+}
+
+CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapshot *state) {
+    if (!state) {
+        core_log(inst, CORE_ERROR, "%s: null FMU state", function);
+        return CORE_ERROR;
+    }
+    inst->snap = *state;
+    return CORE_OK;
+}
+
+CoreStatus core_serialize_state(CoreInstance *inst, const char *function, const Snapshot *state, char *buffer,
+                                size_t size) {
+    if (!state || !buffer || size < core_serialized_size()) {
+        core_log(inst, CORE_ERROR, "%s: buffer of %lu bytes is too small (need %lu)", function, (unsigned long)size,
+                 (unsigned long)core_serialized_size());
+        return CORE_ERROR;
+    }
+    core_serialize(state, buffer);
+    return CORE_OK;
+}
+
+CoreStatus core_deserialize_state(CoreInstance *inst, const char *buffer, size_t size, Snapshot **state,
+                                  CoreAlloc alloc, CoreFree release) {
+    Snapshot *snap;
+    if (!state) return CORE_ERROR;
+    snap = (Snapshot *)alloc(1, sizeof(Snapshot));
+    if (!snap) return CORE_ERROR;
+    if (core_deserialize(inst, buffer, size, snap) != CORE_OK) {
+        release(snap);
+        return CORE_ERROR;
+    }
+    *state = snap;
+    return CORE_OK;
+}

@@ -89,6 +89,23 @@ size_t core_serialized_size(void);
 void core_serialize(const Snapshot *snap, char *buffer);
 CoreStatus core_deserialize(CoreInstance *inst, const char *buffer, size_t size, Snapshot *snap);
 
+/* -- what both FMI front ends do the same way -------------------------------- */
+typedef void *(*CoreAlloc)(size_t n, size_t size); /* calloc, or FMI 2.0's allocateMemory */
+typedef void (*CoreFree)(void *p);                 /* free, or FMI 2.0's freeMemory */
+/* The mode transitions: enter initialization at `start_time`, terminate, reset (logged under `function`). */
+void core_enter_initialization(CoreInstance *inst, double start_time);
+void core_terminate(CoreInstance *inst);
+void core_reset_logged(CoreInstance *inst, const char *function);
+/* setDebugLogging: no categories means all of them (errors stay on). */
+CoreStatus core_set_debug_logging(CoreInstance *inst, int on, size_t n, const char *const categories[]);
+/* Copy the instance's snapshot into *state, allocating it with `alloc` if *state is NULL. */
+CoreStatus core_get_state(CoreInstance *inst, const char *function, Snapshot **state, CoreAlloc alloc);
+CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapshot *state);
+CoreStatus core_serialize_state(CoreInstance *inst, const char *function, const Snapshot *state, char *buffer,
+                                size_t size);
+CoreStatus core_deserialize_state(CoreInstance *inst, const char *buffer, size_t size, Snapshot **state,
+                                  CoreAlloc alloc, CoreFree release);
+
 /* Record an error and move to MODE_ERROR: an instance that has failed refuses to step again. */
 CoreStatus core_fail(CoreInstance *inst);
 

@@ -15,10 +15,6 @@ typedef struct {
     fmi2CallbackFunctions cb;
 } Instance;
 
-typedef struct {
-    Snapshot snap;
-} Fmi2State;
-
 #define ALL_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_TERMINATED | MODE_ERROR)
 
 static fmi2Status to_fmi2(CoreStatus s) {
@@ -57,17 +53,8 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    size_t k;
-    static const char *const all[] = {"logEvents", "logStatusWarning", "logStatusError"};
     ENTER("fmi2SetDebugLogging", ALL_MODES);
-    if (nCategories == 0) {
-        for (k = 0; k < sizeof all / sizeof all[0]; k++) core_set_log_category(&inst->core, all[k], loggingOn);
-        inst->core.log_mask |= LOG_STATUS_ERROR;
-        return fmi2OK;
-    }
-    for (k = 0; k < nCategories; k++)
-        if (core_set_log_category(&inst->core, categories[k], loggingOn) != CORE_OK) return fmi2Error;
-    return fmi2OK;
+    return to_fmi2(core_set_debug_logging(&inst->core, loggingOn, nCategories, categories));
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -132,7 +119,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     ENTER("fmi2EnterInitializationMode", MODE_INSTANTIATED);
-    inst->core.snap.mode = MODE_INITIALIZATION;
+    core_enter_initialization(&inst->core, inst->core.snap.time); /* the start time of fmi2SetupExperiment */
     return fmi2OK;
 }
 
@@ -143,14 +130,13 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     ENTER("fmi2Terminate", MODE_STEP_COMPLETE);
-    inst->core.snap.mode = MODE_TERMINATED;
+    core_terminate(&inst->core);
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     ENTER("fmi2Reset", ALL_MODES);
-    core_reset(&inst->core);
-    core_log(&inst->core, CORE_OK, "fmi2Reset: back to the instantiated state");
+    core_reset_logged(&inst->core, "fmi2Reset");
     return fmi2OK;
 }
 
@@ -206,30 +192,13 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* -- FMU state ------------------------------------------------------------ */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    Fmi2State *state;
     ENTER("fmi2GetFMUstate", SET_MODES | MODE_TERMINATED);
-    if (!FMUstate) return fmi2Error;
-    state = (Fmi2State *)*FMUstate;
-    if (!state) {
-        state = (Fmi2State *)inst->cb.allocateMemory(1, sizeof(Fmi2State));
-        if (!state) {
-            core_log(&inst->core, CORE_ERROR, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
-    }
-    state->snap = inst->core.snap;
-    *FMUstate = state;
-    return fmi2OK;
+    return to_fmi2(core_get_state(&inst->core, "fmi2GetFMUstate", (Snapshot **)FMUstate, inst->cb.allocateMemory));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     ENTER("fmi2SetFMUstate", SET_MODES | MODE_TERMINATED);
-    if (!FMUstate) {
-        core_log(&inst->core, CORE_ERROR, "fmi2SetFMUstate: null FMU state");
-        return fmi2Error;
-    }
-    inst->core.snap = ((Fmi2State *)FMUstate)->snap;
-    return fmi2OK;
+    return to_fmi2(core_set_state(&inst->core, "fmi2SetFMUstate", (const Snapshot *)FMUstate));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
@@ -251,28 +220,15 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     ENTER("fmi2SerializeFMUstate", ALL_MODES);
-    if (!FMUstate || !serializedState || size < core_serialized_size()) {
-        core_log(&inst->core, CORE_ERROR, "fmi2SerializeFMUstate: buffer of %lu bytes is too small (need %lu)",
-                 (unsigned long)size, (unsigned long)core_serialized_size());
-        return fmi2Error;
-    }
-    core_serialize(&((Fmi2State *)FMUstate)->snap, serializedState);
-    return fmi2OK;
+    return to_fmi2(
+        core_serialize_state(&inst->core, "fmi2SerializeFMUstate", (const Snapshot *)FMUstate, serializedState, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    Fmi2State *state;
     ENTER("fmi2DeSerializeFMUstate", ALL_MODES);
-    if (!FMUstate) return fmi2Error;
-    state = (Fmi2State *)inst->cb.allocateMemory(1, sizeof(Fmi2State));
-    if (!state) return fmi2Error;
-    if (core_deserialize(&inst->core, serializedState, size, &state->snap) != CORE_OK) {
-        inst->cb.freeMemory(state);
-        return fmi2Error;
-    }
-    *FMUstate = state;
-    return fmi2OK;
+    return to_fmi2(core_deserialize_state(&inst->core, serializedState, size, (Snapshot **)FMUstate,
+                                          inst->cb.allocateMemory, inst->cb.freeMemory));
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

@@ -18,10 +18,6 @@ typedef struct {
     fmi3LogMessageCallback log;
 } Instance;
 
-typedef struct {
-    Snapshot snap;
-} Fmi3State;
-
 #define VR_TIME 0u /* the independent variable `time` */
 #define ALL_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_TERMINATED | MODE_ERROR)
 #define GET_MODES (MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_TERMINATED | MODE_ERROR)
@@ -72,17 +68,8 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    size_t k;
-    static const char *const all[] = {"logEvents", "logStatusWarning", "logStatusError"};
     ENTER("fmi3SetDebugLogging", ALL_MODES);
-    if (nCategories == 0) {
-        for (k = 0; k < sizeof all / sizeof all[0]; k++) core_set_log_category(&inst->core, all[k], loggingOn);
-        inst->core.log_mask |= LOG_STATUS_ERROR;
-        return fmi3OK;
-    }
-    for (k = 0; k < nCategories; k++)
-        if (core_set_log_category(&inst->core, categories[k], loggingOn) != CORE_OK) return fmi3Error;
-    return fmi3OK;
+    return to_fmi3(core_set_debug_logging(&inst->core, loggingOn, nCategories, categories));
 }
 
 /* -- instances -------------------------------------------------------------- */
@@ -174,8 +161,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     ENTER("fmi3EnterInitializationMode", MODE_INSTANTIATED);
     (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
-    inst->core.snap.time = startTime;
-    inst->core.snap.mode = MODE_INITIALIZATION;
+    core_enter_initialization(&inst->core, startTime);
     return fmi3OK;
 }
 
@@ -186,14 +172,13 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
 
 fmi3Status fmi3Terminate(fmi3Instance c) {
     ENTER("fmi3Terminate", MODE_STEP_COMPLETE);
-    inst->core.snap.mode = MODE_TERMINATED;
+    core_terminate(&inst->core);
     return fmi3OK;
 }
 
 fmi3Status fmi3Reset(fmi3Instance c) {
     ENTER("fmi3Reset", ALL_MODES);
-    core_reset(&inst->core);
-    core_log(&inst->core, CORE_OK, "fmi3Reset: back to the instantiated state");
+    core_reset_logged(&inst->core, "fmi3Reset");
     return fmi3OK;
 }
 
@@ -254,24 +239,13 @@ NO_VARIABLES_OF_TYPE(String)
 /* -- FMU state ------------------------------------------------------------------------ */
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    Fmi3State *state;
     ENTER("fmi3GetFMUState", SET_MODES | MODE_TERMINATED);
-    if (!FMUState) return fmi3Error;
-    state = (Fmi3State *)*FMUState;
-    if (!state) {
-        state = (Fmi3State *)calloc(1, sizeof(Fmi3State));
-        if (!state) return refuse(inst, "fmi3GetFMUState", "out of memory");
-    }
-    state->snap = inst->core.snap;
-    *FMUState = state;
-    return fmi3OK;
+    return to_fmi3(core_get_state(&inst->core, "fmi3GetFMUState", (Snapshot **)FMUState, calloc));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
     ENTER("fmi3SetFMUState", SET_MODES | MODE_TERMINATED);
-    if (!FMUState) return refuse(inst, "fmi3SetFMUState", "null FMU state");
-    inst->core.snap = ((Fmi3State *)FMUState)->snap;
-    return fmi3OK;
+    return to_fmi3(core_set_state(&inst->core, "fmi3SetFMUState", (const Snapshot *)FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
@@ -293,28 +267,15 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, siz
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
     ENTER("fmi3SerializeFMUState", ALL_MODES);
-    if (!FMUState || !serializedState || size < core_serialized_size()) {
-        core_log(&inst->core, CORE_ERROR, "fmi3SerializeFMUState: buffer of %lu bytes is too small (need %lu)",
-                 (unsigned long)size, (unsigned long)core_serialized_size());
-        return fmi3Error;
-    }
-    core_serialize(&((Fmi3State *)FMUState)->snap, (char *)serializedState);
-    return fmi3OK;
+    return to_fmi3(core_serialize_state(&inst->core, "fmi3SerializeFMUState", (const Snapshot *)FMUState,
+                                        (char *)serializedState, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    Fmi3State *state;
     ENTER("fmi3DeserializeFMUState", ALL_MODES);
-    if (!FMUState) return fmi3Error;
-    state = (Fmi3State *)calloc(1, sizeof(Fmi3State));
-    if (!state) return refuse(inst, "fmi3DeserializeFMUState", "out of memory");
-    if (core_deserialize(&inst->core, (const char *)serializedState, size, &state->snap) != CORE_OK) {
-        free(state);
-        return fmi3Error;
-    }
-    *FMUState = state;
-    return fmi3OK;
+    return to_fmi3(
+        core_deserialize_state(&inst->core, (const char *)serializedState, size, (Snapshot **)FMUState, calloc, free));
 }
 
 /* -- co-simulation ------------------------------------------------------------------ */
