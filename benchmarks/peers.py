@@ -83,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pc-duration", type=float, default=None, help="python-control's run length [s] (default: full)")
     ap.add_argument("--scenarios", nargs="*", default=SCENARIOS)
     ap.add_argument("--controllers", nargs="*", default=list(CONTROLLERS))
+    ap.add_argument(
+        "--repeats", type=int, default=3, help="runs of ours and do-mpc per scenario; timings are their medians"
+    )
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     # warm-up: imports, FMU extraction, first canonicalisation (not timed)
@@ -91,7 +94,13 @@ def main(argv: list[str] | None = None) -> int:
     for sc in args.scenarios:
         for name in args.controllers:
             dur = args.pc_duration if name == "python-control" else None
-            rows.append(measure(name, sc, dur))
+            n = 1 if name == "python-control" else args.repeats  # python-control takes ~15 s a run
+            reps = [measure(name, sc, dur) for _ in range(n)]
+            row = dict(reps[0])
+            for key in ("median_ms", "p95_ms", "wall_s"):  # the machine is shared: the median of the runs
+                row[key] = float(np.median([r[key] for r in reps]))
+            row["runs"] = n
+            rows.append(row)
             print(f"  done {name} on {sc}", file=sys.stderr)
     ours = {r["scenario"]: r for r in rows if r["controller"] == "ours"}
     head = (
