@@ -416,31 +416,21 @@ def test_installed_package_carries_a_ready_fmu(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_harness_under_valgrind_has_no_errors_or_leaks(fmu2_file, tmp_path):
-    fmu_file = fmu2_file
+@pytest.mark.parametrize("version", [2, 3])
+def test_harness_under_valgrind_has_no_errors_or_leaks(tmp_path, version):
     valgrind = shutil.which("valgrind")
     if not valgrind or not shutil.which("gcc"):
         pytest.skip("valgrind or gcc not installed")
+    fmu_file = fmu_path(version)
     md = read_model_description(str(fmu_file))
     with zipfile.ZipFile(fmu_file) as zf:
         zf.extractall(tmp_path / "u")
-    so = tmp_path / "u" / "binaries" / "linux64" / "SprayerRobot.so"
+    so = tmp_path / "u" / _binary(fmu_file)
     exe = tmp_path / "harness"
-    include = Path(__import__("fmu").__file__).parent / "c" / "fmi2"
+    include = Path(__import__("fmu").__file__).parent / "c" / f"fmi{version}"
+    source = ROOT / "tests" / "c" / ("harness.c" if version == 2 else "harness3.c")
     subprocess.run(
-        [
-            "gcc",
-            "-std=c99",
-            "-Wall",
-            "-Werror",
-            "-I",
-            str(include),
-            str(ROOT / "tests" / "c" / "harness.c"),
-            "-o",
-            str(exe),
-            "-ldl",
-        ],
-        check=True,
+        ["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(include), str(source), "-o", str(exe), "-ldl"], check=True
     )
     cmd = [
         valgrind,
