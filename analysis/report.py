@@ -147,8 +147,11 @@ def _html_table(df: pd.DataFrame) -> str:
 
 
 def _md_inline(text: str) -> str:
+    """The little Markdown the report's prose uses: **bold** and `code`."""
     parts = html.escape(text).split("**")
-    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
+    text = "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
+    parts = text.split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
 
 
 # -- one section model, rendered twice (Markdown and self-contained HTML) --------------------------

@@ -109,9 +109,11 @@ def _scalar(key: str, value: Any) -> Any:
         if not math.isfinite(value):
             raise SweepError(f"setting {key!r}: {value!r} is not a finite number")
         return value
-    if isinstance(value, list) and all(isinstance(v, int | float) for v in value):
+    if isinstance(value, list) and (
+        all(isinstance(v, int | float) for v in value) or all(isinstance(v, str) for v in value)
+    ):
         return value
-    raise SweepError(f"setting {key!r}: {value!r} is not a number, string, boolean or list of numbers")
+    raise SweepError(f"setting {key!r}: {value!r} is not a number, string, boolean or list of numbers or strings")
 
 
 def grid_samples(grid: Mapping[str, Any]) -> list[dict[str, Any]]:

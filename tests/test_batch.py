@@ -98,6 +98,20 @@ def test_bad_sweeps_exit_2_with_one_line_before_any_run(tmp_path, capsys, text, 
     assert not out.exists()
 
 
+def test_a_sweep_may_vary_the_estimator_and_the_measured_outputs(tmp_path):
+    text = """
+base = "circle-feasible"
+[set]
+duration = 1.0
+"estimator.type" = "ekf"
+"measurement.outputs" = ["x", "y", "alpha", "omega_L", "omega_R"]
+[grid]
+"measurement.noise.x" = [0.0, 0.02]
+"""
+    res = run_batch(load_sweep(_sweep(tmp_path, text)), tmp_path / "out", progress=False, timeseries=False)
+    assert res.failed == 0 and len(res.table) == 2
+
+
 def test_unreachable_scheduler_exits_2(tmp_path, capsys):
     t0 = time.perf_counter()
     code = main(["batch", str(_sweep(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"])
