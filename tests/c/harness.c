@@ -3,10 +3,7 @@
  * for valgrind / AddressSanitizer. Usage: harness path/to/SprayerRobot.so GUID N
  * Exits non-zero on any FMI status other than OK.
  */
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-
+#include "harness.h"
 #include "fmi2Functions.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
@@ -14,18 +11,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     (void)env, (void)name, (void)status, (void)category, (void)message;
 }
 
-#define LOAD(name)                                                      \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                 \
-    if (!name) {                                                        \
-        fprintf(stderr, "missing symbol %s\n", #name);                  \
-        return 2;                                                       \
-    }
-
-#define CHECK(call)                                                     \
-    if ((call) != fmi2OK) {                                             \
-        fprintf(stderr, "iteration %d: %s failed\n", k, #call);         \
-        return 1;                                                       \
-    }
+#define CHECK(call) CHECK_STATUS(call, fmi2OK)
 
 int main(int argc, char **argv) {
     void *lib;

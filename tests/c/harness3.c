@@ -3,28 +3,14 @@
  * times, for valgrind. Usage: harness3 path/to/SprayerRobot.so TOKEN N
  * Exits non-zero on any FMI status other than OK.
  */
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-
+#include "harness.h"
 #include "fmi3Functions.h"
 
 static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env, (void)status, (void)category, (void)message;
 }
 
-#define LOAD(name)                                      \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name); \
-    if (!name) {                                        \
-        fprintf(stderr, "missing symbol %s\n", #name);  \
-        return 2;                                       \
-    }
-
-#define CHECK(call)                                             \
-    if ((call) != fmi3OK) {                                     \
-        fprintf(stderr, "iteration %d: %s failed\n", k, #call); \
-        return 1;                                               \
-    }
+#define CHECK(call) CHECK_STATUS(call, fmi3OK)
 
 int main(int argc, char **argv) {
     void *lib;
