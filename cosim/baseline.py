@@ -38,10 +38,10 @@ import time
 import numpy as np
 
 from cosim.errors import ScenarioError
-from cosim.mpc import MASS_STEP, Plan
+from cosim.mpc import Plan
 from cosim.scenario import Mode, MPCConfig
 from models.parameters import Parameters
-from models.plant import linear_model, steady_state, wheel_speeds
+from models.plant import linear_model, mass_moved, steady_state_maps, wheel_speeds
 from models.trajectories import ReferencePoint, wrap_angle
 
 
@@ -80,14 +80,14 @@ class KanayamaPI:
     def set_mass(self, m_h: float) -> None:
         """Re-derive the feed-forward and the PI gains for herbicide mass ``m_h`` [kg]."""
         m_h = max(float(m_h), 0.0)
-        if self._model_mass is not None and abs(m_h - self._model_mass) < MASS_STEP:
+        if not mass_moved(self._model_mass, m_h):
             return
         self._model_mass = m_h
         p = self.params
         # Columns for (v, omega) = (1, 0) and (0, 1): duties and shaft speeds are linear in them.
-        cols = [steady_state(p, *e, m_h) for e in ((1.0, 0.0), (0.0, 1.0))]
-        self._u_of_ref = np.column_stack([c[1] for c in cols])
-        w_of_ref = np.column_stack([c[0][2:4] for c in cols])
+        ss = steady_state_maps(p, m_h)
+        self._u_of_ref = ss.u_of_ref
+        w_of_ref = ss.x_of_ref[2:4]
         G0 = w_of_ref @ np.linalg.inv(self._u_of_ref)  # shaft speeds per duty, static
         tau_m = 1.0 / float(np.min(np.abs(linear_model(p, m_h).poles().real)))
         self.Kp = (tau_m / self.gains.tau_cl) * np.linalg.inv(G0)

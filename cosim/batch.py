@@ -187,7 +187,7 @@ def montecarlo_samples(design: Mapping[str, Any], seed: int) -> list[dict[str, A
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and expand a sweep file; every setting is checked before anything runs."""
-    from cosim.scenario import _builtin_raw, _read_toml, check_setting, load_scenario
+    from cosim.scenario import _builtin_raw, _read_toml, _table, check_setting, load_scenario
 
     path = Path(path)
     raw = _read_toml(path, "sweep file")
@@ -220,13 +220,6 @@ def load_sweep(path: str | Path) -> Sweep:
     load_scenario(base, fixed)  # the fixed part must make a valid scenario on its own
     name = raw.get("name", path.stem)
     return Sweep(str(name), base, seed, fixed, samples, str(raw.get("description", "")), design)
-
-
-def _table(raw: dict, key: str) -> dict:
-    value = raw[key]
-    if not isinstance(value, dict):
-        raise SweepError(f"[{key}] must be a table, got {value!r}")
-    return value
 
 
 def _flatten(table: Mapping, prefix: str = "") -> dict[str, Any]:
@@ -473,6 +466,7 @@ def run_batch(
     ``scheduler`` (or an existing Dask ``client``) sends the runs to Dask
     distributed; otherwise ``workers`` local processes run them.
     """
+    from cosim.results import json_ready
     from fmu import fmu_path
 
     out = Path(out)
@@ -514,7 +508,7 @@ def run_batch(
 
         def on_row(row: dict) -> None:
             nonlocal last_table
-            row = _json_ready(row)
+            row = json_ready(row)
             atomic_write_text(out / "rows" / f"{row['index']}.json", json.dumps(row) + "\n")
             rows[row["index"]] = row
             bar.update(row, draw=show)
@@ -532,14 +526,3 @@ def run_batch(
             own_client.close()
     failed = int((table["status"] != "ok").sum()) if len(table) else 0
     return BatchOutcome(table, bar.done, failed, bar.skipped, time.perf_counter() - t0, out)
-
-
-def _json_ready(row: Mapping) -> dict:
-    out = {}
-    for k, v in row.items():
-        if hasattr(v, "item") and not isinstance(v, str):
-            v = v.item()
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None
-        out[k] = v
-    return out

@@ -41,14 +41,13 @@ from collections import deque
 
 import numpy as np
 
-from models.error_model import zoh
+from models.error_model import discrete_dynamics
 from models.parameters import Parameters
-from models.plant import disturbance_matrix, linear_matrices, velocity_output_matrix
+from models.plant import mass_moved, steady_state_maps, velocity_output_matrix
 from models.trajectories import wrap_angle
 
 STATE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha")
 DIST = ("d_F", "d_T")
-MASS_STEP = 0.05  # relinearise when the tank moved this far [kg] (as the MPC does)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,8 +96,9 @@ class KalmanEstimator:
         self.nd = 2 if config.disturbance else 0
         self.n = len(STATE) + self.nd
         self.delay = int(delay)
-        std = np.array([max(float(noise_std.get(n, 0.0)), 1e-6) for n in self.measured])
-        self.R = np.diag(std**2)
+        filtered = [n for n in self.measured if n != "m_h"]  # m_h, if measured, sets the model's mass instead
+        self.filtered = tuple(filtered)
+        self.R = np.diag([max(float(noise_std.get(n, 0.0)), 1e-6) ** 2 for n in filtered])
         c = config
         self.x = np.zeros(self.n)
         self.x[4:7] = start
@@ -108,28 +108,21 @@ class KalmanEstimator:
         self._mass = None
         self._history: deque = deque(maxlen=self.delay + 1)  # duties applied since the measured instant
         self._H = self._measurement_matrix()
-        filtered = [n for n in self.measured if n != "m_h"]  # m_h, if measured, sets the model's mass instead
-        keep = [i for i, n in enumerate(self.measured) if n != "m_h"]
-        self._Rf = self.R[np.ix_(keep, keep)]
         self._alpha_row = filtered.index("alpha") if "alpha" in filtered else None
-        self.filtered = tuple(filtered)
         self.innovation = np.zeros(len(filtered))
 
     # -- model ---------------------------------------------------------------------------------
     def _relinearise(self, m_h: float) -> None:
-        if self._mass is not None and abs(m_h - self._mass) < MASS_STEP:
+        if not mass_moved(self._mass, m_h):
             return
         self._mass = m_h
-        A, B, _ = linear_matrices(self.p, m_h)
-        E = disturbance_matrix(self.p, m_h)
-        h = self.Ts / self.cfg.n_sub
-        self.Ad, BE = zoh(A, np.hstack([B, E]), h)
-        self.Bd, self.Ed = BE[:, :2], BE[:, 2:]
-        self.Cd = velocity_output_matrix(self.p)
+        sub = discrete_dynamics(self.p, self.Ts / self.cfg.n_sub, m_h)
+        self.Ad, self.Bd, self.Ed, self.Cd = sub.Ad, sub.Bd, sub.Ed, sub.Cd
+        self._ss = steady_state_maps(self.p, m_h)
         q = self.cfg
         # white force/torque held over one control step, mapped through the whole-step ZOH
-        AdT, BET = zoh(A, E, self.Ts)
-        Qd = BET @ np.diag([q.q_force**2, q.q_torque**2]) @ BET.T + np.eye(4) * 1e-10
+        E_step = discrete_dynamics(self.p, self.Ts, m_h).Ed
+        Qd = E_step @ np.diag([q.q_force**2, q.q_torque**2]) @ E_step.T + np.eye(4) * 1e-10
         Q = np.zeros((self.n, self.n))
         Q[:4, :4] = Qd
         Q[4:7, 4:7] = np.eye(3) * q.q_pose**2
@@ -177,7 +170,7 @@ class KalmanEstimator:
         unknown = [n for n in self.measured if n not in rows and n != "m_h"]
         if unknown:
             raise ValueError(f"the estimator cannot use measured output {unknown[0]!r}")
-        return np.array([rows[n] for n in self.measured if n != "m_h"])
+        return np.array([rows[n] for n in self.filtered])
 
     # -- filter -----------------------------------------------------------------------------------
     def _predict(self, u: np.ndarray, s_lin: np.ndarray | None) -> None:
@@ -192,7 +185,7 @@ class KalmanEstimator:
         self.P = F @ self.P @ F.T + self.Q
 
     def _update(self, y: np.ndarray) -> None:
-        H, R = self._H, self._Rf
+        H, R = self._H, self.R
         r = y - H @ self.x
         if self._alpha_row is not None:
             r[self._alpha_row] = float(wrap_angle(r[self._alpha_row]))
@@ -204,11 +197,10 @@ class KalmanEstimator:
         self.innovation = r
 
     def reference_state(self, x, y, alpha, v, omega) -> np.ndarray:
-        """The state on the reference (steady currents and shaft speeds, reference pose, current d)."""
-        from models.plant import steady_state
-
+        """The state on the reference (steady currents and shaft speeds at the model's mass, reference pose, d)."""
+        self._relinearise(self.m_h)
         s = np.empty(self.n)
-        s[:4] = steady_state(self.p, float(v), float(omega), self.m_h)[0]
+        s[:4] = self._ss.x_of_ref @ np.array([float(v), float(omega)])
         s[4:7] = (x, y, alpha)
         s[7:] = self.x[7:]
         return s

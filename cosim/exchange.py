@@ -48,13 +48,6 @@ def _ns() -> str:
     return " ".join(f'xmlns:{k}="{v}"' for k, v in NS.items())
 
 
-def scenario_parameters(sc: Scenario) -> dict[str, float]:
-    """Every FMU parameter of a scenario: the physical ones, the start pose and h_int."""
-    p = sc.parameters.as_dict()
-    p.update(x0=sc.start[0], y0=sc.start[1], alpha0=sc.start[2], h_int=sc.sim.h_int)
-    return p
-
-
 def ssv_text(name: str, parameters: dict[str, float], prefix: str = f"{COMPONENT}.") -> str:
     rows = "\n".join(
         f'    <ssv:Parameter name="{prefix}{k}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
@@ -121,7 +114,7 @@ def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) 
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv))
             zf.write(fmu_path(fmi_version), f"resources/{MODEL_IDENTIFIER}.fmu")
-            zf.writestr(f"resources/{ssv}", ssv_text(sc.name, scenario_parameters(sc)))
+            zf.writestr(f"resources/{ssv}", ssv_text(sc.name, sc.fmu_parameters()))
         os.replace(tmp, target)
     except BaseException:
         os.unlink(tmp)

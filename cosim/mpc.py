@@ -43,16 +43,21 @@ import numpy as np
 from cosim.errors import SolverError
 from cosim.qp import CompiledQP
 from cosim.scenario import Mode, MPCConfig
-from models.error_model import DiscreteDynamics, augmented, discrete_dynamics, zoh
+from models.error_model import DiscreteDynamics, augmented, discrete_dynamics
 from models.parameters import Parameters
-from models.plant import disturbance_matrix, linear_matrices, steady_state, velocity_output_matrix
+from models.plant import mass_moved, steady_state_maps, velocity_output_matrix
 from models.trajectories import ReferencePoint, wrap_angle
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 Formulation = Literal["condensed", "sparse"]
-#: The model is relinearised when the tank mass has moved this far [kg] since the last time (0.1 % of the
-#: robot's 40 kg; at the default spray rate of 0.05 kg/s that is once a second).
-MASS_STEP = 0.05
+
+
+def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
+    """The diagonal of W for the weighted outputs: (e_x, e_y, e_alpha) in tracking mode, (e_v, e_omega) else."""
+    W = config.W
+    if mode == "tracking":
+        return np.asarray(W[:3] if len(W) == 3 else (*W, W[-1]), float)
+    return np.asarray(W[:2], float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,10 +171,7 @@ class LTVMPC:
         self._U, self._S = U, S
 
     def _output_weights(self) -> np.ndarray:
-        W = self.config.W
-        if self.mode == "tracking":
-            return np.asarray(W[:3] if len(W) == 3 else (*W, W[-1]), float)
-        return np.asarray(W[:2], float)
+        return output_weights(self.config, self.mode)
 
     def _build_condensed(self) -> None:
         """The fast form of the same QP: the states are eliminated, only the moves and slacks remain.
@@ -189,6 +191,10 @@ class LTVMPC:
         self.p_hv = cp.Parameter(2 * P, name="h_v")  # V at u = 0, plus the reference speeds
         self.p_uref_flat = cp.Parameter(2 * P, name="u_ref")
         self._Hflat = np.kron(self._hold.T, np.eye(2))  # (2P, 2m): u~(i) = u~(min(i, m-1))
+        # square roots of the stage weights, stacked over the horizon (constant: built once)
+        self._w_y = np.sqrt(np.tile(self._output_weights(), P))
+        self._w_u = np.sqrt(np.tile(np.asarray(c.L, float), P))
+        self._w_du = np.sqrt(np.tile(np.asarray(c.du_weight, float), P))
         V = self.p_Gv @ u + self.p_hv
         Uh = self._Hflat @ u + self.p_uref_flat
         vmax = np.tile([c.v_max, c.omega_max], P)
@@ -214,7 +220,7 @@ class LTVMPC:
     def set_mass(self, m_h: float) -> None:
         """Relinearise the dynamic model at herbicide mass ``m_h`` [kg] (the tank drains)."""
         m_h = max(float(m_h), 0.0)
-        if self._model_mass is not None and abs(m_h - self._model_mass) < MASS_STEP:
+        if not mass_moved(self._model_mass, m_h):
             return
         self._model_mass = m_h
         self.dyn: DiscreteDynamics = discrete_dynamics(self.params, self.config.Ts, m_h)
@@ -223,15 +229,7 @@ class LTVMPC:
             self._values[self.p_Bd] = self.dyn.Bd
         else:
             self._precompute_dynamics()
-        # The equilibrium is linear in (v_r, omega_r) and in the disturbance (F_d, T_d): precompute its columns.
-        cols = [steady_state(self.params, *e, m_h) for e in ((1.0, 0.0), (0.0, 1.0))]
-        self._x_of_ref = np.column_stack([c[0] for c in cols])  # (4, 2)
-        self._u_of_ref = np.column_stack([c[1] for c in cols])  # (2, 2)
-        dcols = [steady_state(self.params, 0.0, 0.0, m_h, *e) for e in ((1.0, 0.0), (0.0, 1.0))]
-        self._x_of_d = np.column_stack([c[0] for c in dcols])
-        self._u_of_d = np.column_stack([c[1] for c in dcols])
-        A, B, _ = linear_matrices(self.params, m_h)
-        self._Ed = zoh(A, disturbance_matrix(self.params, m_h), self.config.Ts)[1]  # (4, 2)
+        self._ss = steady_state_maps(self.params, m_h)  # the equilibrium, linear in (v_r, omega_r) and (F_d, T_d)
         self._terminal_cache.clear()
 
     # -- references ------------------------------------------------------------
@@ -242,10 +240,11 @@ class LTVMPC:
         that hold the reference speeds against the load.
         """
         r = np.vstack([np.asarray(v_r, float), np.asarray(omega_r, float)])
-        x, u = self._x_of_ref @ r, self._u_of_ref @ r
+        ss = self._ss
+        x, u = ss.x_of_ref @ r, ss.u_of_ref @ r
         if d is not None and np.any(d):
-            x = x + (self._x_of_d @ d)[:, None]
-            u = u + (self._u_of_d @ d)[:, None]
+            x = x + (ss.x_of_d @ d)[:, None]
+            u = u + (ss.u_of_d @ d)[:, None]
         return x, u
 
     def error_state(self, meas: dict[str, float], ref0: ReferencePoint, x_ref0: np.ndarray) -> np.ndarray:
@@ -280,7 +279,7 @@ class LTVMPC:
         Ad, Bd = self.dyn.Ad, self.dyn.Bd
         stages = Stages(
             z0=self.error_state(meas, _at(ref, 0), x_ref[:, 0]),
-            dD=Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] + (self._Ed @ d)[:, None] - x_ref[:, 1:],
+            dD=Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] + (self.dyn.Ed @ d)[:, None] - x_ref[:, 1:],
             dV=np.vstack([ref.v[:P] - ref.v[1:], ref.omega[:P] - ref.omega[1:]]),
             ak=np.vstack([-ref.v[:P] * np.sin(ref.alpha[:P]) * c.Ts, ref.v[:P] * np.cos(ref.alpha[:P]) * c.Ts]),
             bk=np.vstack([np.cos(ref.alpha[:P]) * c.Ts, np.sin(ref.alpha[:P]) * c.Ts]),
@@ -430,16 +429,14 @@ class LTVMPC:
     def _set_condensed(self, st: Stages, ref: ReferencePoint) -> None:
         c = self.config
         Gy, hy, Gv, hv = self.prediction(st)
-        w = np.sqrt(np.tile(self._output_weights(), c.P))
-        lam = np.sqrt(np.tile(np.asarray(c.L, float), c.P))
-        Fs, fs = [w[:, None] * Gy, lam[:, None] * self._Hflat], [w * hy, np.zeros(2 * c.P)]
+        w = self._w_y
+        Fs, fs = [w[:, None] * Gy, self._w_u[:, None] * self._Hflat], [w * hy, np.zeros(2 * c.P)]
         if any(c.du_weight) or c.du_max > 0:
             delta0 = self._diff @ st.u_ref.reshape(-1, order="F")
             delta0[:2] -= self._last_u
             if any(c.du_weight):
-                sw = np.sqrt(np.tile(np.asarray(c.du_weight, float), c.P))
-                Fs.append(sw[:, None] * self._Dflat)
-                fs.append(sw * delta0)
+                Fs.append(self._w_du[:, None] * self._Dflat)
+                fs.append(self._w_du * delta0)
             if c.du_max > 0:
                 self._values[self.p_delta0] = delta0
         if c.terminal == "lqr":

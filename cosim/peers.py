@@ -29,21 +29,14 @@ import warnings
 
 import numpy as np
 
-from cosim.mpc import MASS_STEP, Plan
+from cosim.mpc import Plan, output_weights
 from cosim.scenario import Mode, MPCConfig
 from models.error_model import augmented, discrete_dynamics
 from models.parameters import Parameters
-from models.plant import steady_state
+from models.plant import mass_moved, steady_state_maps
 from models.trajectories import ReferencePoint, wrap_angle
 
 STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha")
-
-
-def _weights(config: MPCConfig, mode: Mode) -> np.ndarray:
-    W = config.W
-    if mode == "tracking":
-        return np.asarray(W[:3] if len(W) == 3 else (*W, W[-1]), float)
-    return np.asarray(W[:2], float)
 
 
 class DoMPC:
@@ -91,7 +84,7 @@ class DoMPC:
         model.setup()
 
         c = config
-        w = _weights(c, mode)
+        w = output_weights(c, mode)
         # after setup, the controller must use the model's own symbols
         x = {n: model.x[n] for n in STATE_NAMES}
         u_L, u_R = model.u["u_L"], model.u["u_R"]
@@ -129,10 +122,9 @@ class DoMPC:
         self._u_of_ref = None
 
     def _steady_duties(self, m_h: float) -> np.ndarray:
-        if self._mass is None or abs(m_h - self._mass) >= MASS_STEP:
+        if mass_moved(self._mass, m_h):
             self._mass = m_h
-            cols = [steady_state(self.params, *e, m_h)[1] for e in ((1.0, 0.0), (0.0, 1.0))]
-            self._u_of_ref = np.column_stack(cols)
+            self._u_of_ref = steady_state_maps(self.params, m_h).u_of_ref
         return self._u_of_ref
 
     def solve(self, meas: dict[str, float], ref: ReferencePoint) -> Plan:
@@ -172,12 +164,10 @@ class PythonControlMPC:
         self._mass = None
 
     def _dynamics(self, m_h: float):
-        if self._mass is None or abs(m_h - self._mass) >= MASS_STEP:
+        if mass_moved(self._mass, m_h):
             self._mass = m_h
             self.dyn = discrete_dynamics(self.params, self.config.Ts, m_h)
-            cols = [steady_state(self.params, *e, m_h) for e in ((1.0, 0.0), (0.0, 1.0))]
-            self._x_of_ref = np.column_stack([c[0] for c in cols])
-            self._u_of_ref = np.column_stack([c[1] for c in cols])
+            self._ss = steady_state_maps(self.params, m_h)
         return self.dyn
 
     def solve(self, meas: dict[str, float], ref: ReferencePoint) -> Plan:
@@ -189,10 +179,10 @@ class PythonControlMPC:
         m_h = max(float(meas.get("m_h", self.params.m_h0)), 0.0)
         dyn = self._dynamics(m_h)
         v_r, w_r, a_r = float(ref.v[0]), float(ref.omega[0]), float(ref.alpha[0])
-        x_ref = self._x_of_ref @ np.array([v_r, w_r])
-        u_ref = self._u_of_ref @ np.array([v_r, w_r])
+        x_ref = self._ss.x_of_ref @ np.array([v_r, w_r])
+        u_ref = self._ss.u_of_ref @ np.array([v_r, w_r])
         x_D = np.array([meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]]) - x_ref
-        w = _weights(c, self.mode)
+        w = output_weights(c, self.mode)
         if self.mode == "tracking":
             A, B, C = augmented(dyn, v_r, a_r)
             z0 = np.concatenate(

@@ -20,12 +20,12 @@ from analysis.files import atomic_write_text
 from cosim.runner import RunResult
 
 
-def _clean(obj: Any) -> Any:
+def json_ready(obj: Any) -> Any:
     """JSON-ready: NaN/inf become null, tuples lists, numpy scalars Python numbers."""
     if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
+        return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
+        return [json_ready(v) for v in obj]
     if hasattr(obj, "item") and not isinstance(obj, str):
         obj = obj.item()
     if isinstance(obj, float) and not math.isfinite(obj):
@@ -35,7 +35,7 @@ def _clean(obj: Any) -> Any:
 
 def write_json(path: Path, data: Any) -> None:
     """Write ``data`` as JSON to ``path`` atomically (a temporary sibling, then a rename)."""
-    atomic_write_text(Path(path), json.dumps(_clean(data), indent=2) + "\n")
+    atomic_write_text(Path(path), json.dumps(json_ready(data), indent=2) + "\n")
 
 
 def write_run(result: RunResult, out: Path, name: str | None = None) -> Path:

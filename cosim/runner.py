@@ -45,12 +45,6 @@ class RunResult:
 Controller = Callable[[dict[str, float], Any], Any]
 
 
-def _fmu_parameters(sc: Scenario) -> dict[str, float]:
-    p = sc.parameters.as_dict()
-    p.update(x0=sc.start[0], y0=sc.start[1], alpha0=sc.start[2], h_int=sc.sim.h_int)
-    return p
-
-
 def make_estimator(sc: Scenario):
     """The scenario's state estimator, or None for the paper's full-state feedback."""
     if sc.estimator.type == "none":
@@ -105,7 +99,6 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     ctrl = controller or make_controller(sc)
     sensor = Sensor(sc)
     est = make_estimator(sc)
-    est_log: list[tuple[int, dict, np.ndarray, np.ndarray]] = []
     out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
     u_prev = None
     own_plant = plant is None
@@ -119,12 +112,19 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     status = np.full(n_rows, "", dtype=object)
     slack = np.full(n_rows, np.nan)
     failures = 0
-    nees = np.full(n_rows, np.nan)
     est_times: list[float] = []
+    if est is not None:  # the estimate, its variances, the innovations and the NEES, at the control instants
+        est_names = (*est.names, "v", "omega", "m_h")
+        est_cols = {
+            "est": np.full((n_rows, len(est_names)), np.nan),
+            "var": np.full((n_rows, len(est.names)), np.nan),
+            "innov": np.full((n_rows, len(est.filtered)), np.nan),
+        }
+        nees = np.full(n_rows, np.nan)
     measured = np.full((n_rows, len(OUTPUT_NAMES)), np.nan)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
     try:
-        plant.initialize(_fmu_parameters(sc))
+        plant.initialize(sc.fmu_parameters())
         y = plant.outputs()
         horizon = np.arange(P + 1) * Ts
         for k in range(N):
@@ -135,13 +135,16 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                 meas = dict(zip(OUTPUT_NAMES, measured[row], strict=True))
             else:
                 y_meas = {n: measured[row][out_index[n]] for n in sc.measurement.outputs}
-                t_lin = (k - sc.measurement.delay - 1) * Ts  # where the filter's predicted step began
-                r0 = reference(traj, max(t_lin, 0.0))
-                s_ref = est.reference_state(r0.x, r0.y, r0.alpha, r0.v, r0.omega) if k else None
                 t_est = time.perf_counter()
+                s_ref = None
+                if k and not est.ekf:  # the KF linearises along the reference, where its predicted step began
+                    r0 = reference(traj, max((k - sc.measurement.delay - 1) * Ts, 0.0))
+                    s_ref = est.reference_state(r0.x, r0.y, r0.alpha, r0.v, r0.omega)
                 meas = est.step(y_meas, u_prev, s_ref, spray=signals[2](max(t_k - Ts, 0.0)))
                 est_times.append(time.perf_counter() - t_est)
-                est_log.append((row, meas, np.diag(est.P).copy(), est.innovation.copy()))
+                est_cols["est"][row] = [meas[n] for n in est_names]
+                est_cols["var"][row] = np.diag(est.P)
+                est_cols["innov"][row] = est.innovation
                 if not sc.measurement.delay:  # NEES of the 7 physical states against the FMU's true state
                     e = np.array([y[out_index[n]] - meas[n] for n in est.names[:7]])
                     e[6] = wrap_angle(e[6])
@@ -167,23 +170,11 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             plant.close()
     t = np.arange(n_rows) * h
     df = _frame(t, outs, ins, traj, solve_time, status, slack)
-    if est is not None:  # the estimate, its covariance diagonal and the innovation, at the control instants
-        for name in (*est.names, "v", "omega", "m_h"):
-            col = np.full(n_rows, np.nan)
-            for row, m, _, _ in est_log:
-                col[row] = m[name]
-            df[f"est_{name}"] = col
-        for j, name in enumerate(est.names):
-            col = np.full(n_rows, np.nan)
-            for row, _, var, _ in est_log:
-                col[row] = var[j]
-            df[f"var_{name}"] = col
+    if est is not None:
+        for prefix, names in (("est", est_names), ("var", est.names), ("innov", est.filtered)):
+            for j, name in enumerate(names):
+                df[f"{prefix}_{name}"] = est_cols[prefix][:, j]
         df["est_nees"] = nees
-        for j, name in enumerate(est.filtered):
-            col = np.full(n_rows, np.nan)
-            for row, _, _, innov in est_log:
-                col[row] = innov[j]
-            df[f"innov_{name}"] = col
     if sensor.std.any() or sensor.delay:  # what the controller saw, at the control instants
         for k, name in enumerate(OUTPUT_NAMES):
             if sensor.std[k] or sensor.delay:

@@ -268,6 +268,12 @@ class Scenario:
     def n_steps(self) -> int:
         return int(round(self.duration / self.mpc.Ts))
 
+    def fmu_parameters(self) -> dict[str, float]:
+        """Every FMU parameter of the scenario: the physical ones, the start pose and h_int."""
+        p = self.parameters.as_dict()
+        p.update(x0=self.start[0], y0=self.start[1], alpha0=self.start[2], h_int=self.sim.h_int)
+        return p
+
     def as_dict(self) -> dict:
         """The scenario as run, in the TOML schema (for run.json)."""
         return {

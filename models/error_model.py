@@ -31,7 +31,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from models.parameters import Parameters
-from models.plant import linear_matrices
+from models.plant import disturbance_matrix, linear_matrices
 
 N_Z = 9
 N_U = 2
@@ -52,22 +52,23 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray
 
 @dataclasses.dataclass(frozen=True)
 class DiscreteDynamics:
-    """ZOH discretisation of eq. 9 at ``Ts``: x(k+1) = Ad x + Bd u, y = Cd x."""
+    """ZOH discretisation of eq. 9 at ``Ts``: x(k+1) = Ad x + Bd u + Ed [F_d, T_d], y = Cd x."""
 
     Ad: np.ndarray
     Bd: np.ndarray
     Cd: np.ndarray
     Ts: float
+    Ed: np.ndarray | None = None  # (4, 2): the disturbances held over the step
 
     def as_statespace(self) -> control.StateSpace:
         return control.ss(self.Ad, self.Bd, self.Cd, np.zeros((2, 2)), self.Ts)
 
 
 def discrete_dynamics(p: Parameters, Ts: float, m_h: float | None = None) -> DiscreteDynamics:
-    """The 4-state discrete model used for velocity tracking."""
+    """The 4-state discrete model used for velocity tracking, with how the held disturbances enter it."""
     A, B, C = linear_matrices(p, m_h)
     Ad, Bd = zoh(A, B, Ts)
-    return DiscreteDynamics(Ad, Bd, C, Ts)
+    return DiscreteDynamics(Ad, Bd, C, Ts, zoh(A, disturbance_matrix(p, m_h), Ts)[1])
 
 
 def kinematic_blocks(v_r, alpha_r, Ts: float) -> tuple[np.ndarray, np.ndarray]:

@@ -152,6 +152,44 @@ def steady_state(
     return x, u
 
 
+#: A linear model is re-derived once the tank mass has moved this far [kg] since the last time (0.1 % of the
+#: robot's 40 kg; at the default spray rate of 0.05 kg/s that is once a second). The MPC, the baseline, the
+#: peers and the estimator all use it.
+MASS_STEP = 0.05
+
+
+def mass_moved(last: float | None, m_h: float) -> bool:
+    """True when a model linearised at tank mass ``last`` (None: never) should be re-derived for ``m_h``."""
+    return last is None or abs(m_h - last) >= MASS_STEP
+
+
+@dataclasses.dataclass(frozen=True)
+class SteadyStateMaps:
+    """The equilibrium of eq. 9 is linear in (v_r, omega_r) and in (F_d, T_d): its four column pairs.
+
+    ``x_of_ref @ [v, omega] + x_of_d @ [F_d, T_d]`` are the steady currents and
+    shaft speeds, ``u_of_ref @ ... + u_of_d @ ...`` the duties that hold them.
+    """
+
+    x_of_ref: np.ndarray  # (4, 2)
+    u_of_ref: np.ndarray  # (2, 2)
+    x_of_d: np.ndarray  # (4, 2)
+    u_of_d: np.ndarray  # (2, 2)
+
+
+def steady_state_maps(p: Parameters, m_h: float | None = None) -> SteadyStateMaps:
+    """:func:`steady_state` as linear maps, for tank mass ``m_h``."""
+    unit = ((1.0, 0.0), (0.0, 1.0))
+    ref = [steady_state(p, *e, m_h) for e in unit]
+    dist = [steady_state(p, 0.0, 0.0, m_h, *e) for e in unit]
+    return SteadyStateMaps(
+        np.column_stack([c[0] for c in ref]),
+        np.column_stack([c[1] for c in ref]),
+        np.column_stack([c[0] for c in dist]),
+        np.column_stack([c[1] for c in dist]),
+    )
+
+
 def body_velocity(p: Parameters, omega_L, omega_R):
     """(v, omega_B) from motor-shaft speeds, eqs. 7-8 (works on arrays)."""
     g = p.r_G / p.D
