@@ -158,3 +158,20 @@ def signal_metrics(t, e) -> dict:
     if info.notes:
         out["notes"] = info.notes
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+
+
+@dataclasses.dataclass(frozen=True)
+class PositionError:
+    """The distance to the reference point over a run: its IAE, its mean over the final stretch, its last value."""
+
+    iae: float  # m s
+    tail_mean: float  # m
+    end: float  # m
+
+
+def position_error(t, e_x, e_y, tail: float = 4.0) -> PositionError:
+    """|(e_x, e_y)| summarised; ``tail`` is the final stretch [s] the mean is taken over."""
+    t = np.asarray(t, float)
+    pos = np.hypot(np.asarray(e_x, float), np.asarray(e_y, float))
+    last = t >= t[-1] - tail
+    return PositionError(iae(t, pos), float(pos[last].mean()), float(pos[-1]))

@@ -19,6 +19,7 @@ import pandas as pd
 
 from analysis.figures import save, scenario_figure
 from analysis.files import atomic_write_text
+from analysis.metrics import position_error
 from analysis.tables import (
     BASELINE_NOTE,
     BASELINE_TITLE,
@@ -61,8 +62,7 @@ def _summary(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> pd.DataFr
     rows = []
     for name, df in runs.items():
         meta = metas.get(name, {})
-        pos = np.hypot(df["e_x"], df["e_y"])
-        tail = df["time"] >= df["time"].iloc[-1] - 4.0
+        pos = position_error(df["time"], df["e_x"], df["e_y"])
         st = df["solve_time"].dropna()
         rows.append(
             {
@@ -72,8 +72,8 @@ def _summary(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> pd.DataFr
                 "max |v| [m/s]": float(df["v"].abs().max()),
                 "max |omega| [rad/s]": float(df["omega"].abs().max()),
                 "max |duty|": float(df[["u_L", "u_R"]].abs().to_numpy().max()),
-                "position error, mean last 4 s [m]": float(pos[tail].mean()),
-                "position error at end [m]": float(pos.iloc[-1]),
+                "position error, mean last 4 s [m]": pos.tail_mean,
+                "position error at end [m]": pos.end,
                 "controller median [ms]": 1e3 * float(st.median()) if len(st) else math.nan,
                 "wall [s]": meta.get("wall_time_s", math.nan),
             }

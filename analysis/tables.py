@@ -14,7 +14,7 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
-from analysis.metrics import integral_indices, step_info
+from analysis.metrics import integral_indices, position_error, step_info
 
 TABLE_TITLES = {
     "table2": "Table 2: velocity tracking (velocity-step), integral indices of the velocity errors",
@@ -103,14 +103,15 @@ def controller_comparison(
             mpc = meta.get("scenario", {}).get("mpc", {})
             t = df["time"].to_numpy()
             st = df["solve_time"].dropna().to_numpy()
+            pos = position_error(t, df["e_x"], df["e_y"])
             rows.append(
                 {
                     "scenario": name,
                     "controller": meta.get("controller", run[len(name) + 1 :] or "?"),
-                    "IAE position [m s]": integral_indices(t, np.hypot(df["e_x"], df["e_y"]).to_numpy())["IAE"],
+                    "IAE position [m s]": pos.iae,
                     "IAE e_v [m]": integral_indices(t, df["e_v"].to_numpy())["IAE"],
                     "IAE e_omega [rad]": integral_indices(t, df["e_omega"].to_numpy())["IAE"],
-                    "position error at end [m]": float(np.hypot(df["e_x"].iloc[-1], df["e_y"].iloc[-1])),
+                    "position error at end [m]": pos.end,
                     "v bound excess [m/s]": max(0.0, float(df["v"].abs().max()) - mpc.get("v_max", 1.2)),
                     "omega bound excess [rad/s]": max(0.0, float(df["omega"].abs().max()) - mpc.get("omega_max", 1.2)),
                     "controller median [ms]": 1e3 * float(np.median(st)) if len(st) else math.nan,
@@ -137,14 +138,13 @@ def estimation_comparison(runs: Mapping[str, pd.DataFrame], full: str, estimated
     out["full-state MPC"] = a["ours"]
     out["estimated, offset-free MPC"] = b["ours"].to_numpy()
     out["ratio"] = out["estimated, offset-free MPC"] / out["full-state MPC"]
-    pos = {k: np.hypot(runs[k]["e_x"], runs[k]["e_y"]) for k in (full, estimated)}
-    tail = {k: runs[k]["time"] >= runs[k]["time"].iloc[-1] - 4.0 for k in (full, estimated)}
+    tail = {k: position_error(runs[k]["time"], runs[k]["e_x"], runs[k]["e_y"]).tail_mean for k in (full, estimated)}
     extra = {
         "signal": "position error",
         "metric": "mean, last 4 s [m]",
         "paper": math.nan,
-        "full-state MPC": float(pos[full][tail[full]].mean()),
-        "estimated, offset-free MPC": float(pos[estimated][tail[estimated]].mean()),
+        "full-state MPC": tail[full],
+        "estimated, offset-free MPC": tail[estimated],
     }
     extra["ratio"] = extra["estimated, offset-free MPC"] / extra["full-state MPC"]
     return pd.concat([out, pd.DataFrame([extra])], ignore_index=True)

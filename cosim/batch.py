@@ -59,6 +59,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.files import atomic_write_text
+from analysis.metrics import position_error
 from cosim.errors import CosimError, ScenarioError
 
 SWEEP_KEYS = {"name", "base", "seed", "description", "set", "grid", "montecarlo"}
@@ -306,14 +307,13 @@ def metric_row(result) -> dict[str, float]:
                 out[f"{name}.{signal}"] = float(value)
     df = result.timeseries
     t = df["time"].to_numpy()
-    pos = np.hypot(df["e_x"], df["e_y"]).to_numpy()
-    tail = t >= t[-1] - min(4.0, t[-1] / 2)
+    pos = position_error(t, df["e_x"], df["e_y"], tail=min(4.0, t[-1] / 2))
     m = result.meta
     out.update(
         {
-            "IAE.position": float(np.trapezoid(pos, t)),
-            "position_error_tail_mean": float(pos[tail].mean()),
-            "position_error_end": float(pos[-1]),
+            "IAE.position": pos.iae,
+            "position_error_tail_mean": pos.tail_mean,
+            "position_error_end": pos.end,
             "max_abs_v": m["max_abs_v"],
             "max_abs_omega": m["max_abs_omega"],
             "max_abs_duty": m["max_abs_duty"],

@@ -64,3 +64,15 @@ def test_constant_signal_has_no_step_figures():
 def test_bad_time_series_raise(t, e, words):
     with pytest.raises(MetricError, match=words):
         integral_indices(t, e)
+
+
+def test_position_error_summary_against_closed_forms():
+    from analysis.metrics import position_error
+
+    t = np.linspace(0.0, 10.0, 1001)
+    pe = position_error(t, 3.0 * np.exp(-t), 4.0 * np.exp(-t), tail=4.0)  # |e| = 5 exp(-t)
+    assert pe.iae == pytest.approx(5.0 * (1.0 - np.exp(-10.0)), rel=1e-5)
+    assert pe.end == pytest.approx(5.0 * np.exp(-10.0))
+    tail_mean = 5.0 * (np.exp(-6.0) - np.exp(-10.0)) / 4.0
+    # the mean of 401 samples against the integral mean: 0.27 % apart
+    assert pe.tail_mean == pytest.approx(tail_mean, rel=5e-3)
