@@ -1,29 +1,52 @@
-"""Build hook: compile SprayerRobot.fmu (FMI 2.0 and 3.0) from C source into the installed ``fmu`` package.
+"""Build hook: compile SprayerRobot.fmu (FMI 2.0 and 3.0) from C source into the installed ``sprayer_cosim.fmu``.
 
 All metadata lives in pyproject.toml; this file only adds the FMU build to
 ``build_py`` so that ``pip install .`` yields a ready FMU.
 """
 
+import importlib.util
 import sys
+import types
 from pathlib import Path
 
 from setuptools import setup
 from setuptools.command.build_py import build_py
 
+ROOT = Path(__file__).resolve().parent
+
+
+def _source_namespace():
+    """Make ``sprayer_cosim.fmu`` and ``sprayer_cosim.models`` importable from the source folders.
+
+    The build needs only the standard library and these two folders; pip runs
+    it before any runtime dependency (or the project itself) is installed.
+    """
+    if "sprayer_cosim" not in sys.modules:
+        ns = types.ModuleType("sprayer_cosim")
+        ns.__path__ = []
+        sys.modules["sprayer_cosim"] = ns
+    for name in ("models", "fmu"):
+        full = f"sprayer_cosim.{name}"
+        if full in sys.modules:
+            continue
+        folder = ROOT / name
+        spec = importlib.util.spec_from_file_location(
+            full, folder / "__init__.py", submodule_search_locations=[str(folder)]
+        )
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[full] = module
+        spec.loader.exec_module(module)
+    return sys.modules["sprayer_cosim.fmu"]
+
 
 class BuildPyWithFMU(build_py):
     def run(self):
         super().run()
-        root = Path(__file__).resolve().parent
-        sys.path.insert(0, str(root))
-        try:
-            from fmu.build import build_fmu  # standard library only
-        finally:
-            sys.path.pop(0)
-        target = Path(self.build_lib) / "fmu"
+        fmu = _source_namespace()
+        target = Path(self.build_lib) / "sprayer_cosim" / "fmu"
         print(f"building SprayerRobot.fmu (FMI 2.0 and 3.0) into {target}")
-        build_fmu(target)
-        build_fmu(target / "fmi3", fmi_version=3)
+        fmu.build_fmu(target)
+        fmu.build_fmu(target / "fmi3", fmi_version=3)
 
 
 setup(cmdclass={"build_py": BuildPyWithFMU})

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.figures import save, scenario_figure
-from analysis.files import atomic_write_text
-from analysis.metrics import position_error
-from analysis.tables import (
+from sprayer_cosim.analysis.figures import save, scenario_figure
+from sprayer_cosim.analysis.files import atomic_write_text
+from sprayer_cosim.analysis.metrics import position_error
+from sprayer_cosim.analysis.tables import (
     BASELINE_NOTE,
     BASELINE_TITLE,
     ESTIMATION_NOTE,
@@ -229,7 +229,7 @@ def build_report(directory: str | Path) -> dict[str, Path]:
     """Write tables, figures, ``report.md`` and a self-contained ``report.html`` into ``directory``."""
     directory = Path(directory)
     if (directory / "runs.parquet").exists():  # a `cosim batch` directory
-        from analysis.sweep import build_batch_report
+        from sprayer_cosim.analysis.sweep import build_batch_report
 
         return build_batch_report(directory)
     runs, metas = load_runs(directory)

@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from analysis.figures import save  # noqa: E402
+from sprayer_cosim.analysis.figures import save  # noqa: E402
 
 #: Metrics a batch report shows, with their axis labels.
 KEY_METRICS = {
@@ -99,7 +99,7 @@ def _stem(name: str) -> str:
 
 def build_batch_report(directory: Path) -> dict[str, Path]:
     """``report.md`` and ``report.html`` for a batch directory (it holds ``runs.parquet``)."""
-    from analysis.report import write_document
+    from sprayer_cosim.analysis.report import write_document
 
     directory = Path(directory)
     table = pd.read_parquet(directory / "runs.parquet")

@@ -14,7 +14,7 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
-from analysis.metrics import integral_indices, position_error, step_info
+from sprayer_cosim.analysis.metrics import integral_indices, position_error, step_info
 
 TABLE_TITLES = {
     "table2": "Table 2: velocity tracking (velocity-step), integral indices of the velocity errors",
@@ -27,7 +27,7 @@ SET_POINTS = {"v": 1.0, "omega": 1.0}  # velocity-step set-point (paper section 
 
 def paper_values() -> pd.DataFrame:
     """The paper's published figures, one row per (table, scenario, signal, metric)."""
-    with resources.files("analysis.data").joinpath("paper_values.csv").open() as f:
+    with resources.files("sprayer_cosim.analysis.data").joinpath("paper_values.csv").open() as f:
         return pd.read_csv(f)
 
 

@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.batch import load_sweep, run_batch
+from sprayer_cosim.cosim.batch import load_sweep, run_batch
 
 SWEEP = Path(__file__).resolve().parent.parent / "examples" / "noise-montecarlo.toml"
 

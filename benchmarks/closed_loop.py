@@ -12,8 +12,8 @@ import statistics
 
 import numpy as np
 
-from cosim.runner import run_scenario
-from cosim.scenario import builtin_scenarios
+from sprayer_cosim.cosim.runner import run_scenario
+from sprayer_cosim.cosim.scenario import builtin_scenarios
 
 
 def main() -> None:

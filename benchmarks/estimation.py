@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.plant_fmu import FMUPlant
-from cosim.runner import simulate
-from cosim.scenario import load_scenario
+from sprayer_cosim.cosim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.scenario import load_scenario
 
 NOISY = {
     "measurement.noise.x": 0.01,

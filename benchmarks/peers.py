@@ -20,10 +20,10 @@ import warnings
 
 import numpy as np
 
-from cosim.mpc import LTVMPC
-from cosim.peers import DoMPC, PythonControlMPC
-from cosim.runner import simulate
-from cosim.scenario import load_scenario
+from sprayer_cosim.cosim.mpc import LTVMPC
+from sprayer_cosim.cosim.peers import DoMPC, PythonControlMPC
+from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.scenario import load_scenario
 
 SCENARIOS = ["velocity-step", "circle-feasible", "circle"]
 CONTROLLERS = {"ours": LTVMPC, "do-mpc": DoMPC, "python-control": PythonControlMPC}
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from pathlib import Path
 
-        from cosim.results import write_json
+        from sprayer_cosim.cosim.results import write_json
 
         write_json(Path(args.json), {"rows": rows, "targets": [dict(what=w, ok=o, value=v) for w, o, v in checks]})
     return 0

@@ -14,10 +14,10 @@ import itertools
 
 import numpy as np
 
-from cosim.baseline import KanayamaGains, KanayamaPI
-from cosim.plant_fmu import FMUPlant
-from cosim.runner import simulate
-from cosim.scenario import load_scenario
+from sprayer_cosim.cosim.baseline import KanayamaGains, KanayamaPI
+from sprayer_cosim.cosim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.scenario import load_scenario
 
 GRID = {
     "K_x": [0.25, 0.5, 1.0, 2.0],

@@ -37,12 +37,12 @@ import time
 
 import numpy as np
 
-from cosim.errors import ScenarioError
-from cosim.mpc import Plan
-from cosim.scenario import Mode, MPCConfig
-from models.parameters import Parameters
-from models.plant import linear_model, mass_moved, steady_state_maps, wheel_speeds
-from models.trajectories import ReferencePoint, wrap_angle
+from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.mpc import Plan
+from sprayer_cosim.cosim.scenario import Mode, MPCConfig
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import linear_model, mass_moved, steady_state_maps, wheel_speeds
+from sprayer_cosim.models.trajectories import ReferencePoint, wrap_angle
 
 
 @dataclasses.dataclass(frozen=True)

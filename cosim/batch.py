@@ -58,9 +58,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.files import atomic_write_text
-from analysis.metrics import position_error
-from cosim.errors import CosimError, ScenarioError
+from sprayer_cosim.analysis.files import atomic_write_text
+from sprayer_cosim.analysis.metrics import position_error
+from sprayer_cosim.cosim.errors import CosimError, ScenarioError
 
 SWEEP_KEYS = {"name", "base", "seed", "description", "set", "grid", "montecarlo"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
@@ -188,7 +188,7 @@ def montecarlo_samples(design: Mapping[str, Any], seed: int) -> list[dict[str, A
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and expand a sweep file; every setting is checked before anything runs."""
-    from cosim.scenario import _builtin_raw, _read_toml, _table, check_setting, load_scenario
+    from sprayer_cosim.cosim.scenario import _builtin_raw, _read_toml, _table, check_setting, load_scenario
 
     path = Path(path)
     raw = _read_toml(path, "sweep file")
@@ -246,7 +246,7 @@ _local = threading.local()
 
 def _worker_plant(fmu: str):
     """This worker's FMU instance: loaded once, re-initialised for every run."""
-    from cosim.plant_fmu import FMUPlant
+    from sprayer_cosim.cosim.plant_fmu import FMUPlant
 
     plant = getattr(_local, "plant", None)
     if plant is None or str(plant.path) != fmu:
@@ -256,10 +256,10 @@ def _worker_plant(fmu: str):
 
 def run_one(task: dict) -> dict:
     """Run one sample; return its row (never raises: a failure is a row with status 'failed')."""
-    from cosim.results import write_run
-    from cosim.runner import simulate
-    from cosim.scenario import load_scenario
-    from fmu import fmu_path
+    from sprayer_cosim.cosim.results import write_run
+    from sprayer_cosim.cosim.runner import simulate
+    from sprayer_cosim.cosim.scenario import load_scenario
+    from sprayer_cosim.fmu import fmu_path
 
     t0 = time.perf_counter()
     settings = task["settings"]
@@ -431,7 +431,9 @@ def connect(address: str, timeout: float = 10.0):
     try:
         from distributed import Client
     except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'sprayer-cosim[distributed]'") from None
+        raise SweepError(
+            "--scheduler needs Dask: pip install 'dask[distributed]' (or, from a clone, pip install '.[distributed]')"
+        ) from None
     try:
         return Client(address, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
@@ -466,8 +468,8 @@ def run_batch(
     ``scheduler`` (or an existing Dask ``client``) sends the runs to Dask
     distributed; otherwise ``workers`` local processes run them.
     """
-    from cosim.results import json_ready
-    from fmu import fmu_path
+    from sprayer_cosim.cosim.results import json_ready
+    from sprayer_cosim.fmu import fmu_path
 
     out = Path(out)
     if not isinstance(workers, int) or workers < 1:

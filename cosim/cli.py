@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from cosim.errors import INPUT_ERRORS, CosimError
+from sprayer_cosim.cosim.errors import INPUT_ERRORS, CosimError
 
 EXAMPLES = {
     "run": "cosim run circle-feasible --out results --set duration=5 --set mpc.P=12",
@@ -28,7 +28,7 @@ class CLIError(Exception):
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from models.verify import format_table, standard_checks
+    from sprayer_cosim.models.verify import format_table, standard_checks
 
     checks = standard_checks(Ts=args.ts)
     if args.json:
@@ -39,7 +39,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_build_fmu(args: argparse.Namespace) -> int:
-    from fmu.build import build_fmu
+    from sprayer_cosim.fmu.build import build_fmu
 
     path = build_fmu(args.out, fmi_version=args.fmi)
     print(path)
@@ -47,7 +47,7 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from cosim.scenario import builtin_scenarios, load_scenario
+    from sprayer_cosim.cosim.scenario import builtin_scenarios, load_scenario
 
     for name in builtin_scenarios():
         sc = load_scenario(name)
@@ -66,9 +66,9 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cosim.results import write_run
-    from cosim.runner import run_scenario
-    from cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.cosim.results import write_run
+    from sprayer_cosim.cosim.runner import run_scenario
+    from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
 
     overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
     scenario = load_scenario(args.scenario, overrides)  # validated before anything runs
@@ -84,14 +84,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from cosim.reproduce import reproduce
+    from sprayer_cosim.cosim.reproduce import reproduce
 
     reproduce(Path(args.out), progress=print)
     return 0
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from cosim.batch import load_sweep, run_batch
+    from sprayer_cosim.cosim.batch import load_sweep, run_batch
 
     sweep = load_sweep(args.sweep)  # the whole design is checked before anything runs
     out = Path(args.out) if args.out else Path("batch") / sweep.name
@@ -110,8 +110,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_review(args: argparse.Namespace) -> int:
-    from cosim.review import FAIL, format_checks, review, to_json
-    from cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.cosim.review import FAIL, format_checks, review, to_json
+    from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
 
     overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
     checks = review(load_scenario(args.scenario, overrides))
@@ -120,8 +120,8 @@ def _cmd_review(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from cosim.exchange import export_ssp
-    from cosim.scenario import load_scenario
+    from sprayer_cosim.cosim.exchange import export_ssp
+    from sprayer_cosim.cosim.scenario import load_scenario
 
     sc = load_scenario(args.scenario)  # validated before anything is written
     print(export_ssp(sc, Path(args.out), fmi_version=args.fmi))
@@ -129,7 +129,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_crosscheck(args: argparse.Namespace) -> int:
-    from cosim.exchange import export_crosscheck
+    from sprayer_cosim.cosim.exchange import export_crosscheck
 
     for folder in export_crosscheck(Path(args.directory)):
         print(folder)
@@ -137,7 +137,7 @@ def _cmd_export_crosscheck(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from analysis.report import ReportError, build_report
+    from sprayer_cosim.analysis.report import ReportError, build_report
 
     directory = Path(args.directory)
     if not directory.is_dir():

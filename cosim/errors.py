@@ -1,7 +1,7 @@
 """The exceptions of the cosim package."""
 
-from models.parameters import ParameterError
-from models.trajectories import TrajectoryError
+from sprayer_cosim.models.parameters import ParameterError
+from sprayer_cosim.models.trajectories import TrajectoryError
 
 
 class CosimError(RuntimeError):

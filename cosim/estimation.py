@@ -41,10 +41,10 @@ from collections import deque
 
 import numpy as np
 
-from models.error_model import discrete_dynamics
-from models.parameters import Parameters
-from models.plant import mass_moved, steady_state_maps, velocity_output_matrix
-from models.trajectories import wrap_angle
+from sprayer_cosim.models.error_model import discrete_dynamics
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import mass_moved, steady_state_maps, velocity_output_matrix
+from sprayer_cosim.models.trajectories import wrap_angle
 
 STATE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha")
 DIST = ("d_F", "d_T")

@@ -26,14 +26,14 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from cosim import __version__
-from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
-from cosim.scenario import Scenario, load_scenario
-from fmu import MODEL_IDENTIFIER, fmu_path
-from fmu.build import platform_folder, platform_folder_fmi3
-from models.parameters import Parameters
-from models.plant import body_velocity, initial_state
-from models.plant import simulate as simulate_plant
+from sprayer_cosim.cosim import __version__
+from sprayer_cosim.cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
+from sprayer_cosim.cosim.scenario import Scenario, load_scenario
+from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
+from sprayer_cosim.fmu.build import platform_folder, platform_folder_fmi3
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import body_velocity, initial_state
+from sprayer_cosim.models.plant import simulate as simulate_plant
 
 TOOL = "sprayer-cosim"
 NS = {

@@ -40,13 +40,13 @@ from typing import Literal
 import cvxpy as cp
 import numpy as np
 
-from cosim.errors import SolverError
-from cosim.qp import CompiledQP
-from cosim.scenario import Mode, MPCConfig
-from models.error_model import DiscreteDynamics, augmented, discrete_dynamics
-from models.parameters import Parameters
-from models.plant import mass_moved, steady_state_maps, velocity_output_matrix
-from models.trajectories import ReferencePoint, wrap_angle
+from sprayer_cosim.cosim.errors import SolverError
+from sprayer_cosim.cosim.qp import CompiledQP
+from sprayer_cosim.cosim.scenario import Mode, MPCConfig
+from sprayer_cosim.models.error_model import DiscreteDynamics, augmented, discrete_dynamics
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import mass_moved, steady_state_maps, velocity_output_matrix
+from sprayer_cosim.models.trajectories import ReferencePoint, wrap_angle
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 Formulation = Literal["condensed", "sparse"]

@@ -29,12 +29,12 @@ import warnings
 
 import numpy as np
 
-from cosim.mpc import Plan, output_weights
-from cosim.scenario import Mode, MPCConfig
-from models.error_model import augmented, discrete_dynamics
-from models.parameters import Parameters
-from models.plant import mass_moved, steady_state_maps
-from models.trajectories import ReferencePoint, wrap_angle
+from sprayer_cosim.cosim.mpc import Plan, output_weights
+from sprayer_cosim.cosim.scenario import Mode, MPCConfig
+from sprayer_cosim.models.error_model import augmented, discrete_dynamics
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import mass_moved, steady_state_maps
+from sprayer_cosim.models.trajectories import ReferencePoint, wrap_angle
 
 STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha")
 

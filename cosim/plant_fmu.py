@@ -26,8 +26,8 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Slave
 
-from cosim.errors import FMUError
-from fmu import MODEL_IDENTIFIER, fmu_path
+from sprayer_cosim.cosim.errors import FMUError
+from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
 
 OUTPUT_NAMES = ("x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h")
 INPUT_NAMES = ("u_L", "u_R", "F_d", "T_d", "spray")

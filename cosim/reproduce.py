@@ -8,16 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.metrics import step_info
-from analysis.report import build_report
-from cosim.plant_fmu import FMUPlant
-from cosim.results import write_json, write_run
-from cosim.runner import simulate
-from cosim.scenario import MPCConfig, builtin_scenarios, load_scenario
-from models.parameters import Parameters
-from models.plant import body_velocity, initial_state, linear_model
-from models.plant import simulate as simulate_plant
-from models.trajectories import figure_eight, paper_circle, reference
+from sprayer_cosim.analysis.metrics import step_info
+from sprayer_cosim.analysis.report import build_report
+from sprayer_cosim.cosim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.results import write_json, write_run
+from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.scenario import MPCConfig, builtin_scenarios, load_scenario
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import body_velocity, initial_state, linear_model
+from sprayer_cosim.models.plant import simulate as simulate_plant
+from sprayer_cosim.models.trajectories import figure_eight, paper_circle, reference
 
 BASELINE = "kanayama-pi"
 ESTIMATED = "estimated"

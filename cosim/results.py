@@ -16,8 +16,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from analysis.files import atomic_write_text
-from cosim.runner import RunResult
+from sprayer_cosim.analysis.files import atomic_write_text
+from sprayer_cosim.cosim.runner import RunResult
 
 
 def json_ready(obj: Any) -> Any:

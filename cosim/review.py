@@ -18,11 +18,11 @@ import json
 
 import numpy as np
 
-from cosim.mpc import LTVMPC, Stages
-from cosim.scenario import Scenario
-from models.error_model import augmented
-from models.plant import steady_state
-from models.trajectories import reference
+from sprayer_cosim.cosim.mpc import LTVMPC, Stages
+from sprayer_cosim.cosim.scenario import Scenario
+from sprayer_cosim.models.error_model import augmented
+from sprayer_cosim.models.plant import steady_state
+from sprayer_cosim.models.trajectories import reference
 
 PASS, WARN, FAIL = "pass", "warn", "fail"
 
@@ -201,7 +201,7 @@ def _observability(sc: Scenario) -> Check:
         return Check(
             "observable from the measured outputs", PASS, "full-state feedback (the paper): nothing to estimate"
         )
-    from cosim.runner import make_estimator
+    from sprayer_cosim.cosim.runner import make_estimator
 
     est = make_estimator(sc)
     est._relinearise(sc.parameters.m_h0)

@@ -20,14 +20,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.metrics import signal_metrics
-from cosim import __version__
-from cosim.errors import ScenarioError
-from cosim.mpc import LTVMPC
-from cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
-from cosim.scenario import Scenario, load_scenario
-from models.parameters import SPECS
-from models.trajectories import reference, wrap_angle
+from sprayer_cosim.analysis.metrics import signal_metrics
+from sprayer_cosim.cosim import __version__
+from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.mpc import LTVMPC
+from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
+from sprayer_cosim.cosim.scenario import Scenario, load_scenario
+from sprayer_cosim.models.parameters import SPECS
+from sprayer_cosim.models.trajectories import reference, wrap_angle
 
 ERROR_COLUMNS = ("e_x", "e_y", "e_alpha", "e_v", "e_omega")
 
@@ -49,7 +49,7 @@ def make_estimator(sc: Scenario):
     """The scenario's state estimator, or None for the paper's full-state feedback."""
     if sc.estimator.type == "none":
         return None
-    from cosim.estimation import KalmanEstimator
+    from sprayer_cosim.cosim.estimation import KalmanEstimator
 
     m = sc.measurement
     return KalmanEstimator(sc.estimator, sc.parameters, sc.mpc.Ts, m.outputs, m.noise_std, sc.start, m.delay)
@@ -58,7 +58,7 @@ def make_estimator(sc: Scenario):
 def make_controller(sc: Scenario):
     """The controller that scenario ``sc`` names (``controller = "ltv-mpc" | "kanayama-pi"``)."""
     if sc.controller == "kanayama-pi":
-        from cosim.baseline import KanayamaPI
+        from sprayer_cosim.cosim.baseline import KanayamaPI
 
         return KanayamaPI(sc.mpc, sc.parameters, sc.mode)
     return LTVMPC(sc.mpc, sc.parameters, sc.mode)

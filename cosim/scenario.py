@@ -49,10 +49,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from cosim.errors import ScenarioError
-from cosim.estimation import EstimatorConfig
-from models.parameters import ParameterError, Parameters
-from models.trajectories import Harmonic, TrajectoryError, from_mapping
+from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.estimation import EstimatorConfig
+from sprayer_cosim.models.parameters import ParameterError, Parameters
+from sprayer_cosim.models.trajectories import Harmonic, TrajectoryError, from_mapping
 
 Mode = Literal["tracking", "velocity"]
 SignalKind = Literal["constant", "step", "ramp", "noise"]
@@ -313,7 +313,9 @@ def _number(key: str, value: Any) -> float:
 def builtin_scenarios() -> list[str]:
     """Names of the shipped scenarios, in DESIGN.md's order."""
     order = ["velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible"]
-    found = sorted(p.name[:-5] for p in resources.files("cosim.scenarios").iterdir() if p.name.endswith(".toml"))
+    found = sorted(
+        p.name[:-5] for p in resources.files("sprayer_cosim.cosim.scenarios").iterdir() if p.name.endswith(".toml")
+    )
     return [n for n in order if n in found] + [n for n in found if n not in order]
 
 
@@ -327,7 +329,7 @@ def _read_toml(path: Path, what: str) -> dict:
 
 
 def _builtin_raw(name: str) -> dict:
-    res = resources.files("cosim.scenarios") / f"{name}.toml"
+    res = resources.files("sprayer_cosim.cosim.scenarios") / f"{name}.toml"
     if not res.is_file():
         raise ScenarioError(f"unknown scenario {name!r}; built-in: {', '.join(builtin_scenarios())}")
     return tomllib.loads(res.read_text())

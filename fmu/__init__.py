@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from fmu.build import BuildError, build_fmu, instantiation_token
-from fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, VARIABLES
+from sprayer_cosim.fmu.build import BuildError, build_fmu, instantiation_token
+from sprayer_cosim.fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, VARIABLES
 
 PACKAGED_FMU = Path(__file__).parent / f"{MODEL_IDENTIFIER}.fmu"  # FMI 2.0
 PACKAGED_FMU3 = Path(__file__).parent / "fmi3" / f"{MODEL_IDENTIFIER}.fmu"  # FMI 3.0

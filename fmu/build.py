@@ -18,7 +18,7 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, UNITS, VARIABLES, Variable
+from sprayer_cosim.fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, UNITS, VARIABLES, Variable
 
 C_DIR = Path(__file__).parent / "c"
 HAND_WRITTEN = ("core.h", "core.c", "model.c", "fmi2_cs.c", "fmi3_cs.c")

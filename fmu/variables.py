@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
-from models.parameters import SPECS
+from sprayer_cosim.models.parameters import SPECS
 
 Causality = Literal["input", "output", "parameter"]
 

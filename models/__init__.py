@@ -8,6 +8,6 @@ and :mod:`models.verify` (python-control checks).
 This package imports none of the project's other packages.
 """
 
-from models.parameters import ParameterError, Parameters
+from sprayer_cosim.models.parameters import ParameterError, Parameters
 
 __all__ = ["ParameterError", "Parameters"]

@@ -30,8 +30,8 @@ import control
 import numpy as np
 from scipy.linalg import expm
 
-from models.parameters import Parameters
-from models.plant import disturbance_matrix, linear_matrices
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import disturbance_matrix, linear_matrices
 
 N_Z = 9
 N_U = 2

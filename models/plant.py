@@ -21,7 +21,7 @@ import control
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from models.parameters import Parameters
+from sprayer_cosim.models.parameters import Parameters
 
 STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
 INPUT_NAMES = ("u_L", "u_R", "F_d", "T_d", "spray")

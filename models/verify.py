@@ -8,9 +8,9 @@ import math
 import control
 import numpy as np
 
-from models.error_model import augmented_statespace
-from models.parameters import Parameters
-from models.plant import linear_model
+from sprayer_cosim.models.error_model import augmented_statespace
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import linear_model
 
 
 @dataclasses.dataclass(frozen=True)

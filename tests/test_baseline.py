@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from cosim.baseline import KanayamaGains, KanayamaPI
-from cosim.errors import ScenarioError
-from cosim.runner import run_scenario
-from cosim.scenario import MPCConfig, load_scenario
-from models.parameters import Parameters
-from models.plant import steady_state, wheel_speeds
-from models.trajectories import circle, paper_circle, reference
+from sprayer_cosim.cosim.baseline import KanayamaGains, KanayamaPI
+from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.runner import run_scenario
+from sprayer_cosim.cosim.scenario import MPCConfig, load_scenario
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import steady_state, wheel_speeds
+from sprayer_cosim.models.trajectories import circle, paper_circle, reference
 
 
 def _pos(df):

@@ -12,8 +12,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.batch import TIMING_COLUMNS, SweepError, grid_samples, load_sweep, montecarlo_samples, run_batch, run_seed
-from cosim.cli import main
+from sprayer_cosim.cosim.batch import (
+    TIMING_COLUMNS,
+    SweepError,
+    grid_samples,
+    load_sweep,
+    montecarlo_samples,
+    run_batch,
+    run_seed,
+)
+from sprayer_cosim.cosim.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -172,8 +180,8 @@ def test_resume_after_kill_equals_an_uninterrupted_batch(tmp_path):
     whole = tmp_path / "whole"
     run_batch(load_sweep(sweep), whole, progress=False, timeseries=False)
     out = tmp_path / "killed"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "cosim.cli", "batch", str(sweep), "--out", str(out), "--no-timeseries"]
+    env = dict(os.environ)
+    cmd = [sys.executable, "-m", "sprayer_cosim.cosim.cli", "batch", str(sweep), "--out", str(out), "--no-timeseries"]
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "rows").glob("*.json"))) < 2:
@@ -210,7 +218,7 @@ def test_report_of_a_batch_directory_shows_the_sweep_views(reference_batch, caps
 
 
 def test_distribution_view_states_the_quantiles():
-    from analysis.sweep import distribution
+    from sprayer_cosim.analysis.sweep import distribution
 
     table = pd.DataFrame({"status": ["ok"] * 101 + ["failed"], "m": [*np.arange(101.0), 1e9]})
     _, stats = distribution(table, "m")

@@ -5,8 +5,8 @@ import json
 import pandas as pd
 import pytest
 
-from cosim.cli import main
-from cosim.scenario import builtin_scenarios, load_scenario
+from sprayer_cosim.cosim.cli import main
+from sprayer_cosim.cosim.scenario import builtin_scenarios, load_scenario
 
 DESIGN_COLUMNS = [
     "time",

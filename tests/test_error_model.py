@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from models.error_model import augmented, discrete_dynamics, zoh
-from models.parameters import Parameters
-from models.plant import linear_matrices
-from models.verify import format_table, standard_checks
+from sprayer_cosim.models.error_model import augmented, discrete_dynamics, zoh
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import linear_matrices
+from sprayer_cosim.models.verify import format_table, standard_checks
 
 P = Parameters()
 

@@ -5,15 +5,15 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from cosim.cli import main
-from cosim.mpc import LTVMPC
-from cosim.plant_fmu import FMUPlant
-from cosim.review import FAIL, PASS, review
-from cosim.runner import run_scenario, simulate
-from cosim.scenario import MPCConfig, ScenarioError, load_scenario
-from models.parameters import Parameters
-from models.plant import steady_state
-from models.trajectories import reference
+from sprayer_cosim.cosim.cli import main
+from sprayer_cosim.cosim.mpc import LTVMPC
+from sprayer_cosim.cosim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.review import FAIL, PASS, review
+from sprayer_cosim.cosim.runner import run_scenario, simulate
+from sprayer_cosim.cosim.scenario import MPCConfig, ScenarioError, load_scenario
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import steady_state
+from sprayer_cosim.models.trajectories import reference
 
 NOISY = {  # pose with 1 cm / 0.01 rad, encoders with 0.2 rad/s (the default measured set: pose + encoders)
     "measurement.noise.x": 0.01,

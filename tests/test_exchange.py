@@ -7,15 +7,15 @@ import pandas as pd
 import pytest
 from fmpy import simulate_fmu
 
-from cosim.exchange import crosscheck_reference, export_ssp
-from cosim.mpc import Plan
-from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES, FMUPlant
-from cosim.runner import simulate
-from cosim.scenario import load_scenario
-from fmu import fmu_path
-from models.parameters import Parameters
-from models.plant import initial_state
-from models.plant import simulate as oracle
+from sprayer_cosim.cosim.exchange import crosscheck_reference, export_ssp
+from sprayer_cosim.cosim.mpc import Plan
+from sprayer_cosim.cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES, FMUPlant
+from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.fmu import fmu_path
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import initial_state
+from sprayer_cosim.models.plant import simulate as oracle
 
 ROOT = Path(__file__).resolve().parent.parent
 STATES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
@@ -87,7 +87,7 @@ def test_ssp_package_simulates_the_scenario_in_fmpy(tmp_path):
 
 
 def test_ssp_of_an_unknown_scenario_is_refused(tmp_path):
-    from cosim.cli import main
+    from sprayer_cosim.cosim.cli import main
 
     assert main(["export-ssp", "nowhere", "--out", str(tmp_path)]) == 2
     assert not list(tmp_path.iterdir())
@@ -95,7 +95,7 @@ def test_ssp_of_an_unknown_scenario_is_refused(tmp_path):
 
 @pytest.fixture(scope="module")
 def crosscheck(tmp_path_factory):
-    from cosim.cli import main
+    from sprayer_cosim.cosim.cli import main
 
     out = tmp_path_factory.mktemp("xc")
     assert main(["export-crosscheck", str(out)]) == 0

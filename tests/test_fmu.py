@@ -13,12 +13,13 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cosim.errors import FMUError
-from cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
-from fmu import VARIABLES, fmu_path
-from fmu.build import generate_config_h, instantiation_token
-from models.parameters import SPECS, Parameters
-from models.plant import initial_state, simulate
+from sprayer_cosim import fmu as sprayer_fmu
+from sprayer_cosim.cosim.errors import FMUError
+from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
+from sprayer_cosim.fmu import VARIABLES, fmu_path
+from sprayer_cosim.fmu.build import generate_config_h, instantiation_token
+from sprayer_cosim.models.parameters import SPECS, Parameters
+from sprayer_cosim.models.plant import initial_state, simulate
 
 STATE_OUTPUTS = ["i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h"]
 ROOT = Path(__file__).resolve().parent.parent
@@ -188,7 +189,7 @@ def test_reset_returns_to_start(plant):
 
 
 def _rk4(p, s, u, h):
-    from models.plant import rhs
+    from sprayer_cosim.models.plant import rhs
 
     k1 = rhs(s, u, p)
     k2 = rhs(s + 0.5 * h * k1, u, p)
@@ -385,7 +386,7 @@ def test_fmpy_rebuilds_binary_from_sources_with_identical_outputs(fmu_file, tmp_
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_build_is_atomic_and_cli_rebuilds(tmp_path, version):
-    from cosim.cli import main
+    from sprayer_cosim.cosim.cli import main
 
     assert main(["build-fmu", "--out", str(tmp_path), "--fmi", str(version)]) == 0
     assert (tmp_path / "SprayerRobot.fmu").exists()
@@ -395,7 +396,7 @@ def test_build_is_atomic_and_cli_rebuilds(tmp_path, version):
 
 
 def test_master_loop_gives_identical_results_on_fmi2_and_fmi3():
-    from cosim.runner import run_scenario
+    from sprayer_cosim.cosim.runner import run_scenario
 
     a = run_scenario("circle-disturbed", duration=3.0)
     b = run_scenario("circle-disturbed", {"sim.fmi_version": 3, "duration": 3.0})
@@ -407,7 +408,7 @@ def test_master_loop_gives_identical_results_on_fmi2_and_fmi3():
 def test_installed_package_carries_a_ready_fmu(tmp_path):
     """`pip install .` builds the FMU into the installed package (skipped when running from a source tree)."""
     code = (
-        "import fmu, sys; print(fmu.PACKAGED_FMU)\n"
+        "import sys; from sprayer_cosim import fmu; print(fmu.PACKAGED_FMU)\n"
         "sys.exit(0 if fmu.PACKAGED_FMU.exists() and fmu.PACKAGED_FMU3.exists() else 3)"
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
@@ -427,7 +428,7 @@ def test_harness_under_valgrind_has_no_errors_or_leaks(tmp_path, version):
         zf.extractall(tmp_path / "u")
     so = tmp_path / "u" / _binary(fmu_file)
     exe = tmp_path / "harness"
-    include = Path(__import__("fmu").__file__).parent / "c" / f"fmi{version}"
+    include = Path(sprayer_fmu.__file__).parent / "c" / f"fmi{version}"
     source = ROOT / "tests" / "c" / ("harness.c" if version == 2 else "harness3.c")
     subprocess.run(
         ["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(include), str(source), "-o", str(exe), "-ldl"], check=True

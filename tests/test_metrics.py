@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis.metrics import MetricError, integral_indices, signal_metrics, step_info
+from sprayer_cosim.analysis.metrics import MetricError, integral_indices, signal_metrics, step_info
 
 T = np.linspace(0.0, 40.0, 400001)
 
@@ -67,7 +67,7 @@ def test_bad_time_series_raise(t, e, words):
 
 
 def test_position_error_summary_against_closed_forms():
-    from analysis.metrics import position_error
+    from sprayer_cosim.analysis.metrics import position_error
 
     t = np.linspace(0.0, 10.0, 1001)
     pe = position_error(t, 3.0 * np.exp(-t), 4.0 * np.exp(-t), tail=4.0)  # |e| = 5 exp(-t)

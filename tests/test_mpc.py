@@ -5,13 +5,13 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from cosim.mpc import LTVMPC
-from cosim.runner import run_scenario
-from cosim.scenario import MPCConfig, load_scenario
-from models.error_model import augmented, discrete_dynamics
-from models.parameters import Parameters
-from models.plant import body_velocity, steady_state
-from models.trajectories import reference, straight_line
+from sprayer_cosim.cosim.mpc import LTVMPC
+from sprayer_cosim.cosim.runner import run_scenario
+from sprayer_cosim.cosim.scenario import MPCConfig, load_scenario
+from sprayer_cosim.models.error_model import augmented, discrete_dynamics
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import body_velocity, steady_state
+from sprayer_cosim.models.trajectories import reference, straight_line
 
 P = Parameters()
 BOUND_TOL = 0.03  # soft speed bounds: allowed excess of the recorded v, omega over 1.2 [m/s, rad/s]

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from models.parameters import SPECS, ParameterError, Parameters, assumed_parameters
+from sprayer_cosim.models.parameters import SPECS, ParameterError, Parameters, assumed_parameters
 
 
 def test_every_design_row_present_with_unit_and_source():

@@ -5,11 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cosim.mpc import LTVMPC
-from cosim.qp import CompiledQP
-from cosim.runner import simulate
-from cosim.scenario import load_scenario
-from models.trajectories import reference
+from sprayer_cosim.cosim.mpc import LTVMPC
+from sprayer_cosim.cosim.qp import CompiledQP
+from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.models.trajectories import reference
 
 
 def _duties(r):
@@ -56,7 +56,7 @@ def test_python_control_ocp_gives_our_first_move_on_the_same_lti_problem():
     # velocity mode is LTI: with the control horizon equal to the prediction horizon and no active
     # speed bound, python-control's OptimalControlProblem solves exactly our QP.
     pytest.importorskip("control")
-    from cosim.peers import PythonControlMPC
+    from sprayer_cosim.cosim.peers import PythonControlMPC
 
     sc = load_scenario("velocity-step")
     cfg = dataclasses.replace(sc.mpc, m=sc.mpc.P)
@@ -73,7 +73,7 @@ def test_do_mpc_and_ours_agree_where_the_problem_is_the_same():
     # and our LTV MPC (ZOH model, Clarabel) solve nearly the same problem; only do-mpc's lack of a
     # control horizon differs. Their closed loops on the FMU must agree.
     pytest.importorskip("do_mpc")
-    from cosim.peers import DoMPC
+    from sprayer_cosim.cosim.peers import DoMPC
 
     sc = load_scenario("velocity-step", {"duration": 3.0})
     r = simulate(sc, controller=DoMPC(sc.mpc, sc.parameters, sc.mode))

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from models.parameters import Parameters
-from models.plant import (
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import (
     body_velocity,
     initial_state,
     linear_matrices,
@@ -79,7 +79,7 @@ def test_disturbance_force_accelerates_forward():
 
 
 def test_disturbance_matrix_and_loaded_steady_state_match_the_nonlinear_rhs():
-    from models.plant import disturbance_matrix, rhs, steady_state
+    from sprayer_cosim.models.plant import disturbance_matrix, rhs, steady_state
 
     p = Parameters()
     F_d, T_d = -30.0, 1.5

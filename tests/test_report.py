@@ -7,8 +7,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.tables import comparison, paper_values
-from cosim.cli import main
+from sprayer_cosim.analysis.tables import comparison, paper_values
+from sprayer_cosim.cosim.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ["velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible"]

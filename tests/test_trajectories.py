@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from models.trajectories import (
+from sprayer_cosim.models.trajectories import (
     TrajectoryError,
     feasible_circle,
     figure_eight,
