@@ -7,10 +7,25 @@ import tempfile
 from pathlib import Path
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def umask_mode(mode: int = 0o666) -> int:
+    """``mode`` less the process's umask: what ``open`` or ``mkdir`` would give (mkstemp and mkdtemp give 0600/0700)."""
+    return mode & ~_umask()
+
+
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary sibling and a rename: readers never see half a file."""
+    """Write ``text`` to ``path`` through a temporary sibling and a rename: readers never see half a file.
+
+    The file gets the umask's permissions, as a plain ``open`` would give it.
+    """
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.fchmod(fd, umask_mode(0o666))
         with os.fdopen(fd, "w") as f:
             f.write(text)
         os.replace(tmp, path)

@@ -175,3 +175,45 @@ def position_error(t, e_x, e_y, tail: float = 4.0) -> PositionError:
     pos = np.hypot(np.asarray(e_x, float), np.asarray(e_y, float))
     last = t >= t[-1] - tail
     return PositionError(iae(t, pos), float(pos[last].mean()), float(pos[-1]))
+
+
+#: Units of the error signals of DESIGN.md section 6.
+ERROR_UNITS = {"e_x": "m", "e_y": "m", "e_alpha": "rad", "e_v": "m/s", "e_omega": "rad/s"}
+
+
+def metric_units(unit: str) -> dict[str, str]:
+    """The unit of each metric of :func:`signal_metrics` for a signal in ``unit`` (time in s)."""
+    return {
+        "IAE": f"{unit} s",
+        "ISE": f"({unit})^2 s",
+        "ITSE": f"({unit})^2 s^2",
+        "ITAE": f"{unit} s^2",
+        "rise_time": "s",
+        "settling_time": "s",
+        "peak_time": "s",
+        "overshoot_pct": "%",
+        "steady_state_error": unit,
+        "max_abs": unit,
+    }
+
+
+POSITION_UNITS = {"IAE": "m s", "tail_mean": "m", "end": "m", "tail_s": "s"}
+
+
+def position_summary(t, e_x, e_y) -> dict[str, float]:
+    """The position-error summary of a run, over a final stretch of min(4 s, half the run)."""
+    t = np.asarray(t, float)
+    tail = min(4.0, float(t[-1] - t[0]) / 2)
+    pos = position_error(t, e_x, e_y, tail=tail)
+    return {"IAE": pos.iae, "tail_mean": pos.tail_mean, "end": pos.end, "tail_s": tail}
+
+
+def run_metrics(t, errors) -> dict:
+    """``metrics.json``: every metric of every error signal, the position summary, and their units.
+
+    ``errors`` maps the names of :data:`ERROR_UNITS` to their time series.
+    """
+    out: dict = {name: signal_metrics(t, errors[name]) for name in ERROR_UNITS}
+    out["position"] = position_summary(t, errors["e_x"], errors["e_y"])
+    out["units"] = {name: metric_units(u) for name, u in ERROR_UNITS.items()} | {"position": POSITION_UNITS}
+    return out

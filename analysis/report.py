@@ -1,25 +1,35 @@
-"""The reproduction report: tables against the paper, figures, assumptions, gaps (Markdown and HTML).
+"""The report of a results directory: it fits the runs it holds (Markdown and self-contained HTML).
 
-:func:`build_report` works from a results directory alone (``DIR/<scenario>/``
-as DESIGN.md section 6 lays out, plus the optional ``DIR/model_facts.json``
-that ``cosim reproduce`` writes), so ``cosim report DIR`` rebuilds it without
-re-running anything.
+:func:`build_report` works from a results directory alone (``DIR/<run>/`` as
+written by ``cosim run`` or ``cosim reproduce``, plus the optional
+``DIR/model_facts.json``), so ``cosim report DIR`` rebuilds it without
+re-running anything, and it reports runs made by any tool.
+
+- It opens with a summary computed from the numbers below it.
+- The paper's comparison tables and its Figs. 8-14 appear only for the
+  paper's scenarios that are among the runs; a directory of a user's own runs
+  is titled and summarised for those runs.
+- Each run's settings come from its own ``run.json``; "assumed" marks only
+  values that no scenario set and that the paper does not give.
+- Every run gets its own figure, named after its folder (see
+  :mod:`analysis.figures`); figures render on up to two processes.
 """
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 import math
+import os
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from sprayer_cosim.analysis.figures import save, scenario_figure
-from sprayer_cosim.analysis.files import atomic_write_text
-from sprayer_cosim.analysis.metrics import position_error
+from sprayer_cosim.analysis import findings, paper_figures
+from sprayer_cosim.analysis.document import Block, Section, write_document, write_table
+from sprayer_cosim.analysis.figures import figure_path, render_figures
+from sprayer_cosim.analysis.metrics import position_summary
+from sprayer_cosim.analysis.settings import assumptions_table, settings_table, weights_note
+from sprayer_cosim.analysis.sweep import build_batch_report
 from sprayer_cosim.analysis.tables import (
     BASELINE_NOTE,
     BASELINE_TITLE,
@@ -29,14 +39,23 @@ from sprayer_cosim.analysis.tables import (
     comparison,
     controller_comparison,
     estimation_comparison,
-    to_markdown,
+    paper_values,
 )
 
+PAPER_SCENARIOS = ("velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed")
+#: the runs each of the paper's tables needs
+TABLE_SCENARIOS = {
+    "table2": ("velocity-step",),
+    "table3": ("circle",),
+    "disturbance": ("circle-disturbed",),
+    "timedomain": ("velocity-step", "circle"),
+}
 NA_NOTE = (
     "In the tables, 'n/a' marks a figure that is undefined for our run: a signal that starts at its final value "
     "(e_y starts at 0 on the circle), or one that never settles into its 2 % band before the end."
 )
 TABLE_COLUMNS = ["signal", "metric", "paper", "ours", "difference", "ratio"]
+TITLE = "Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot"
 
 
 class ReportError(ValueError):
@@ -44,7 +63,7 @@ class ReportError(ValueError):
 
 
 def load_runs(directory: Path) -> tuple[dict[str, pd.DataFrame], dict[str, dict]]:
-    """Every ``<scenario>/timeseries.parquet`` (and its run.json) below ``directory``."""
+    """Every ``<run>/timeseries.parquet`` (and its run.json) below ``directory``, by folder name."""
     runs, metas = {}, {}
     for sub in sorted(Path(directory).iterdir()):
         ts = sub / "timeseries.parquet"
@@ -54,26 +73,40 @@ def load_runs(directory: Path) -> tuple[dict[str, pd.DataFrame], dict[str, dict]
         meta = sub / "run.json"
         metas[sub.name] = json.loads(meta.read_text()) if meta.exists() else {}
     if not runs:
-        raise ReportError(f"no results (no <scenario>/timeseries.parquet) in {directory}")
+        raise ReportError(f"no results (no <run>/timeseries.parquet) in {directory}")
     return runs, metas
+
+
+def title_for(runs: dict) -> str:
+    """The reproduction's title for a directory holding every paper scenario; else one naming the runs."""
+    if all(n in runs for n in PAPER_SCENARIOS):
+        return TITLE
+    names = list(runs)
+    shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")
+    return f"Co-simulation report: {shown}"
+
+
+def _mpc_settings(meta: dict) -> dict:
+    return meta.get("scenario", {}).get("mpc", {})
 
 
 def _summary(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> pd.DataFrame:
     rows = []
     for name, df in runs.items():
         meta = metas.get(name, {})
-        pos = position_error(df["time"], df["e_x"], df["e_y"])
+        pos = position_summary(df["time"], df["e_x"], df["e_y"])
         st = df["solve_time"].dropna()
         rows.append(
             {
-                "scenario": name,
+                "run": name,
                 "controller": meta.get("controller", "?"),
                 "max v_ref [m/s]": float(df["v_ref"].max()),
                 "max |v| [m/s]": float(df["v"].abs().max()),
                 "max |omega| [rad/s]": float(df["omega"].abs().max()),
                 "max |duty|": float(df[["u_L", "u_R"]].abs().to_numpy().max()),
-                "position error, mean last 4 s [m]": pos.tail_mean,
-                "position error at end [m]": pos.end,
+                "position error, mean of the tail [m]": pos["tail_mean"],
+                "position error at end [m]": pos["end"],
+                "solver failures": meta.get("solver_failures", math.nan),
                 "controller median [ms]": 1e3 * float(st.median()) if len(st) else math.nan,
                 "wall [s]": meta.get("wall_time_s", math.nan),
             }
@@ -81,204 +114,160 @@ def _summary(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def _gaps(facts: dict, runs: dict[str, pd.DataFrame]) -> list[str]:
-    out = []
-    if facts:
-        out.append(
-            f"**Rise times.** The paper reports a 10-90 % rise time of 0.0723 s for v. From rest at full voltage "
-            f"(both duties 1), Table 1's motors with our assumed chassis take "
-            f"{facts['full_voltage_rise_time_s']:.2f} s to go from 0.1 to 0.9 m/s and need "
-            f"{facts['full_voltage_time_to_1mps_s']:.2f} s to reach 1 m/s: the rotor inertia "
-            f"J_m = 0.0025 kg m^2 seen through the gear ratio 25 dominates "
-            f"(mechanical poles {facts['mechanical_poles']}). No controller bounded by |duty| <= 1 can rise faster, "
-            f"so the paper's sub-0.1 s rise times are not reachable with its own motor data."
+def _paper_items(tables: dict, runs: dict, facts: dict) -> list[str]:
+    items = []
+    if tables:
+        c = findings.factor_counts(pd.concat(tables.values(), ignore_index=True))
+        items.append(
+            f"Of the {c['compared']} published values compared, {c['within_2x']} lie within a factor of 2 of ours "
+            f"and {c['off_10x']} are 10x or more off; {c['undefined']} more are undefined for our runs."
         )
-        out.append(
-            f"**Speed bounds.** The paper's circle x = cos 2t, y = sin 2t asks for v = {facts['circle_v_demand']:.2f} "
-            f"m/s and omega = {facts['circle_omega_demand']:.2f} rad/s, "
-            f"beyond its own bounds |v|, |omega| <= {facts['bound']:g}; "
-            f"the figure-eight peaks at {facts['eight_v_peak']:.2f} m/s. The robot's full-voltage straight speed "
-            f"is {facts['top_speed_mps']:.2f} m/s. Our MPC holds the bounds, so on these references it falls behind "
-            f"and the pose errors (Table 3) are orders of magnitude above the paper's."
+    if "timedomain" in tables and facts:
+        t = tables["timedomain"]
+        row = t[(t.signal == "v") & (t.metric == "rise_time")].iloc[0]
+        items.append(
+            f"**Does not reproduce: the rise times.** The paper's v rises in {row.paper:g} s, "
+            f"ours in {row.ours:.2f} s; "
+            f"no controller bounded by |duty| <= 1 can beat the {facts['full_voltage_rise_time_s']:.2f} s "
+            f"full-voltage rise of Table 1's motors."
+        )
+    tracked = [n for n in ("circle", "eight") if n in runs]
+    if tracked:
+        demand = max(float(runs[n]["v_ref"].max()) for n in tracked)
+        ends = ", ".join(
+            f"{position_summary(runs[n]['time'], runs[n]['e_x'], runs[n]['e_y'])['end']:.2f} m ({n})" for n in tracked
+        )
+        items.append(
+            f"**Does not reproduce: the {' and the '.join(tracked)}.** They demand up to {demand:.2f} m/s against the "
+            f"paper's own bound of 1.2; holding the bound, our robot falls behind the reference point: at the end it "
+            f"is {ends} away."
         )
     if "circle-feasible" in runs:
         df = runs["circle-feasible"]
-        pos = np.hypot(df["e_x"], df["e_y"])
-        out.append(
-            f"**A feasible circle.** On x = cos t, y = sin t (1 m/s, inside the bounds), starting 1 m off, the same "
-            f"controller converges: position error {pos[df['time'] >= 6].max():.3f} m max from t = 6 s, "
-            f"{pos.iloc[-1]:.4f} m at the end."
+        end = position_summary(df["time"], df["e_x"], df["e_y"])["end"]
+        items.append(
+            f"**Reproduces in kind: tracking inside the bounds.** On a circle the bounds allow (circle-feasible), "
+            f"the same MPC converges from 1 m off to {1e3 * end:.2g} mm at the end."
         )
-    out.append(
-        "**Integral indices.** The paper's indices for velocity tracking are of order 0.005; with a start at rest "
-        "and a 1 m/s step, the IAE of e_v cannot be below about the area under the fastest possible response, "
-        "which the rise time above puts near 1 m. Our larger values follow from the physics, not from tuning."
-    )
-    return out
+    return items
 
 
-def _baseline_findings(table: pd.DataFrame) -> list[str]:
-    """One computed sentence per scenario: position IAE and controller time, MPC against each other controller."""
-    out = []
-    for scenario, rows in table.groupby("scenario", sort=False):
-        mpc, others = rows.iloc[0], rows.iloc[1:]
-        for _, o in others.iterrows():
-            col = "IAE e_v [m]" if scenario == "velocity-step" else "IAE position [m s]"
-            t_mpc, t_o = mpc["controller median [ms]"], o["controller median [ms]"]
-            out.append(
-                f"**{scenario}**: {col} {mpc[col]:.3g} (MPC) against {o[col]:.3g} ({o['controller']}), "
-                f"ratio {o[col] / mpc[col]:.2f}; the MPC costs {t_mpc / t_o:.0f}x more time per step "
-                f"({t_mpc:.2f} ms against {t_o:.3f} ms)."
-            )
-    return out
+def _run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
+    items = []
+    for _, r in summary.iterrows():
+        if r["run"] in skip:
+            continue
+        mpc = _mpc_settings(metas.get(r["run"], {}))
+        v_max = mpc.get("v_max", 1.2)
+        within = "within" if r["max |v| [m/s]"] <= v_max + 1e-3 else "beyond"
+        items.append(
+            f"**{r['run']}** ({r['controller']}): position error {r['position error, mean of the tail [m]']:.3g} m "
+            f"on average over the tail of the run, {r['position error at end [m]']:.3g} m at the end; max |v| "
+            f"{r['max |v| [m/s]']:.3g} m/s, {within} its bound {v_max:g}; "
+            f"{int(r['solver failures']) if math.isfinite(r['solver failures']) else 'n/a'} solver failures."
+        )
+    return items
 
 
-def _html_table(df: pd.DataFrame) -> str:
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
-    body = []
-    for _, row in df.iterrows():
-        cells = []
-        for c in df.columns:
-            v = row[c]
-            text = "n/a" if isinstance(v, float) and math.isnan(v) else (f"{v:.4g}" if isinstance(v, float) else v)
-            cells.append(f"<td>{html.escape(str(text))}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+def _derived(name: str) -> bool:
+    """A run of ``cosim reproduce`` that belongs to a paper scenario (``circle.kanayama-pi``) or circle-feasible."""
+    base = name.split(".")[0]
+    return base in (*PAPER_SCENARIOS, "circle-feasible")
 
 
-def _md_inline(text: str) -> str:
-    """The little Markdown the report's prose uses: **bold** and `code`."""
-    parts = html.escape(text).split("**")
-    text = "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
-    parts = text.split("`")
-    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
-
-
-# -- one section model, rendered twice (Markdown and self-contained HTML) --------------------------
-# A block is ("p", text), ("ul", [text, ...]), ("table", DataFrame), ("img", name, png_path) or ("pre", text);
-# text may use **bold**.
-Block = tuple
-Section = tuple[str, int, list[Block]]  # (title, heading level, blocks)
-
-
-def render_markdown(title: str, sections: list[Section], directory: Path) -> str:
-    md = [f"# {title}", ""]
-    for heading, level, blocks in sections:
-        md += ["#" * level + f" {heading}", ""]
-        for kind, *body in blocks:
-            if kind == "p":
-                md += [body[0], ""]
-            elif kind == "ul":
-                md += [f"- {item}" for item in body[0]] + [""]
-            elif kind == "table":
-                md += [to_markdown(body[0]), ""]
-            elif kind == "img":
-                md += [f"![{body[0]}]({Path(body[1]).relative_to(directory).as_posix()})", ""]
-            elif kind == "pre":
-                md += ["```", body[0], "```", ""]
-    return "\n".join(md) + "\n"
-
-
-def render_html(title: str, sections: list[Section]) -> str:
-    h = [
-        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
-        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-        "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #aaa;padding:2px 6px}"
-        "img{max-width:100%}</style></head><body>",
-        f"<h1>{html.escape(title)}</h1>",
-    ]
-    for heading, level, blocks in sections:
-        h.append(f"<h{level}>{html.escape(heading)}</h{level}>")
-        for kind, *body in blocks:
-            if kind == "p":
-                h.append(f"<p>{_md_inline(body[0])}</p>")
-            elif kind == "ul":
-                h.append("<ul>" + "".join(f"<li>{_md_inline(item)}</li>" for item in body[0]) + "</ul>")
-            elif kind == "table":
-                h.append(_html_table(body[0]))
-            elif kind == "img":
-                data = base64.b64encode(Path(body[1]).read_bytes()).decode()
-                h.append(f"<img alt='{html.escape(body[0])}' src='data:image/png;base64,{data}'>")
-            elif kind == "pre":
-                h.append(f"<pre>{html.escape(body[0])}</pre>")
-    h.append("</body></html>")
-    return "\n".join(h) + "\n"
-
-
-def write_document(directory: Path, stem: str, title: str, sections: list[Section]) -> dict[str, Path]:
-    """``directory/<stem>.md`` and a self-contained ``directory/<stem>.html`` from one section list."""
-    paths = {"md": directory / f"{stem}.md", "html": directory / f"{stem}.html"}
-    atomic_write_text(paths["md"], render_markdown(title, sections, directory))
-    atomic_write_text(paths["html"], render_html(title, sections))
-    return paths
-
-
-def _write_table(tables_dir: Path, key: str, df: pd.DataFrame, title: str, columns: list[str] | None = None) -> None:
-    atomic_write_text(tables_dir / f"{key}.csv", df.to_csv(index=False))
-    atomic_write_text(tables_dir / f"{key}.md", f"## {title}\n\n" + to_markdown(df, columns) + "\n")
-
-
-TITLE = "Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot"
-ASSUMED_WEIGHTS = (
-    "Values the paper does not give are **assumed** (marked below); the MPC weights W = diag(10, 10, 10), "
-    "L = 0.1 I and the baseline's gains are assumed too."
-)
-
-
-def build_report(directory: str | Path) -> dict[str, Path]:
+def build_report(directory: str | Path, workers: int | None = None) -> dict[str, Path]:
     """Write tables, figures, ``report.md`` and a self-contained ``report.html`` into ``directory``."""
     directory = Path(directory)
     if (directory / "runs.parquet").exists():  # a `cosim batch` directory
-        from sprayer_cosim.analysis.sweep import build_batch_report
-
         return build_batch_report(directory)
     runs, metas = load_runs(directory)
     facts_file = directory / "model_facts.json"
     facts = json.loads(facts_file.read_text()) if facts_file.exists() else {}
-    tables_dir = directory / "tables"
-    fig_dir = directory / "figures"
+    tables_dir, fig_dir = directory / "tables", directory / "figures"
     tables_dir.mkdir(exist_ok=True)
+    jobs = []  # (kind, args, path, title, description): rendered together at the end
+    for name, df in runs.items():
+        meta = metas.get(name, {})
+        mpc = _mpc_settings(meta)
+        desc = meta.get("scenario", {}).get("description", "")
+        args = (df, name, desc, mpc.get("v_max", 1.2), mpc.get("omega_max", 1.2), mpc.get("u_max", 1.0))
+        jobs.append(("run", args, figure_path(fig_dir, name), name, desc))
+
     tables = {}
-    for key in TABLE_TITLES:
-        tables[key] = comparison(runs, key)
-        _write_table(tables_dir, key, tables[key], TABLE_TITLES[key], TABLE_COLUMNS)
+    for key, needs in TABLE_SCENARIOS.items():
+        if all(n in runs for n in needs):
+            tables[key] = comparison(runs, key)
+            write_table(tables_dir, key, tables[key], TABLE_TITLES[key], TABLE_COLUMNS)
     summary = _summary(runs, metas)
-    _write_table(tables_dir, "summary", summary, "Runs")
+    write_table(tables_dir, "summary", summary, "Runs")
+    settings = settings_table(metas)
+    write_table(tables_dir, "settings", settings, "Settings of each run")
     baseline = controller_comparison(runs, metas, suffixes=("kanayama-pi",))
+    if len(baseline):
+        write_table(tables_dir, "baseline", baseline, BASELINE_TITLE)
     estimation = None
     if "circle-disturbed" in runs and "circle-disturbed.estimated" in runs:
         estimation = estimation_comparison(runs, "circle-disturbed", "circle-disturbed.estimated")
-        _write_table(tables_dir, "estimation", estimation, ESTIMATION_TITLE)
-    if len(baseline):
-        _write_table(tables_dir, "baseline", baseline, BASELINE_TITLE)
-    figures = {}
-    for name, df in runs.items():
-        desc = metas.get(name, {}).get("scenario", {}).get("description", "")
-        figures[name] = save(scenario_figure(df, f"{name}: {desc}"), fig_dir / name)[0]
-    any_meta = next((m for m in metas.values() if m), {})
-    params = any_meta.get("parameter_table", [])
+        write_table(tables_dir, "estimation", estimation, ESTIMATION_TITLE)
 
-    sections: list[Section] = [
+    pv = paper_values()
+    paper_blocks: list[Block] = []
+    for number in paper_figures.available(runs):
+        caption, names = paper_figures.PAPER_FIGURES[number]
+        stem = f"paper-fig{number}"
+        jobs.append(
+            ("paper", (number, {n: runs[n] for n in names}, caption), figure_path(fig_dir, stem), stem, caption)
+        )
+        note = paper_figures.differs(number, runs, pv)
+        paper_blocks.append(("img", stem, figure_path(fig_dir, stem), f"Paper's Fig. {number}: {caption}. {note}"))
+    comparison_blocks: list[Block] = []
+    for scenario, rows in baseline.groupby("scenario", sort=False) if len(baseline) else []:
+        labels = {f"{scenario}": "MPC", f"{scenario}.kanayama-pi": "kanayama-pi"}
+        stem = f"{scenario}.mpc-vs-kanayama-pi"
+        args = ({lab: runs[r] for r, lab in labels.items() if r in runs}, scenario, rows.iloc[0]["mode"])
+        jobs.append(("controllers", args, figure_path(fig_dir, stem), stem, f"{scenario}: MPC against kanayama-pi"))
+        comparison_blocks.append(("img", stem, figure_path(fig_dir, stem), f"{scenario}: the MPC and the baseline"))
+
+    present = [n for n in PAPER_SCENARIOS if n in runs]
+    items = _paper_items(tables, runs, facts) if present else []
+    if len(baseline):
+        verdicts = findings.controller_findings(baseline)
+        wins = sum("the MPC is better on" in v for v in verdicts)
+        items.append(
+            f"**Against the classical baseline**, the MPC is better on every compared signal in {wins} of "
+            f"{len(verdicts)} scenarios (see its section for each signal)."
+        )
+    items += _run_items(summary, metas, skip={n for n in runs if present and _derived(n)})
+
+    sections: list[Section] = [("Summary", 2, [("summary", items)])]
+    sections.append(
         (
             "Runs",
             2,
             [
                 (
                     "p",
-                    "Plant: SprayerRobot.fmu (FMI 2.0 co-simulation, our C source); controller: LTV MPC in "
-                    "cvxpy/Clarabel; master: FMPy. Every figure below was computed from the saved time series "
-                    "in this directory.",
+                    "Plant: SprayerRobot.fmu (FMI co-simulation, our C source), driven by the master through FMPy. "
+                    "Every figure below was computed from the saved time series in this directory; the tail is "
+                    "the last 4 s of a run (half a shorter run).",
                 ),
                 ("table", summary),
             ],
-        ),
-        ("Where and why our figures differ from the paper's", 2, [("ul", _gaps(facts, runs)), ("p", NA_NOTE)]),
-    ]
-    sections += [(title, 2, [("table", tables[key][TABLE_COLUMNS])]) for key, title in TABLE_TITLES.items()]
-    if len(baseline):
-        sections.append(
-            (BASELINE_TITLE, 2, [("p", BASELINE_NOTE), ("ul", _baseline_findings(baseline)), ("table", baseline)])
         )
+    )
+    sections.append(("Settings of each run", 2, [("p", weights_note(metas)), ("table", settings)]))
+    if present:
+        from sprayer_cosim.analysis.gaps import gaps
+
+        sections.append(
+            ("Where and why our figures differ from the paper's", 2, [("ul", gaps(facts, runs)), ("p", NA_NOTE)])
+        )
+        sections += [(TABLE_TITLES[key], 2, [("table", t[TABLE_COLUMNS])]) for key, t in tables.items()]
+    if paper_blocks:
+        sections.append(("The paper's figures, one for one", 2, paper_blocks))
+    if len(baseline):
+        blocks = [("p", BASELINE_NOTE), ("ul", findings.controller_findings(baseline)), ("table", baseline)]
+        sections.append((BASELINE_TITLE, 2, blocks + comparison_blocks))
     if estimation is not None:
         r = estimation["ratio"].dropna()
         finding = (
@@ -288,17 +277,16 @@ def build_report(directory: str | Path) -> dict[str, Path]:
             f"disturbance states pay off under a persistent load (`python benchmarks/estimation.py` measures it)."
         )
         sections.append((ESTIMATION_TITLE, 2, [("p", ESTIMATION_NOTE), ("p", finding), ("table", estimation)]))
-    assumptions: list[Block] = [("p", ASSUMED_WEIGHTS)]
-    if params:
-        assumptions.append(("table", pd.DataFrame(params)[["name", "value", "unit", "source", "note"]]))
-    sections.append(("Assumptions", 2, assumptions))
-    sections.append(("Figures", 2, []))
-    sections += [(name, 3, [("img", name, png)]) for name, png in figures.items()]
+    sections.append(("Assumptions", 2, [("table", assumptions_table(metas))]))
+    sections.append(("Figures of every run", 2, []))
+    sections += [(name, 3, [("img", name, figure_path(fig_dir, name))]) for name in runs]
+    any_meta = next((m for m in metas.values() if m), {})
     machine = {
         "machine": any_meta.get("machine"),
         "versions": any_meta.get("versions"),
         "wall_time_s": {n: m.get("wall_time_s") for n, m in metas.items()},
     }
     sections.append(("Machine and versions", 2, [("pre", json.dumps(machine, indent=2))]))
-    paths = write_document(directory, "report", TITLE, sections)
+    render_figures(jobs, workers if workers is not None else min(2, os.cpu_count() or 1))
+    paths = write_document(directory, "report", title_for(runs), sections)
     return {**paths, "tables": tables_dir}

@@ -19,7 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from sprayer_cosim.analysis.figures import save  # noqa: E402
+from sprayer_cosim.analysis.document import write_document  # noqa: E402
+from sprayer_cosim.analysis.figures import figure_path, save  # noqa: E402
 
 #: Metrics a batch report shows, with their axis labels.
 KEY_METRICS = {
@@ -99,8 +100,6 @@ def _stem(name: str) -> str:
 
 def build_batch_report(directory: Path) -> dict[str, Path]:
     """``report.md`` and ``report.html`` for a batch directory (it holds ``runs.parquet``)."""
-    from sprayer_cosim.analysis.report import write_document
-
     directory = Path(directory)
     table = pd.read_parquet(directory / "runs.parquet")
     ident_file = directory / "sweep.json"
@@ -137,10 +136,12 @@ def build_batch_report(directory: Path) -> dict[str, Path]:
     for m in metrics:
         if design == "montecarlo":
             fig, _ = distribution(table, m, KEY_METRICS[m])
-            figures.append((f"distribution of {m}", save(fig, fig_dir / _stem(f"dist-{m}"))[0]))
+            stem = _stem(f"dist-{m}")
+            figures.append((f"distribution of {m}", save(fig, figure_path(fig_dir, stem), stem)))
         for s in swept:
             fig = metric_vs_setting(table, s, m, KEY_METRICS[m], design)
-            figures.append((f"{m} against {s[8:]}", save(fig, fig_dir / _stem(f"{m}-vs-{s[8:]}"))[0]))
+            stem = _stem(f"{m}-vs-{s[8:]}")
+            figures.append((f"{m} against {s[8:]}", save(fig, figure_path(fig_dir, stem), stem)))
     sections.append(("Figures", 2, []))
     sections += [(name, 3, [("img", name, png)]) for name, png in figures]
     return write_document(directory, "report", f"Batch {ident.get('name', directory.name)}", sections)

@@ -81,8 +81,9 @@ BASELINE_NOTE = (
     "speed commands to the same bounds but, unlike the MPC, cannot plan ahead for them. Its gains are "
     "**assumed** (chosen by the grid search in benchmarks/tune_baseline.py on circle-feasible). Bound excess "
     "is how far the recorded |v| or |omega| went beyond the 1.2 bound; controller time is the wall time of "
-    "one controller call. In velocity-step the baseline has no outer loop: its wheel PI loops track "
-    "(v_ref, omega_ref) directly."
+    "one controller call; effort is the integral of |u_L| + |u_R| over the run. In velocity-step the baseline "
+    "has no outer loop: its wheel PI loops track (v_ref, omega_ref) directly, and the comparison is on e_v and "
+    "e_omega; on the tracking scenarios it is on position, heading and effort."
 )
 
 
@@ -104,13 +105,17 @@ def controller_comparison(
             t = df["time"].to_numpy()
             st = df["solve_time"].dropna().to_numpy()
             pos = position_error(t, df["e_x"], df["e_y"])
+            effort = np.abs(df["u_L"].to_numpy()) + np.abs(df["u_R"].to_numpy())
             rows.append(
                 {
                     "scenario": name,
+                    "mode": meta.get("scenario", {}).get("mode", "tracking"),
                     "controller": meta.get("controller", run[len(name) + 1 :] or "?"),
                     "IAE position [m s]": pos.iae,
+                    "IAE e_alpha [rad s]": integral_indices(t, df["e_alpha"].to_numpy())["IAE"],
                     "IAE e_v [m]": integral_indices(t, df["e_v"].to_numpy())["IAE"],
                     "IAE e_omega [rad]": integral_indices(t, df["e_omega"].to_numpy())["IAE"],
+                    "effort [s]": integral_indices(t, effort)["IAE"],
                     "position error at end [m]": pos.end,
                     "v bound excess [m/s]": max(0.0, float(df["v"].abs().max()) - mpc.get("v_max", 1.2)),
                     "omega bound excess [rad/s]": max(0.0, float(df["omega"].abs().max()) - mpc.get("omega_max", 1.2)),
@@ -148,20 +153,3 @@ def estimation_comparison(runs: Mapping[str, pd.DataFrame], full: str, estimated
     }
     extra["ratio"] = extra["estimated, offset-free MPC"] / extra["full-state MPC"]
     return pd.concat([out, pd.DataFrame([extra])], ignore_index=True)
-
-
-def to_markdown(df: pd.DataFrame, columns: list[str] | None = None) -> str:
-    """A GitHub-flavoured Markdown table (no extra dependency)."""
-    columns = columns or list(df.columns)
-    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join(" --- " for _ in columns) + "|"]
-    for _, row in df[columns].iterrows():
-        lines.append("| " + " | ".join(_fmt(row[c]) for c in columns) + " |")
-    return "\n".join(lines)
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "n/a"
-        return f"{v:.4g}"
-    return str(v)

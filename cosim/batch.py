@@ -37,6 +37,13 @@ Results: ``DIR/rows/<index>.json`` (one finished run, written atomically),
 atomically as runs finish), ``DIR/runs/<index>/`` (time series unless
 ``--no-timeseries``), and ``DIR/sweep.json`` (the expanded design: a re-run
 with the same sweep resumes; another sweep is refused).
+
+A sweep's identity (``sweep.json``) is its design, its seed, its ``[set]``
+table, the *content* of its fully resolved base scenario (not the base
+file's path), the project's version and the FMU's instantiation token. A
+re-run whose identity differs in any of these is refused with one line that
+names what changed; it never resumes onto stale rows. Failed rows are kept on
+resume, not retried (delete their ``rows/<index>.json`` to re-run them).
 """
 
 from __future__ import annotations
@@ -59,8 +66,8 @@ import numpy as np
 import pandas as pd
 
 from sprayer_cosim.analysis.files import atomic_write_text
-from sprayer_cosim.analysis.metrics import position_error
 from sprayer_cosim.cosim.errors import CosimError, ScenarioError
+from sprayer_cosim.cosim.progress import Progress
 
 SWEEP_KEYS = {"name", "base", "seed", "description", "set", "grid", "montecarlo"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
@@ -82,6 +89,7 @@ class Sweep:
     samples: list[dict[str, Any]]  # one dict of settings per run, in index order
     description: str = ""
     design: str = "grid"
+    base_content: dict = dataclasses.field(default_factory=dict)  # the fully resolved base scenario, with [set]
 
     @property
     def settings(self) -> list[str]:
@@ -90,15 +98,26 @@ class Sweep:
             keys += [k for k in s if k not in keys]
         return keys
 
-    def identity(self) -> dict:
-        """What makes two sweeps the same batch (stored as sweep.json)."""
+    def identity(self, fmu_token: str = "") -> dict:
+        """What makes two sweeps the same batch (stored as sweep.json).
+
+        The base scenario counts by its resolved content, not by its file's
+        path: an edited base file makes another sweep. So do another design,
+        seed, project version or FMU.
+        """
+        from sprayer_cosim.cosim import __version__
+        from sprayer_cosim.cosim.identity import content_hash
+
         return {
             "name": self.name,
             "base": self.base,
+            "base_content": content_hash(self.base_content),
             "design": self.design,
             "seed": self.seed,
             "set": self.fixed,
             "samples": self.samples,
+            "version": __version__,
+            "fmu": fmu_token,
         }
 
 
@@ -188,10 +207,11 @@ def montecarlo_samples(design: Mapping[str, Any], seed: int) -> list[dict[str, A
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and expand a sweep file; every setting is checked before anything runs."""
-    from sprayer_cosim.cosim.scenario import _builtin_raw, _read_toml, _table, check_setting, load_scenario
+    from sprayer_cosim.cosim.catalog import builtin_raw, read_toml
+    from sprayer_cosim.cosim.scenario import _table, check_setting, load_scenario
 
     path = Path(path)
-    raw = _read_toml(path, "sweep file")
+    raw = read_toml(path, "sweep file")
     unknown = sorted(set(raw) - SWEEP_KEYS)
     if unknown:
         raise SweepError(f"unknown key {unknown[0]!r} in sweep {path}; known: {', '.join(sorted(SWEEP_KEYS))}")
@@ -199,10 +219,10 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(base, str) or not base:
         raise SweepError(f"sweep {path} needs base = a scenario name or file")
     if not (base.endswith(".toml") or Path(base).exists()):
-        base_raw = _builtin_raw(base)
+        base_raw = builtin_raw(base)
     else:
         base_path = Path(base) if Path(base).is_absolute() else path.parent / base
-        base, base_raw = str(base_path), _read_toml(base_path, "scenario file")
+        base, base_raw = str(base_path), read_toml(base_path, "scenario file")
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SweepError(f"seed must be a non-negative integer, got {seed!r}")
@@ -218,9 +238,12 @@ def load_sweep(path: str | Path) -> Sweep:
         design, samples = "montecarlo", montecarlo_samples(_table(raw, "montecarlo"), seed)
     for key in [*fixed, *samples[0]]:
         check_setting(key, base_raw)
-    load_scenario(base, fixed)  # the fixed part must make a valid scenario on its own
+    from sprayer_cosim.cosim.identity import scenario_content
+
+    resolved = load_scenario(base, fixed)  # the fixed part must make a valid scenario on its own
     name = raw.get("name", path.stem)
-    return Sweep(str(name), base, seed, fixed, samples, str(raw.get("description", "")), design)
+    content = scenario_content(resolved.as_dict())
+    return Sweep(str(name), base, seed, fixed, samples, str(raw.get("description", "")), design, content)
 
 
 def _flatten(table: Mapping, prefix: str = "") -> dict[str, Any]:
@@ -299,21 +322,24 @@ def _one_line(exc: BaseException) -> str:
 
 
 def metric_row(result) -> dict[str, float]:
-    """The per-run metrics of a sweep row: every signal metric plus the run's maxima and controller cost."""
+    """The per-run metrics of a sweep row: every signal metric plus the run's maxima and controller cost.
+
+    The position-error summary is the one ``metrics.json`` carries (:func:`analysis.metrics.position_summary`).
+    """
     out: dict[str, float] = {}
     for signal, metrics in result.metrics.items():
+        if signal in ("units", "position"):
+            continue
         for name, value in metrics.items():
             if isinstance(value, int | float) and not isinstance(value, bool):
                 out[f"{name}.{signal}"] = float(value)
-    df = result.timeseries
-    t = df["time"].to_numpy()
-    pos = position_error(t, df["e_x"], df["e_y"], tail=min(4.0, t[-1] / 2))
+    pos = result.metrics["position"]
     m = result.meta
     out.update(
         {
-            "IAE.position": pos.iae,
-            "position_error_tail_mean": pos.tail_mean,
-            "position_error_end": pos.end,
+            "IAE.position": pos["IAE"],
+            "position_error_tail_mean": pos["tail_mean"],
+            "position_error_end": pos["end"],
             "max_abs_v": m["max_abs_v"],
             "max_abs_omega": m["max_abs_omega"],
             "max_abs_duty": m["max_abs_duty"],
@@ -336,41 +362,28 @@ class BatchOutcome:
     out: Path
 
 
-class Progress:
-    """One self-rewriting line on stderr: done, failed, remaining, estimated time left."""
-
-    def __init__(self, total: int, skipped: int, stream=None, width: int = 30):
-        self.total, self.skipped, self.width = total, skipped, width
-        self.stream = stream if stream is not None else sys.stderr
-        self.done = self.failed = 0
-        self.t0 = time.perf_counter()
-
-    def update(self, row: Mapping, draw: bool = True) -> None:
-        self.done += 1
-        self.failed += row.get("status") != "ok"
-        if draw:
-            self.draw()
-
-    def draw(self, end: str = "") -> None:
-        finished = self.skipped + self.done
-        left = self.total - finished
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed / self.done * left if self.done else math.nan
-        filled = int(self.width * finished / self.total) if self.total else self.width
-        bar = "#" * filled + "-" * (self.width - filled)
-        eta_text = f"{eta:5.0f} s" if math.isfinite(eta) else "    ? s"
-        self.stream.write(
-            f"\r[{bar}] {finished}/{self.total} done ({self.skipped} resumed), {self.failed} failed, "
-            f"{left} remaining, ETA {eta_text}{end}"
-        )
-        self.stream.flush()
-
-
-def _check_out(out: Path, sweep: Sweep) -> None:
+def _check_out(out: Path, identity: dict) -> None:
+    """Refuse a directory that holds another sweep, naming what differs (a changed input is never resumed)."""
     ident = out / "sweep.json"
     if ident.exists():
-        if json.loads(ident.read_text()) != json.loads(json.dumps(sweep.identity())):
-            raise SweepError(f"output directory {out} holds a different sweep (see its sweep.json); choose another")
+        try:
+            held = json.loads(ident.read_text())
+        except (OSError, ValueError):
+            raise SweepError(f"output directory {out} has an unreadable sweep.json; choose another") from None
+        new = json.loads(json.dumps(identity))
+        if held != new:
+            what = {
+                "base_content": "its base scenario's content",
+                "samples": "its design",
+                "set": "its [set] table",
+                "version": "the project's version",
+                "fmu": "the FMU",
+            }
+            diff = [what.get(k, k) for k in new if held.get(k) != new[k]] or ["its sweep.json"]
+            raise SweepError(
+                f"output directory {out} holds the results of another sweep ({', '.join(diff)} changed); "
+                f"choose another --out, or delete it to start again"
+            )
     elif out.exists() and ((out / "runs.parquet").exists() or (out / "rows").exists()):
         raise SweepError(f"output directory {out} holds batch results without a sweep.json; choose another")
 
@@ -453,13 +466,19 @@ def _dask_executor(client) -> Executor:
     return run
 
 
+def _fmu_token() -> str:
+    from sprayer_cosim.fmu import instantiation_token
+
+    return instantiation_token()
+
+
 def run_batch(
     sweep: Sweep,
     out: str | Path,
     workers: int = 1,
     scheduler: str | None = None,
     timeseries: bool = True,
-    progress: Progress | bool = True,
+    progress: bool = True,
     client=None,
     table_interval_s: float = 2.0,
 ) -> BatchOutcome:
@@ -474,7 +493,9 @@ def run_batch(
     out = Path(out)
     if not isinstance(workers, int) or workers < 1:
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
-    _check_out(out, sweep)
+    fmu = str(fmu_path())
+    identity = sweep.identity(_fmu_token())
+    _check_out(out, identity)
     own_client = None
     if scheduler and client is None:
         client = own_client = connect(scheduler)
@@ -482,9 +503,8 @@ def run_batch(
         out.mkdir(parents=True, exist_ok=True)
         (out / "rows").mkdir(exist_ok=True)
         if not (out / "sweep.json").exists():
-            atomic_write_text(out / "sweep.json", json.dumps(sweep.identity(), indent=2) + "\n")
+            atomic_write_text(out / "sweep.json", json.dumps(identity, indent=2) + "\n")
         rows = _finished_rows(out)
-        fmu = str(fmu_path())
         tasks = [
             {
                 "index": i,
@@ -500,31 +520,32 @@ def run_batch(
             for i, s in enumerate(sweep.samples)
             if i not in rows
         ]
-        bar = progress if isinstance(progress, Progress) else Progress(len(sweep.samples), len(rows), stream=None)
-        bar.skipped = len(rows)
-        show = progress is not False
-        if show:
-            bar.draw()
+        bar = Progress(len(sweep.samples), f"{sweep.name}", initial=len(rows), enabled=bool(progress))
+        if rows:
+            bar.write(f"{sweep.name}: {len(rows)} of {len(sweep.samples)} runs resumed from {out}")
+        failed = 0
         last_table = time.perf_counter()
         t0 = time.perf_counter()
 
         def on_row(row: dict) -> None:
-            nonlocal last_table
+            nonlocal last_table, failed
             row = json_ready(row)
             atomic_write_text(out / "rows" / f"{row['index']}.json", json.dumps(row) + "\n")
             rows[row["index"]] = row
-            bar.update(row, draw=show)
+            failed += row["status"] != "ok"
+            bar.update(f"run {row['index']}: {row['status']} ({row['wall_time_s']:.2f} s)", f"{failed} failed")
             if time.perf_counter() - last_table > table_interval_s:
                 _write_tables(out, rows.values(), sweep)
                 last_table = time.perf_counter()
 
         executor = _dask_executor(client) if client is not None else _local_executor(workers)
-        executor(tasks, on_row)
-        if show:
-            bar.draw(end="\n")
+        try:
+            executor(tasks, on_row)
+        finally:
+            bar.close()
         table = _write_tables(out, rows.values(), sweep)
     finally:
         if own_client is not None:
             own_client.close()
     failed = int((table["status"] != "ok").sum()) if len(table) else 0
-    return BatchOutcome(table, bar.done, failed, bar.skipped, time.perf_counter() - t0, out)
+    return BatchOutcome(table, len(tasks), failed, len(sweep.samples) - len(tasks), time.perf_counter() - t0, out)

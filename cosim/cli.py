@@ -23,8 +23,20 @@ EXAMPLES = {
 }
 
 
+FORCE_HELP = "replace a result folder that holds a different run (without it, such a folder is refused)"
+
+
 class CLIError(Exception):
     """Bad command-line input: one line, exit status 2."""
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sprayer-cosim")
+    except PackageNotFoundError:
+        return "0+unknown"
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
@@ -47,11 +59,11 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.scenario import builtin_scenarios, load_scenario
+    from sprayer_cosim.cosim.catalog import builtin_raw, builtin_scenarios  # standard library only: starts fast
 
     for name in builtin_scenarios():
-        sc = load_scenario(name)
-        print(f"{name:<18} {sc.duration:>5g} s  {sc.description}")
+        raw = builtin_raw(name)
+        print(f"{name:<18} {raw.get('duration', 10.0):>5g} s  {raw.get('description', '')}")
     return 0
 
 
@@ -66,14 +78,17 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.results import write_run
+    from sprayer_cosim.cosim.identity import run_identity
+    from sprayer_cosim.cosim.results import check_target, write_run
     from sprayer_cosim.cosim.runner import run_scenario
     from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.fmu import instantiation_token
 
     overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
     scenario = load_scenario(args.scenario, overrides)  # validated before anything runs
+    check_target(Path(args.out), scenario.name, run_identity(scenario.as_dict(), instantiation_token()), args.force)
     result = run_scenario(scenario)
-    out = write_run(result, Path(args.out))
+    out = write_run(result, Path(args.out), force=args.force)
     m = result.metrics
     print(
         f"{scenario.name}: {len(result.timeseries)} samples, wall {result.meta['wall_time_s']:.2f} s, "
@@ -86,7 +101,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.reproduce import reproduce
 
-    reproduce(Path(args.out), progress=print)
+    paths = reproduce(Path(args.out), force=args.force)
+    print(paths["html"])
     return 0
 
 
@@ -157,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n" + "\n".join(f"  {e}" for e in EXAMPLES.values()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name: str, help_: str, handler) -> argparse.ArgumentParser:
@@ -180,9 +197,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a setting, e.g. duration=5, mpc.P=12, parameters.m_b=35",
     )
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
 
     p = add("reproduce", "run every paper scenario plus circle-feasible; write tables and the report", _cmd_reproduce)
     p.add_argument("--out", default="results", help="output directory (default: results)")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
 
     add("scenarios", "list the built-in scenarios", _cmd_scenarios)
 
@@ -237,6 +256,14 @@ def main(argv: list[str] | None = None) -> int:
     except CosimError as exc:
         print(f"cosim {args.command}: failed: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"cosim {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (`cosim review ... | head`): stop quietly, as cat does
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

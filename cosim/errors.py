@@ -16,9 +16,17 @@ class SolverError(CosimError):
     """The MPC's QP could not be solved."""
 
 
+class RunDiverged(CosimError):
+    """The closed loop blew up: a non-finite state, or one far beyond what the motors can reach."""
+
+
 class ScenarioError(ValueError):
     """A scenario (built-in or the user's TOML) is malformed or out of range."""
 
 
+class OutputExistsError(ValueError):
+    """The output folder already holds a different run (pass ``force`` / ``--force`` to replace it)."""
+
+
 #: Errors that mean the user's input is bad: the CLI prints one line and exits 2.
-INPUT_ERRORS = (ScenarioError, ParameterError, TrajectoryError)
+INPUT_ERRORS = (ScenarioError, ParameterError, TrajectoryError, OutputExistsError)

@@ -26,6 +26,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from sprayer_cosim.analysis.files import umask_mode
 from sprayer_cosim.cosim import __version__
 from sprayer_cosim.cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
 from sprayer_cosim.cosim.scenario import Scenario, load_scenario
@@ -109,6 +110,7 @@ def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) 
     ssv = f"{sc.name}.ssv"
     target = out / f"{sc.name}.ssp"
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=out)
+    os.fchmod(fd, umask_mode(0o666))
     os.close(fd)
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -210,6 +212,7 @@ def export_crosscheck(out: str | Path, versions: tuple[int, ...] = (2, 3)) -> li
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{MODEL_IDENTIFIER}.", dir=target.parent))
         try:
+            os.chmod(tmp, umask_mode(0o777))
             shutil.copy2(fmu_path(v), tmp / f"{MODEL_IDENTIFIER}.fmu")
             (tmp / f"{MODEL_IDENTIFIER}_in.csv").write_text(_csv(inputs))
             (tmp / f"{MODEL_IDENTIFIER}_ref.csv").write_text(_csv(reference))

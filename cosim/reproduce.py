@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from sprayer_cosim.analysis.metrics import step_info
 from sprayer_cosim.analysis.report import build_report
+from sprayer_cosim.cosim.catalog import builtin_scenarios
+from sprayer_cosim.cosim.identity import run_identity
 from sprayer_cosim.cosim.plant_fmu import FMUPlant
-from sprayer_cosim.cosim.results import write_json, write_run
+from sprayer_cosim.cosim.progress import Progress
+from sprayer_cosim.cosim.results import check_target, write_json, write_run
 from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import MPCConfig, builtin_scenarios, load_scenario
+from sprayer_cosim.cosim.scenario import MPCConfig, load_scenario
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import body_velocity, initial_state, linear_model
 from sprayer_cosim.models.plant import simulate as simulate_plant
@@ -59,8 +61,12 @@ def model_facts(p: Parameters | None = None) -> dict:
     }
 
 
-def reproduce(out: Path, progress: Callable[[str], None] = print) -> dict[str, Path]:
-    """Run all built-in scenarios into ``out``, then write the tables and the report."""
+def reproduce(out: Path, progress: bool = True, force: bool = False) -> dict[str, Path]:
+    """Run all built-in scenarios into ``out``, then write the tables and the report.
+
+    Every scenario is validated, and every target folder checked (a folder
+    holding a different run is refused unless ``force``), before any run starts.
+    """
     out = Path(out)
     names = builtin_scenarios()
     # validate all before running any; every scenario runs with the MPC, then with the classical baseline
@@ -70,16 +76,23 @@ def reproduce(out: Path, progress: Callable[[str], None] = print) -> dict[str, P
     # disturbance states, and the offset-free target (the report compares it with the full-state MPC)
     runs.append((f"circle-disturbed.{ESTIMATED}", load_scenario("circle-disturbed", ESTIMATED_SETTINGS)))
     t0 = time.perf_counter()
-    with FMUPlant() as plant:  # one FMU instance, reset between runs
-        for k, (name, sc) in enumerate(runs, 1):
-            r = simulate(sc, plant=plant)
-            write_run(r, out, name)
-            progress(
-                f"[{k}/{len(runs)}] {name:<29} wall {r.meta['wall_time_s']:.2f} s, "
-                f"controller median {1e3 * r.meta['solve_time_median_s']:.2f} ms/step"
-            )
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "model_facts.json", model_facts())  # atomic, like every result file
-    paths = build_report(out)
-    progress(f"report: {paths['html']} ({time.perf_counter() - t0:.1f} s in all)")
+    bar = Progress(len(runs) + 1, "reproduce", enabled=progress)
+    try:
+        with FMUPlant() as plant:  # one FMU instance, reset between runs
+            for name, sc in runs:
+                check_target(out, name, run_identity(sc.as_dict(), plant.md.guid), force)
+            for name, sc in runs:
+                r = simulate(sc, plant=plant)
+                write_run(r, out, name, force=force)
+                bar.update(
+                    f"{name:<29} wall {r.meta['wall_time_s']:.2f} s, "
+                    f"controller median {1e3 * r.meta['solve_time_median_s']:.2f} ms/step",
+                    name,
+                )
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "model_facts.json", model_facts())  # atomic, like every result file
+        paths = build_report(out)
+        bar.update(f"report: {paths['html']} ({time.perf_counter() - t0:.1f} s in all)", "report")
+    finally:
+        bar.close()
     return paths

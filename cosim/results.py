@@ -3,7 +3,10 @@
 ``OUT/<scenario>/`` gets ``timeseries.parquet``, ``timeseries.csv``,
 ``metrics.json`` and ``run.json``. Everything is written into a temporary
 sibling folder first and renamed into place, so an interrupted run leaves no
-partial result folder.
+partial result folder. A folder that already holds a *different* run (another
+``run_id`` in its run.json) is never replaced unless ``force`` is given;
+re-running the same run replaces it. Folders and files get the permissions
+of the user's umask, like any other file they create.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from sprayer_cosim.analysis.files import atomic_write_text
+from sprayer_cosim.analysis.files import atomic_write_text, umask_mode
+from sprayer_cosim.cosim.errors import OutputExistsError
 from sprayer_cosim.cosim.runner import RunResult
 
 
@@ -38,14 +42,46 @@ def write_json(path: Path, data: Any) -> None:
     atomic_write_text(Path(path), json.dumps(json_ready(data), indent=2) + "\n")
 
 
-def write_run(result: RunResult, out: Path, name: str | None = None) -> Path:
-    """Write ``result`` into ``out/<name>/`` (name defaults to the scenario's); return that folder."""
+def stored_run_id(folder: Path) -> str | None:
+    """The ``run_id`` in ``folder/run.json``, or None where there is no readable one."""
+    try:
+        return json.loads((Path(folder) / "run.json").read_text()).get("run_id")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def check_target(out: Path, name: str, run_id: str, force: bool = False) -> None:
+    """Refuse to replace ``out/<name>`` when it holds something other than the run ``run_id``.
+
+    Raises :class:`OutputExistsError` (exit status 2 on the command line)
+    naming the folder, unless ``force``. Call it before running, so that a
+    refusal costs nothing.
+    """
+    target = Path(out) / name
+    if force or not os.path.lexists(target):
+        return
+    if not target.is_dir():
+        raise OutputExistsError(f"{target} exists and is not a result folder; choose another --out")
+    held = stored_run_id(target)
+    if held != run_id:
+        what = f"a different run (run_id {held})" if held else "files that are not a run of this version"
+        raise OutputExistsError(f"{target} already holds {what}; pass --force to replace it, or choose another --out")
+
+
+def write_run(result: RunResult, out: Path, name: str | None = None, force: bool = False) -> Path:
+    """Write ``result`` into ``out/<name>/`` (name defaults to the scenario's); return that folder.
+
+    An existing ``out/<name>`` that holds a different run is refused
+    (:class:`OutputExistsError`) unless ``force``.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     name = name or result.scenario.name
+    check_target(out, name, result.meta["run_id"], force)
+    out.mkdir(parents=True, exist_ok=True)
     target = out / name
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".partial", dir=out))
     try:
+        os.chmod(tmp, umask_mode(0o777))
         df = result.timeseries
         df.to_parquet(tmp / "timeseries.parquet", index=False)
         df.to_csv(tmp / "timeseries.csv", index=False, float_format="%.10g")

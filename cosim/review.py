@@ -8,7 +8,10 @@ Each check gives pass, warn or fail and one line of explanation:
 - the prediction model is controllable there, and the estimator's model is
   observable from the measured outputs (with its disturbance states);
 - the bounds are feasible at the start (the first QP);
-- the reference asks for speeds and duties within the bounds.
+- the reference asks for speeds and duties within the bounds;
+- the FMU's integration step ``sim.h_int`` is inside RK4's stability limit
+  for the plant's fastest pole (validation refuses a step beyond it; a step
+  above half the limit is a warning: its error grows fast near the limit).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 from sprayer_cosim.cosim.mpc import LTVMPC, Stages
 from sprayer_cosim.cosim.scenario import Scenario
 from sprayer_cosim.models.error_model import augmented
-from sprayer_cosim.models.plant import steady_state
+from sprayer_cosim.models.plant import rk4_step_limit, steady_state
 from sprayer_cosim.models.trajectories import reference
 
 PASS, WARN, FAIL = "pass", "warn", "fail"
@@ -91,7 +94,7 @@ def review(sc: Scenario) -> list[Check]:
     """Every check of the design of scenario ``sc``."""
     ctl = LTVMPC(sc.mpc, sc.parameters, sc.mode)
     c = sc.mpc
-    checks: list[Check] = []
+    checks: list[Check] = [integration_step(sc)]
     t = np.arange(sc.n_steps + 1) * c.Ts
     ref = reference(sc.reference, t)
 
@@ -190,6 +193,20 @@ def review(sc: Scenario) -> list[Check]:
     # 4. observability from the measured outputs
     checks.append(_observability(sc))
     return checks
+
+
+def integration_step(sc: Scenario) -> Check:
+    """``sim.h_int`` against RK4's stability limit on the plant's poles (see :func:`models.plant.rk4_step_limit`)."""
+    limit = rk4_step_limit(sc.parameters)
+    text = (
+        f"h_int = {1e3 * sc.sim.h_int:.3g} ms; RK4 is stable up to {1e3 * limit.h_max:.3g} ms "
+        f"(fastest pole {limit.pole.real:.0f} 1/s)"
+    )
+    if sc.sim.h_int > limit.h_max:
+        return Check("integration step stable", FAIL, text + ": the run would diverge")
+    if sc.sim.h_int > 0.5 * limit.h_max:
+        return Check("integration step stable", WARN, text + ": within a factor 2 of the limit, inaccurate")
+    return Check("integration step stable", PASS, text)
 
 
 def _times(sc: Scenario) -> str:

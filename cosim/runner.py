@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sprayer_cosim.analysis.metrics import signal_metrics
+from sprayer_cosim.analysis.metrics import run_metrics
 from sprayer_cosim.cosim import __version__
-from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.errors import RunDiverged, ScenarioError
+from sprayer_cosim.cosim.identity import run_identity
 from sprayer_cosim.cosim.mpc import LTVMPC
 from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
 from sprayer_cosim.cosim.scenario import Scenario, load_scenario
@@ -30,6 +31,8 @@ from sprayer_cosim.models.parameters import SPECS
 from sprayer_cosim.models.trajectories import reference, wrap_angle
 
 ERROR_COLUMNS = ("e_x", "e_y", "e_alpha", "e_v", "e_omega")
+#: how far beyond what the motors can reach (stall current, no-load shaft speed) a state counts as diverged
+DIVERGENCE_FACTOR = 100.0
 
 
 @dataclasses.dataclass
@@ -62,6 +65,41 @@ def make_controller(sc: Scenario):
 
         return KanayamaPI(sc.mpc, sc.parameters, sc.mode)
     return LTVMPC(sc.mpc, sc.parameters, sc.mode)
+
+
+class DivergenceGuard:
+    """Refuses a closed loop that blew up: a non-finite output, or a current or shaft speed far beyond reach.
+
+    The motors can draw at most their stall current U_0 / R_a and spin at most
+    at their no-load speed U_0 / K_b (more only when a disturbance drives
+    them); :data:`DIVERGENCE_FACTOR` times that is no physics, it is a
+    numerical blow-up (an unstable integration step, for example).
+    """
+
+    def __init__(self, sc: Scenario):
+        p = sc.parameters
+        i_max, w_max = p.U_0 / p.R_a, p.U_0 / p.K_b
+        limits = {"i_L": (i_max, "A"), "i_R": (i_max, "A"), "omega_L": (w_max, "rad/s"), "omega_R": (w_max, "rad/s")}
+        self.index = np.array([OUTPUT_NAMES.index(n) for n in limits])
+        self.limit = DIVERGENCE_FACTOR * np.array([lim for lim, _ in limits.values()])
+        self.names = list(limits)
+        self.units = [u for _, u in limits.values()]
+        self.h_int = sc.sim.h_int
+
+    def check(self, t: float, y: np.ndarray) -> None:
+        bad = ~np.isfinite(y)
+        if bad.any():
+            name = OUTPUT_NAMES[int(np.flatnonzero(bad)[0])]
+            raise RunDiverged(f"the run diverged at t = {t:.3g} s: {name} is not finite; nothing was saved")
+        over = np.abs(y[self.index]) > self.limit
+        if over.any():
+            k = int(np.flatnonzero(over)[0])
+            raise RunDiverged(
+                f"the run diverged at t = {t:.3g} s: |{self.names[k]}| = {abs(y[self.index[k]]):.3g} "
+                f"{self.units[k]}, over {DIVERGENCE_FACTOR:g}x what the motors can reach "
+                f"({self.limit[k] / DIVERGENCE_FACTOR:.3g} {self.units[k]}); check sim.h_int = {self.h_int:g} s "
+                f"and the inputs; nothing was saved"
+            )
 
 
 class Sensor:
@@ -123,6 +161,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         nees = np.full(n_rows, np.nan)
     measured = np.full((n_rows, len(OUTPUT_NAMES)), np.nan)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
+    guard = DivergenceGuard(sc)
     try:
         plant.initialize(sc.fmu_parameters())
         y = plant.outputs()
@@ -130,6 +169,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         for k in range(N):
             t_k = k * Ts
             row = k * n_sub
+            guard.check(t_k, y)
             measured[row] = sensor(y)
             if est is None:
                 meas = dict(zip(OUTPUT_NAMES, measured[row], strict=True))
@@ -163,6 +203,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                 ins[row + j] = u
                 plant.do_step(t, h)
                 y = plant.outputs()
+        guard.check(N * Ts, y)
         outs[-1] = y
         ins[-1] = ins[-2]
     finally:
@@ -179,11 +220,13 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         for k, name in enumerate(OUTPUT_NAMES):
             if sensor.std[k] or sensor.delay:
                 df[f"meas_{name}"] = measured[:, k]
-    metrics = {c: signal_metrics(df["time"].to_numpy(), df[c].to_numpy()) for c in ERROR_COLUMNS}
+    metrics = run_metrics(df["time"].to_numpy(), {c: df[c].to_numpy() for c in ERROR_COLUMNS})
     st = solve_time[np.isfinite(solve_time)]
     wall = time.perf_counter() - wall0
+    scenario = sc.as_dict()
     meta = {
-        "scenario": sc.as_dict(),
+        "run_id": run_identity(scenario, plant.md.guid),
+        "scenario": scenario,
         "controller": getattr(ctrl, "name", type(ctrl).__name__),
         "wall_time_s": wall,
         "simulated_time_s": sc.duration,
@@ -204,7 +247,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                 "name": spec.name,
                 "value": getattr(sc.parameters, spec.name),
                 "unit": spec.unit,
-                "source": spec.source,
+                "source": "set by the scenario" if f"parameters.{spec.name}" in sc.set_keys else spec.source,
                 "note": spec.note,
                 "description": spec.description,
             }

@@ -43,15 +43,16 @@ import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
+from sprayer_cosim.cosim.catalog import builtin_raw, read_toml
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.models.parameters import ParameterError, Parameters
+from sprayer_cosim.models.plant import rk4_step_limit
 from sprayer_cosim.models.trajectories import Harmonic, TrajectoryError, from_mapping
 
 Mode = Literal["tracking", "velocity"]
@@ -259,6 +260,9 @@ class Scenario:
     controller: str = "ltv-mpc"
     measurement: MeasurementConfig = MeasurementConfig()
     estimator: EstimatorConfig = EstimatorConfig()
+    #: the dotted keys that the scenario's files or overrides set (the rest are defaults; reports mark the
+    #: defaults that the paper does not give as assumed, and only those)
+    set_keys: frozenset[str] = frozenset()
 
     @property
     def reference(self) -> Harmonic:
@@ -292,6 +296,7 @@ class Scenario:
             "sim": dataclasses.asdict(self.sim),
             "inputs": {k: s.as_dict() for k, s in self.inputs.items()},
             "parameters": self.parameters.as_dict(),
+            "set_keys": sorted(self.set_keys),
         }
 
 
@@ -308,31 +313,6 @@ def _number(key: str, value: Any) -> float:
     if not _finite(value):
         raise ScenarioError(f"{key} must be a finite number, got {value!r}")
     return float(value)
-
-
-def builtin_scenarios() -> list[str]:
-    """Names of the shipped scenarios, in DESIGN.md's order."""
-    order = ["velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible"]
-    found = sorted(
-        p.name[:-5] for p in resources.files("sprayer_cosim.cosim.scenarios").iterdir() if p.name.endswith(".toml")
-    )
-    return [n for n in order if n in found] + [n for n in found if n not in order]
-
-
-def _read_toml(path: Path, what: str) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{what} {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{what} {path} is not valid TOML: {exc}") from None
-
-
-def _builtin_raw(name: str) -> dict:
-    res = resources.files("sprayer_cosim.cosim.scenarios") / f"{name}.toml"
-    if not res.is_file():
-        raise ScenarioError(f"unknown scenario {name!r}; built-in: {', '.join(builtin_scenarios())}")
-    return tomllib.loads(res.read_text())
 
 
 def _merge(base: dict, over: Mapping) -> dict:
@@ -411,16 +391,16 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     text = str(name_or_path)
     path = Path(text)
     if text.endswith(".toml") or path.exists():
-        raw = _read_toml(path, "scenario file")
+        raw = read_toml(path, "scenario file")
         source = str(path)
         if "base" in raw:
             base = raw["base"]
             if not isinstance(base, str):
                 raise ScenarioError(f"base must be a scenario name, got {base!r}")
-            raw = _merge(_builtin_raw(base), {k: v for k, v in raw.items() if k != "base"})
+            raw = _merge(builtin_raw(base), {k: v for k, v in raw.items() if k != "base"})
         raw.setdefault("name", path.stem)
     else:
-        raw = _builtin_raw(text)
+        raw = builtin_raw(text)
         source = "built-in"
     if overrides:
         raw = apply_overrides(raw, overrides)
@@ -526,6 +506,12 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         params = Parameters.from_mapping(_table(raw, "parameters"))
     except ParameterError as exc:
         raise ScenarioError(f"parameters: {exc}") from None
+    limit = rk4_step_limit(params)
+    if sim.h_int > limit.h_max:
+        raise ScenarioError(
+            f"sim.h_int = {sim.h_int:g} s is above the FMU's RK4 stability limit {limit.h_max:.4g} s for this plant "
+            f"(fastest pole {limit.pole.real:.0f} 1/s); the run would diverge. Use sim.h_int <= {limit.h_max:.4g}"
+        )
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
@@ -548,4 +534,16 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         controller=controller,
         measurement=_measurement(_table(raw, "measurement")),
         estimator=_estimator(_table(raw, "estimator")),
+        set_keys=frozenset(_dotted_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )
+
+
+def _dotted_keys(table: Mapping, prefix: str = "") -> list[str]:
+    """The leaf keys of a nested table, dotted: ``{"mpc": {"P": 8}}`` gives ``["mpc.P"]``."""
+    out = []
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            out += _dotted_keys(v, f"{prefix}{k}.")
+        else:
+            out.append(f"{prefix}{k}")
+    return out

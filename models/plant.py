@@ -122,6 +122,38 @@ def linear_model(p: Parameters | None = None, m_h: float | None = None) -> contr
     )
 
 
+def rk4_amplification(z: np.ndarray) -> np.ndarray:
+    """|R(z)| of the classical RK4 method on y' = lambda y, with z = h lambda (stable where <= 1)."""
+    z = np.asarray(z, dtype=complex)
+    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+@dataclasses.dataclass(frozen=True)
+class StepLimit:
+    """The largest fixed RK4 step [s] that is stable on the plant, and the pole [1/s] that sets it."""
+
+    h_max: float
+    pole: complex
+
+
+def rk4_step_limit(p: Parameters) -> StepLimit:
+    """The largest ``h_int`` at which the FMU's fixed-step RK4 is stable on the linearised plant.
+
+    The poles of eq. 9 (empty and full tank; the pose and tank states add
+    poles at 0, on the boundary for any step) must all have ``|R(h lambda)| <= 1``;
+    the fastest, near -(R_a + 2 R_z) / L_a = -200 1/s, sets the limit at about
+    2.785 / 200 = 14 ms. Found by bisection to a relative 1e-9.
+    """
+    poles = np.concatenate([np.linalg.eigvals(linear_matrices(p, m_h)[0]) for m_h in (0.0, p.m_h0)])
+    poles = poles[np.abs(poles) > 0]
+    fastest = poles[np.argmax(np.abs(poles))]
+    lo, hi = 0.0, 4.0 / float(np.max(np.abs(poles)))  # RK4's real stability interval ends at -2.785
+    while hi - lo > 1e-9 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if np.all(rk4_amplification(mid * poles) <= 1.0) else (lo, mid)
+    return StepLimit(lo, complex(fastest))
+
+
 def wheel_speeds(p: Parameters, v: float, omega: float) -> tuple[float, float]:
     """Motor-shaft speeds (omega_L, omega_R) [rad/s] that give body speeds (v, omega) (inverse of eqs. 7-8)."""
     # L_R wL + L_L wR = v D / rG ;  wR - wL = omega D / rG

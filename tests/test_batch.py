@@ -134,7 +134,7 @@ def test_an_output_directory_of_another_sweep_is_refused(tmp_path, capsys):
     assert main(["batch", str(_sweep(tmp_path)), "--out", str(out), "--no-timeseries"]) == 0
     other = _sweep(tmp_path, SMALL.replace("[0.0, 10.0]", "[0.0, 5.0]"), "other.toml")
     assert main(["batch", str(other), "--out", str(out)]) == 2
-    assert "holds a different sweep" in capsys.readouterr().err
+    assert "holds the results of another sweep (its design changed)" in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")
@@ -223,3 +223,41 @@ def test_distribution_view_states_the_quantiles():
     table = pd.DataFrame({"status": ["ok"] * 101 + ["failed"], "m": [*np.arange(101.0), 1e9]})
     _, stats = distribution(table, "m")
     assert stats["runs"] == 101 and stats["p50"] == 50.0 and stats["p5"] == 5.0 and stats["max"] == 100.0
+
+
+def test_a_changed_base_scenario_file_is_never_resumed_onto_stale_rows(tmp_path, capsys):
+    base = tmp_path / "mine.toml"
+    base.write_text('base = "circle-feasible"\nname = "mine"\nduration = 1.0\n[parameters]\nm_b = 30.0\n')
+    sweep = _sweep(tmp_path, 'name = "s"\nbase = "mine.toml"\n[grid]\n"mpc.P" = [6, 10]\n')
+    out = tmp_path / "out"
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 0
+    before = pd.read_parquet(out / "runs.parquet")
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 0  # unchanged: resumes
+    assert "2 resumed" in capsys.readouterr().out
+    base.write_text(base.read_text().replace("m_b = 30.0", "m_b = 45.0"))  # the same path, another content
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 2
+    err = capsys.readouterr().err
+    assert "holds the results of another sweep (its base scenario's content changed)" in err
+    assert len(err.strip().splitlines()) == 1
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "runs.parquet"), before)  # nothing touched
+    assert main(["batch", str(sweep), "--out", str(tmp_path / "fresh"), "--no-timeseries"]) == 0
+    fresh = pd.read_parquet(tmp_path / "fresh" / "runs.parquet")
+    assert not np.allclose(fresh["IAE.e_x"], before["IAE.e_x"])  # the edit does change the results
+
+
+def test_a_run_that_diverges_inside_the_loop_becomes_a_failed_row(tmp_path):
+    text = SMALL.replace('"mpc.P" = [6, 10]\n', "").replace('"measurement.noise.x" = 0.01\n', "")  # no seed effect
+    text = text.replace('"parameters.m_h0" = [0.0, 10.0]', '"inputs.F_d.value" = [0.0, 1e9, 0.0]')
+    res = run_batch(load_sweep(_sweep(tmp_path, text)), tmp_path / "out", progress=False, timeseries=True)
+    df = res.table
+    assert df["status"].tolist() == ["ok", "failed", "ok"] and res.failed == 1
+    assert df.loc[1, "error"].startswith("RunDiverged: the run diverged at t = 0.1 s")
+    assert not (tmp_path / "out" / "runs" / "1").exists() and (tmp_path / "out" / "runs" / "2").is_dir()
+    alone = run_batch(
+        load_sweep(_sweep(tmp_path, text.replace("[0.0, 1e9, 0.0]", "[0.0]"), "alone.toml")),
+        tmp_path / "alone",
+        progress=False,
+        timeseries=False,
+    )
+    cols = [c for c in df.columns if c.startswith(("IAE.", "ISE."))]
+    assert df.loc[2, cols].tolist() == alone.table.loc[0, cols].tolist()  # the good run after it is untouched

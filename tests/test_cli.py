@@ -5,8 +5,9 @@ import json
 import pandas as pd
 import pytest
 
+from sprayer_cosim.cosim.catalog import builtin_scenarios
 from sprayer_cosim.cosim.cli import main
-from sprayer_cosim.cosim.scenario import builtin_scenarios, load_scenario
+from sprayer_cosim.cosim.scenario import load_scenario
 
 DESIGN_COLUMNS = [
     "time",
@@ -128,3 +129,147 @@ def test_help_shows_examples(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     assert "example:" in capsys.readouterr().out
+
+
+def test_an_unstable_integration_step_is_refused_before_running(tmp_path, capsys):
+    """h_int above RK4's stability limit for the plant's fastest pole (near -200 1/s) would diverge: exit 2."""
+    argv = ["run", "circle", "--set", "sim.h_int=0.05", "--set", "sim.record_step=0.1", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "RK4 stability limit 0.01397 s" in err and len(err.strip().splitlines()) == 1
+    assert main(["review", "circle", "--set", "sim.h_int=0.05", "--set", "sim.record_step=0.1"]) == 2
+    assert not list(tmp_path.iterdir())
+    assert load_scenario("circle", {"sim.h_int": 0.0139}).sim.h_int == 0.0139  # just inside the limit
+
+
+def test_a_diverged_run_fails_with_one_line_and_leaves_no_result(tmp_path, capsys):
+    # a force no motor could balance drives the shaft speeds far beyond the motors' reach within the first step
+    argv = ["run", "circle", "--set", "inputs.F_d.value=1e9", "--set", "duration=1", "--out", str(tmp_path / "out")]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "diverged at t = 0.1 s" in err and "nothing was saved" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_master_refuses_a_blow_up_that_validation_did_not_catch():
+    import dataclasses
+
+    from sprayer_cosim.cosim.errors import RunDiverged
+    from sprayer_cosim.cosim.runner import simulate
+
+    sc = load_scenario("circle", {"duration": 2.0})
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, h_int=0.05, record_step=0.1))  # past validation
+    with pytest.raises(RunDiverged, match=r"\|i_[LR]\| = .* over 100x what the motors can reach"):
+        simulate(sc)
+
+
+def test_a_folder_holding_another_run_is_never_replaced_silently(tmp_path, capsys):
+    out = str(tmp_path)
+    assert main(["run", "circle-feasible", "--set", "duration=1", "--out", out]) == 0
+    first = json.loads((tmp_path / "circle-feasible" / "run.json").read_text())
+    assert main(["run", "circle-feasible", "--set", "duration=1", "--out", out]) == 0  # the same run: replaced
+    capsys.readouterr()
+    assert main(["run", "circle-feasible", "--set", "duration=1", "--set", "mpc.P=12", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a different run" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    kept = json.loads((tmp_path / "circle-feasible" / "run.json").read_text())
+    assert kept["run_id"] == first["run_id"] and kept["scenario"]["mpc"]["P"] == 10
+    assert main(["run", "circle-feasible", "--set", "duration=1", "--set", "mpc.P=12", "--out", out, "--force"]) == 0
+    assert json.loads((tmp_path / "circle-feasible" / "run.json").read_text())["scenario"]["mpc"]["P"] == 12
+    assert not list(tmp_path.glob(".*"))
+
+
+def test_result_files_and_folders_get_the_umask_permissions(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        assert main(["run", "circle-feasible", "--set", "duration=1", "--out", str(tmp_path)]) == 0
+    finally:
+        os.umask(old)
+    folder = tmp_path / "circle-feasible"
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o755
+    for f in folder.iterdir():
+        assert stat.S_IMODE(f.stat().st_mode) == 0o644, f.name
+
+
+def test_metrics_json_carries_units_and_the_batch_rows_position_summary(tmp_path):
+    import numpy as np
+
+    from sprayer_cosim.cosim.batch import metric_row
+    from sprayer_cosim.cosim.runner import run_scenario
+
+    result = run_scenario("circle-feasible", duration=3.0)
+    m = result.metrics
+    assert m["units"]["e_x"]["IAE"] == "m s" and m["units"]["e_alpha"]["ISE"] == "(rad)^2 s"
+    assert m["units"]["e_v"]["rise_time"] == "s" and m["units"]["position"]["IAE"] == "m s"
+    df = result.timeseries
+    t, pos = df["time"].to_numpy(), np.hypot(df["e_x"], df["e_y"]).to_numpy()
+    assert m["position"]["IAE"] == pytest.approx(float(np.sum(0.5 * (pos[1:] + pos[:-1]) * np.diff(t))), rel=1e-12)
+    assert m["position"]["tail_s"] == 1.5 and m["position"]["end"] == pytest.approx(pos[-1])
+    row = metric_row(result)
+    assert row["IAE.position"] == m["position"]["IAE"] and row["position_error_tail_mean"] == m["position"]["tail_mean"]
+
+
+def test_version_flag(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"cosim {version('sprayer-cosim')}"
+
+
+def test_light_verbs_do_not_load_the_numerical_stack():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from sprayer_cosim.cosim.cli import main; main(['scenarios'])\n"
+        "heavy = [m for m in ('cvxpy', 'control', 'scipy', 'matplotlib', 'pandas', 'fmpy') if m in sys.modules]\n"
+        "print('heavy:', heavy)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert "circle-feasible" in out and out.strip().endswith("heavy: []")
+
+
+def test_progress_is_a_live_bar_on_a_terminal_and_plain_lines_in_a_log():
+    import io
+
+    from sprayer_cosim.cosim.progress import Progress
+
+    log = io.StringIO()
+    bar = Progress(2, "runs", stream=log)
+    bar.update("first done")
+    bar.update("second done")
+    bar.close()
+    assert log.getvalue() == "[1/2] first done\n[2/2] second done\n"
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Terminal()
+    bar = Progress(2, "runs", stream=tty)
+    bar.update("first done")
+    bar.close()
+    assert "\r" in tty.getvalue() and "1/2" in tty.getvalue() and "first done" not in tty.getvalue().splitlines()
+
+
+def test_a_typo_in_a_scenario_name_gets_a_suggestion(capsys):
+    assert main(["run", "circl"]) == 2
+    assert "did you mean 'circle'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "h_int, status", [(1e-3, "pass"), (0.009, "warn"), (0.015, "fail")], ids=["1ms", "9ms", "15ms"]
+)
+def test_review_checks_the_integration_step_against_rk4s_limit(h_int, status):
+    import dataclasses
+
+    from sprayer_cosim.cosim.review import integration_step
+
+    sc = load_scenario("circle-feasible")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, h_int=h_int))  # past validation for the fail case
+    check = integration_step(sc)
+    assert check.status == status and "RK4 is stable up to 14 ms (fastest pole -199 1/s)" in check.detail

@@ -1,12 +1,21 @@
 """`cosim reproduce` and `cosim report`: files, tables against the paper, the page in a real browser."""
 
 import ast
+import base64
+import hashlib
+import io
+import json
+import re
 import shutil
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from PIL import Image
 
+from sprayer_cosim.analysis.figures import png_title
+from sprayer_cosim.analysis.metrics import step_info
+from sprayer_cosim.analysis.paper_figures import PAPER_FIGURES
 from sprayer_cosim.analysis.tables import comparison, paper_values
 from sprayer_cosim.cosim.cli import main
 
@@ -28,13 +37,17 @@ def test_reproduce_writes_every_scenario_tables_and_report(results):
     for key in ("table2", "table3", "disturbance", "timedomain"):
         assert (results / "tables" / f"{key}.csv").exists() and (results / "tables" / f"{key}.md").exists()
     md = (results / "report.md").read_text()
+    assert md.startswith("# Reproduction of Mekonen, Salau et al.")
     assert "assumed" in md and "Rise times" in md and "Speed bounds" in md and "versions" in md
     for name in SCENARIOS:
-        assert (results / "figures" / f"{name}.png").exists() and (results / "figures" / f"{name}.svg").exists()
+        assert (results / "figures" / f"{name}.png").exists() and (
+            results / "figures" / f"{name}.kanayama-pi.png"
+        ).exists()
     html = (results / "report.html").read_text()
-    # the MPC and the baseline on every scenario, plus the estimated, offset-free run of circle-disturbed
-    assert html.count("data:image/png;base64,") == 2 * len(SCENARIOS) + 1
-    assert "<img" in html and "src='figures/" not in html  # self-contained
+    # every run (the MPC and the baseline on every scenario, plus the estimated run of circle-disturbed), the paper's
+    # Figs. 8-14, and one MPC-against-baseline figure per scenario
+    assert html.count('src="data:image/png;base64,') == (2 * len(SCENARIOS) + 1) + 7 + len(SCENARIOS)
+    assert "<img" in html and 'src="figures/' not in html  # self-contained
 
 
 def test_tables_put_paper_beside_ours(results):
@@ -68,15 +81,23 @@ def _imports(package: str) -> set[str]:
     for f in (ROOT / package).rglob("*.py"):
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.Import):
-                names |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names.add(node.module.split(".")[0])
+                modules = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                modules = [node.module]
+            else:
+                continue
+            for m in modules:  # sprayer_cosim.cosim.runner counts as cosim, and also as sprayer_cosim
+                parts = m.split(".")
+                names.add(parts[0])
+                if parts[0] == "sprayer_cosim" and len(parts) > 1:
+                    names.add(parts[1])
     return names
 
 
 def test_layout_analysis_never_imports_cosim_and_models_imports_none_of_ours():
     assert "cosim" not in _imports("analysis")
     assert not {"cosim", "fmu", "analysis"} & _imports("models")
+    assert "sprayer_cosim" in _imports("cosim")  # the check reads the namespace's second part
 
 
 def test_report_opens_in_headless_chromium(results):
@@ -88,11 +109,16 @@ def test_report_opens_in_headless_chromium(results):
         browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--disable-gpu"])
         page = browser.new_page(viewport={"width": 1200, "height": 900})
         page.goto((results / "report.html").resolve().as_uri())
-        widths = page.eval_on_selector_all("img", "imgs => imgs.map(i => i.complete ? i.naturalWidth : 0)")
+        images = page.eval_on_selector_all(
+            "img", "imgs => imgs.map(i => [i.alt, i.complete ? i.naturalWidth : 0, i.src.length, i.src.slice(-200)])"
+        )
         n_tables = page.eval_on_selector_all("table", "ts => ts.length")
         page.screenshot(path=str(results / "report-screenshot.png"), full_page=False)
         browser.close()
-    assert len(widths) == 2 * len(SCENARIOS) + 1 and all(w > 0 for w in widths)
+    assert len(images) == 3 * len(SCENARIOS) + 1 + 7 and all(w > 0 for _, w, _, _ in images)  # every figure loads
+    runs = [(alt, size, tail) for alt, _, size, tail in images if (results / alt).is_dir()]
+    assert len(runs) == 2 * len(SCENARIOS) + 1
+    assert len({(size, tail) for _, size, tail in runs}) == len(runs)  # different runs show different pictures
     assert n_tables >= 6
     assert (results / "report-screenshot.png").stat().st_size > 10000
 
@@ -115,3 +141,117 @@ def test_report_compares_full_state_and_estimated_offset_free_mpc(results):
     est = pd.read_parquet(results / "circle-disturbed.estimated" / "timeseries.parquet")
     assert {"est_x", "var_x", "innov_x", "est_d_F"} <= set(est.columns)
     assert "estimated, offset-free MPC" in (results / "report.md").read_text()
+
+
+def _html_images(html: str) -> list[tuple[str, bytes]]:
+    return [
+        (alt, base64.b64decode(data))
+        for alt, data in re.findall(r'<img alt="([^"]+)"[^>]*src="data:image/png;base64,([^"]+)"', html)
+    ]
+
+
+def test_every_image_in_the_report_is_its_own_runs_figure(results):
+    """Each picture names its run in its own PNG metadata, and no two runs share a picture (report.html and .md)."""
+    html_images = _html_images((results / "report.html").read_text())
+    md_links = re.findall(r"!\[([^\]]+)\]\(([^)]+\.png)\)", (results / "report.md").read_text())
+    assert len(html_images) == len(md_links) > 0
+    runs = {d.name for d in results.iterdir() if (d / "timeseries.parquet").exists()}
+    for images in (html_images, [(alt, (results / link).read_bytes()) for alt, link in md_links]):
+        for alt, data in images:
+            assert png_title(data) == alt  # the picture says which run (or figure) it shows
+        shown = {alt: data for alt, data in images if alt in runs}
+        assert set(shown) == runs  # every run has its figure in the report
+        assert len({hashlib.sha256(d).hexdigest() for d in shown.values()}) == len(shown)  # none shares a picture
+        for alt, data in images:
+            if alt in runs:  # the figure's title names the run: read back from the image's own metadata
+                assert (
+                    Image.open(io.BytesIO(data)).text["Description"]
+                    == json.loads((results / alt / "run.json").read_text())["scenario"]["description"]
+                )
+
+
+def test_paper_figures_carry_the_paper_caption_and_what_differs(results):
+    md = (results / "report.md").read_text()
+    for number, (caption, _) in PAPER_FIGURES.items():
+        assert f"Paper's Fig. {number}: {caption}." in md
+    fig8 = re.search(r"Paper's Fig\. 8: .*ours take ([\d.]+) s and ([\d.]+) s", md)
+    df = pd.read_parquet(results / "velocity-step" / "timeseries.parquet")
+    t = df["time"].to_numpy()
+    assert float(fig8.group(1)) == pytest.approx(
+        step_info(t, df["v"].to_numpy(), final=1.0, initial=0.0).rise_time, abs=0.006
+    )
+
+
+NUMBER = r"([-+]?[\d.]+(?:e[-+]?\d+)?)"
+
+
+def test_baseline_summary_wording_follows_the_numbers(results):
+    """Every comparison word in the MPC-against-baseline sentences agrees with the numbers beside it and the table."""
+    table = pd.read_csv(results / "tables" / "baseline.csv")
+    md = (results / "report.md").read_text()
+    sentences = [line[2:] for line in md.splitlines() if line.startswith("- **") and "(MPC) against" in line]
+    assert {re.match(r"- \*\*([^*]+)\*\*", "- " + s).group(1) for s in sentences} == set(SCENARIOS)
+    checked = 0
+    for sentence in sentences:
+        scenario = re.match(r"\*\*([^*]+)\*\*", sentence).group(1)
+        rows = table[table.scenario == scenario]
+        labels = (
+            ["IAE(e_v)", "IAE(e_omega)"] if scenario == "velocity-step" else ["IAE(position)", "IAE(e_alpha)", "effort"]
+        )
+        mpc_better, other_better = [], []
+        for label in labels:  # every tracked signal is compared, not one
+            m = re.search(
+                re.escape(label)
+                + rf" {NUMBER} \(MPC\) against {NUMBER} \(kanayama-pi\), the MPC's (lower|higher|equal)",
+                sentence,
+            )
+            assert m, (label, sentence)
+            a, b, word = float(m.group(1)), float(m.group(2)), m.group(3)
+            col = {
+                v: k
+                for k, v in (
+                    ("IAE e_v [m]", "IAE(e_v)"),
+                    ("IAE e_omega [rad]", "IAE(e_omega)"),
+                    ("IAE position [m s]", "IAE(position)"),
+                    ("IAE e_alpha [rad s]", "IAE(e_alpha)"),
+                    ("effort [s]", "effort"),
+                )
+            }[label]
+            assert a == pytest.approx(rows[col].iloc[0], rel=5e-3) and b == pytest.approx(rows[col].iloc[1], rel=5e-3)
+            assert word == ("lower" if a < b else "higher" if a > b else "equal")
+            (mpc_better if a < b else other_better).append(label)
+            checked += 1
+        if not other_better and not mpc_better:
+            assert "equal on every signal" in sentence
+        elif not other_better:
+            assert "the MPC is better on" in sentence
+        elif not mpc_better:
+            assert "kanayama-pi is better on" in sentence
+        else:
+            assert "neither is better on every signal" in sentence
+    assert checked == 2 + 3 * (len(SCENARIOS) - 1)
+    ve = table[table.scenario == "velocity-step"]
+    assert "IAE(e_omega)" in next(s for s in sentences if s.startswith("**velocity-step**"))
+    assert ve["IAE e_omega [rad]"].iloc[0] < ve["IAE e_omega [rad]"].iloc[1]  # the signal the old summary left out
+
+
+def test_report_of_a_users_own_run_fits_that_run(tmp_path):
+    out = tmp_path / "mine"
+    argv = ["run", "circle-feasible", "--out", str(out), "--set", "duration=3", "--set", "mpc.W=[20, 20, 5]"]
+    assert main([*argv, "--set", "parameters.m_b=45"]) == 0
+    assert main(["report", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert not md.startswith("# Reproduction") and md.startswith("# Co-simulation report: circle-feasible")
+    assert "Table 2" not in md and "Table 3" not in md and "Fig. 8" not in md  # no paper tables full of n/a
+    settings = pd.read_csv(out / "tables" / "settings.csv")
+    row = settings.iloc[0]
+    assert row["W (x, y, alpha)"] == "20, 20, 5" and row["L (u_L, u_R)"] == "0.1, 0.1 (assumed)"
+    assert row["parameters the run set"] == "m_b = 45" and row["duration [s]"] == 3
+    assert "diag(10, 10, 10)" not in md
+    assumptions = (out / "report.md").read_text().split("## Assumptions", 1)[1]
+    m_b = next(line for line in assumptions.splitlines() if line.startswith("| m_b |"))
+    assert "set by the scenario" in m_b and "assumed" not in m_b and "| 45 |" in m_b
+    r_w = next(line for line in assumptions.splitlines() if line.startswith("| r_w |"))
+    assert "| assumed |" in r_w  # nobody set it
+    summary = md.split("## Summary", 1)[1].split("##", 1)[0]
+    assert "**circle-feasible** (LTVMPC)" in summary and "within its bound 1.2" in summary

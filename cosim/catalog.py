@@ -1,0 +1,46 @@
+"""The built-in scenarios as raw TOML tables (standard library only, so ``cosim scenarios`` starts fast)."""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from sprayer_cosim.cosim.errors import ScenarioError
+
+#: DESIGN order of the paper's scenarios; any other shipped file follows, sorted
+ORDER = ("velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible")
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the shipped scenarios: the paper's first, in the paper's order, then the others."""
+    folder = resources.files("sprayer_cosim.cosim.scenarios")
+    found = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return [n for n in ORDER if n in found] + [n for n in found if n not in ORDER]
+
+
+def read_toml(path: Path, what: str) -> dict:
+    """A TOML file as a table; a missing or malformed file is a one-line :class:`ScenarioError`."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{what} {path} is a directory, not a TOML file") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{what} {path} is not a text file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{what} {path} is not valid TOML: {exc}") from None
+
+
+def builtin_raw(name: str) -> dict:
+    """The raw table of built-in scenario ``name``; an unknown name suggests the closest ones."""
+    res = resources.files("sprayer_cosim.cosim.scenarios") / f"{name}.toml"
+    if not res.is_file():
+        import difflib
+
+        names = builtin_scenarios()
+        close = difflib.get_close_matches(name, names, n=2)
+        hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        raise ScenarioError(f"unknown scenario {name!r}{hint} (built-in: {', '.join(names)})")
+    return tomllib.loads(res.read_text())
