@@ -94,17 +94,19 @@ class FMUPlant:
         try:
             return getattr(self._slave, function)(*args)
         except FMICallException as exc:
-            logged = "; ".join(m for s, _, m in self.messages[n_before:] if s >= 3)
+            logged = "; ".join(m for s, _, m in self.messages[n_before:] if s >= 2)  # Discard, Error, Fatal
             raise FMUError(f"{exc}" + (f" FMU says: {logged}" if logged else "")) from None
 
     # -- Pythonic layer -------------------------------------------------------------
     def initialize(self, parameters: Mapping[str, float], start_time: float = 0.0) -> None:
         """(Re)start the FMU with ``parameters`` (any parameter names of the FMU)."""
         if not self._instantiated:
+            # logging on, so that a refusal says why; the FMU logs nothing when it is off (as both standards ask)
             if self.fmi_version == 3:
-                self.call("instantiate", False, False, False, False, lambda env, st, cat, msg: self._log(st, cat, msg))
+                self.call("instantiate", False, True, False, False, lambda env, st, cat, msg: self._log(st, cat, msg))
             else:
-                self.call("instantiate", False, self._callbacks, False)
+                self.call("instantiate", False, self._callbacks, True)
+            self.call("setDebugLogging", False, ["logEvents"])  # keep warnings, discards and errors only
             self._instantiated = True
         else:
             self.call("reset")

@@ -3,7 +3,15 @@
 Standard library only: ``pip install .`` runs this before any runtime
 dependency is installed. The generated files (``config.h``, ``variables.c``,
 ``modelDescription.xml``, ``sources/buildDescription.xml``) all come from
-:data:`fmu.variables.VARIABLES`.
+:data:`fmu.variables.VARIABLES`; ``masks.h`` (which calls each state allows)
+comes from :mod:`fmu.states`.
+
+Function names: the shared library in ``binaries/`` has the standard names.
+The sources are also a source-code FMU for static linking: FMI 3.0's define
+``FMI3_FUNCTION_PREFIX`` themselves (a shared build passes
+``FMI3_OVERRIDE_FUNCTION_PREFIX``, as FMPy's builder does); FMI 2.0's get
+``-DFMI2_FUNCTION_PREFIX=SprayerRobot_`` from a static build, as the FMI 2.0
+header expects. The core's own symbols carry the model identifier either way.
 """
 
 from __future__ import annotations
@@ -18,18 +26,31 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from sprayer_cosim.fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, UNITS, VARIABLES, Variable
+from sprayer_cosim.fmu import states
+from sprayer_cosim.fmu.variables import (
+    DISPLAY_UNITS,
+    INPUTS,
+    MODEL_IDENTIFIER,
+    OUTPUTS,
+    PARAMETERS,
+    STATES,
+    UNITS,
+    VARIABLES,
+    Variable,
+)
 
 C_DIR = Path(__file__).parent / "c"
-HAND_WRITTEN = ("core.h", "core.c", "model.c", "fmi2_cs.c", "fmi3_cs.c")
-GENERATED = ("config.h", "variables.c")
+HAND_WRITTEN = ("core.h", "core.c", "stability.c", "serialize.c", "model.c", "fmi2_cs.c", "fmi3_cs.c")
+GENERATED = ("config.h", "variables.c", "masks.h")
 FMI_VERSIONS = (2, 3)
+#: positive parameters: the smallest positive normal double as an inclusive FMI min (0 itself is refused)
+POSITIVE_MIN = 2.2250738585072014e-308
 
 
 def source_files(fmi_version: int = 2) -> tuple[str, ...]:
     """The C files compiled into the binary, in order: the core, the model, one FMI front end, the table."""
     _check_version(fmi_version)
-    return ("core.c", "model.c", f"fmi{fmi_version}_cs.c", "variables.c")
+    return ("core.c", "stability.c", "serialize.c", "model.c", f"fmi{fmi_version}_cs.c", "variables.c")
 
 
 def _check_version(fmi_version: int) -> None:
@@ -45,8 +66,9 @@ DESCRIPTION = (
 )
 LOG_CATEGORIES = (
     ("logEvents", "instantiation, initialization, reset"),
-    ("logStatusWarning", "warnings"),
-    ("logStatusError", "errors: refused values and calls, failed steps (always on)"),
+    ("logStatusWarning", "warnings: inputs outside their range, saturated"),
+    ("logStatusDiscard", "discarded steps: a state became non-finite; the FMU state is as before the step"),
+    ("logStatusError", "errors: refused values and calls"),
 )
 
 
@@ -59,12 +81,28 @@ def _num(x: float) -> str:
 
 
 def instantiation_token() -> str:
-    """A GUID derived from the variable table and the C sources, so a changed model gets a new one."""
+    """A GUID derived from everything the FMU is made of, so a changed model or description gets a new one.
+
+    It covers the whole variable table (units, ranges, rules, descriptions),
+    the unit and state tables, the C sources and headers, and this build
+    script and the state tables it generates from: the cache in
+    :func:`fmu.fmu_path` then never hands out a stale FMU.
+    """
     h = hashlib.sha256()
-    for v in VARIABLES:
-        h.update(repr((v.name, v.vr, v.causality, v.start, v.rule)).encode())
-    for name in HAND_WRITTEN:
-        h.update((C_DIR / name).read_bytes())
+    h.update(repr((VARIABLES, UNITS, DISPLAY_UNITS, STATES, LOG_CATEGORIES)).encode())
+    h.update(
+        repr(
+            (
+                sorted((k, sorted(v)) for k, v in states.FMI2.items()),
+                sorted((k, sorted(v)) for k, v in states.FMI3.items()),
+            )
+        ).encode()
+    )
+    for path in sorted(C_DIR.rglob("*")):
+        if path.is_file() and path.suffix in (".c", ".h"):
+            h.update(path.relative_to(C_DIR).as_posix().encode())
+            h.update(path.read_bytes())
+    h.update(Path(__file__).read_bytes())
     d = h.hexdigest()
     return "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
 
@@ -76,10 +114,11 @@ def generate_config_h(token: str) -> str:
         "#define CONFIG_H",
         "",
         f"#define MODEL_IDENTIFIER {MODEL_IDENTIFIER}",
+        f"#define MODEL_FUNCTION_PREFIX {MODEL_IDENTIFIER}_",
         f'#define MODEL_NAME "{MODEL_IDENTIFIER}"',
         f'#define INSTANTIATION_TOKEN "{token}"',
         f"#define N_VARIABLES {len(VARIABLES)}",
-        "#define N_STATES 8",
+        f"#define N_STATES {len(STATES)}",
         "#define IDX_H_INT IDX_h_int",
         "",
         "/* index of each variable in the value array */",
@@ -101,10 +140,31 @@ def generate_variables_c() -> str:
         "",
         "const VariableInfo model_variables[N_VARIABLES] = {",
     ]
-    lines += [
-        f'    {{"{v.name}", {v.vr}u, {causality[v.causality]}, {rule[v.rule]}, {_num(v.start)}}},' for v in VARIABLES
-    ]
+    for v in VARIABLES:
+        ranged = v.causality == "input" and v.min is not None
+        bounds = f"1, {_num(v.min)}, {_num(v.max)}" if ranged else "0, 0.0, 0.0"
+        lines.append(
+            f'    {{"{v.name}", {v.vr}u, {causality[v.causality]}, {rule[v.rule]}, {_num(v.start)}, {bounds}}},'
+        )
+    lines += ["};", "", "const char *const model_state_names[N_STATES] = {"]
+    lines += [f'    "{name}",' for name in STATES]
     lines += ["};", ""]
+    return "\n".join(lines)
+
+
+def generate_masks_h(fmi_version: int = 2) -> str:
+    """``masks.h``: for every entry point, the states it may be called in (from :mod:`fmu.states`)."""
+    _check_version(fmi_version)
+    lines = [
+        "/* Generated by fmu/build.py from fmu/states.py (the standard's table of allowed calls) -- do not edit. */",
+        "#ifndef MASKS_H",
+        "#define MASKS_H",
+        "",
+    ]
+    for name, allowed in states.TABLES[fmi_version].items():
+        modes = " | ".join(states.C_MODE[m] for m in states.STATES if m in allowed) or "0"
+        lines.append(f"#define MASK_{name} ({modes})")
+    lines += ["", "#endif /* MASKS_H */", ""]
     return "\n".join(lines)
 
 
@@ -114,11 +174,14 @@ def _scalar_variable(v: Variable) -> str:
 
 
 def _unit_definitions() -> str:
-    """The <Unit> elements (the same in FMI 2.0 and 3.0)."""
+    """The <Unit> elements with their base-unit exponents and display units (the same in FMI 2.0 and 3.0)."""
     units = []
     for name, exps in UNITS.items():
         base = "".join(f' {k}="{e}"' for k, e in exps.items())
-        units.append(f'    <Unit name="{name}">\n      <BaseUnit{base}/>\n    </Unit>')
+        display = "".join(
+            f'\n      <DisplayUnit name="{d}" factor="{_num(f)}"/>' for d, f in DISPLAY_UNITS.get(name, {}).items()
+        )
+        units.append(f'    <Unit name="{name}">\n      <BaseUnit{base}/>{display}\n    </Unit>')
     return "\n".join(units)
 
 
@@ -149,10 +212,15 @@ def _attributes(v: Variable) -> tuple[str, str]:
         attrs += ' initial="calculated"'
     attrs += f" description={quoteattr(v.description)}"
     real = f'unit="{v.unit}"'
+    if v.display_unit:
+        real += f' displayUnit="{v.display_unit}"'
     if v.causality != "output":
         real += f' start="{_num(v.start)}"'
-    if v.min is not None:
-        real += f' min="{_num(v.min)}" max="{_num(v.max)}"'
+    low = v.min if v.min is not None else {"positive": POSITIVE_MIN, "nonnegative": 0.0}.get(v.rule)
+    if low is not None:
+        real += f' min="{_num(low)}"'
+    if v.max is not None:
+        real += f' max="{_num(v.max)}"'
     return attrs, real
 
 
@@ -160,7 +228,8 @@ def generate_model_description(token: str) -> str:
     files = "\n".join(f'        <File name="{f}"/>' for f in SOURCE_FILES)
     svars = "\n".join(_scalar_variable(v) for v in VARIABLES)
     out_idx = [VARIABLES.index(v) + 1 for v in OUTPUTS]
-    outputs = "\n".join(f'      <Unknown index="{i}"/>' for i in out_idx)
+    # every output is a function of the states (and fixed parameters) only: it depends on no input
+    outputs = "\n".join(f'      <Unknown index="{i}" dependencies=""/>' for i in out_idx)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="2.0"
@@ -211,8 +280,9 @@ def generate_model_description_fmi3(token: str) -> str:
         'description="simulation time" unit="s"/>'
     )
     fvars = "\n".join([time_var, *(_float64(v) for v in VARIABLES)])
-    outputs = "\n".join(f'    <Output valueReference="{v.vr}"/>' for v in OUTPUTS)
-    initial = "\n".join(f'    <InitialUnknown valueReference="{v.vr}"/>' for v in OUTPUTS)
+    # every output is a function of the states (and fixed parameters) only: it depends on no input
+    outputs = "\n".join(f'    <Output valueReference="{v.vr}" dependencies=""/>' for v in OUTPUTS)
+    initial = "\n".join(f'    <InitialUnknown valueReference="{v.vr}" dependencies=""/>' for v in OUTPUTS)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="3.0"
@@ -228,7 +298,7 @@ def generate_model_description_fmi3(token: str) -> str:
     canBeInstantiatedOnlyOncePerProcess="false"
     canGetAndSetFMUState="true"
     canSerializeFMUState="true"
-    providesDirectionalDerivative="false"
+    providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false"
     providesPerElementDependencies="false"
     canHandleVariableCommunicationStepSize="true"
@@ -248,13 +318,29 @@ def generate_model_description_fmi3(token: str) -> str:
 
 
 def generate_build_description(fmi_version: int = 2) -> str:
+    """``sources/buildDescription.xml``: a shared-library build first (tools such as FMPy use the first), then a
+    static one whose entry points carry the ``SprayerRobot_`` prefix, so two FMUs can be linked into one program."""
     files = "\n".join(f'      <SourceFile name="{f}"/>' for f in source_files(fmi_version))
+    if fmi_version == 3:  # the source defines FMI3_FUNCTION_PREFIX; a shared library overrides it
+        shared = '      <PreprocessorDefinition name="FMI3_OVERRIDE_FUNCTION_PREFIX" value="1"/>\n'
+        static = ""
+    else:  # FMI 2.0: no prefix in a shared library; a static build defines it
+        shared = ""
+        static = f'      <PreprocessorDefinition name="FMI2_FUNCTION_PREFIX" value="{MODEL_IDENTIFIER}_"/>\n'
+    what = f"FMI {fmi_version}.0 co-simulation"
+    shared_desc = f"{what}, shared library (standard function names)"
+    static_desc = f"{what}, static linking (function names prefixed with {MODEL_IDENTIFIER}_)"
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="FMI {fmi_version}.0 co-simulation build">
+  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="{shared_desc}">
     <SourceFileSet language="C99">
 {files}
-    </SourceFileSet>
+{shared}    </SourceFileSet>
+  </BuildConfiguration>
+  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="{static_desc}">
+    <SourceFileSet language="C99">
+{files}
+{static}    </SourceFileSet>
   </BuildConfiguration>
 </fmiBuildDescription>
 """
@@ -281,6 +367,7 @@ def write_sources(dest: Path, fmi_version: int = 2) -> str:
         shutil.copy2(C_DIR / name, dest / name)
     (dest / "config.h").write_text(generate_config_h(token))
     (dest / "variables.c").write_text(generate_variables_c())
+    (dest / "masks.h").write_text(generate_masks_h(fmi_version))
     (dest / "buildDescription.xml").write_text(generate_build_description(fmi_version))
     return token
 
@@ -290,7 +377,8 @@ def compile_binary(
 ) -> None:
     """Compile the shared library from ``sources`` with warnings as errors."""
     cc = cc or os.environ.get("CC", "gcc")
-    cmd = [cc, *CFLAGS, *(extra_flags or []), "-shared", f"-I{sources}", f"-I{C_DIR / f'fmi{fmi_version}'}"]
+    shared = ["-DFMI3_OVERRIDE_FUNCTION_PREFIX"] if fmi_version == 3 else []  # the standard names in a library
+    cmd = [cc, *CFLAGS, *shared, *(extra_flags or []), "-shared", f"-I{sources}", f"-I{C_DIR / f'fmi{fmi_version}'}"]
     cmd += [str(sources / f) for f in source_files(fmi_version)] + ["-o", str(output), "-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)

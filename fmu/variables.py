@@ -33,10 +33,12 @@ class Variable:
     description: str
     #: ``positive``, ``nonnegative`` or ``any`` (finite); checked by the FMU at initialisation.
     rule: str = "any"
-    #: for inputs: the range the FMU saturates to (documentation only).
+    #: for inputs: the range the FMU accepts without a warning; outside it, it saturates and returns Warning.
     min: float | None = None
     max: float | None = None
     provenance: str = ""
+    #: the unit a tool shows by default (one of :data:`DISPLAY_UNITS` of ``unit``)
+    display_unit: str = ""
 
     @property
     def variability(self) -> str:
@@ -44,23 +46,43 @@ class Variable:
 
 
 INPUTS = (
-    Variable("u_L", 1, "input", "1", 0.0, "left motor duty (voltage = u_L U_0), saturated to [-1, 1]", min=-1, max=1),
-    Variable("u_R", 2, "input", "1", 0.0, "right motor duty (voltage = u_R U_0), saturated to [-1, 1]", min=-1, max=1),
+    Variable(
+        "u_L",
+        1,
+        "input",
+        "1",
+        0.0,
+        "left motor duty (voltage = u_L U_0); outside [-1, 1] saturated, with a warning",
+        min=-1,
+        max=1,
+    ),
+    Variable(
+        "u_R",
+        2,
+        "input",
+        "1",
+        0.0,
+        "right motor duty (voltage = u_R U_0); outside [-1, 1] saturated, with a warning",
+        min=-1,
+        max=1,
+    ),
     Variable("F_d", 3, "input", "N", 0.0, "disturbance force along the heading"),
     Variable("T_d", 4, "input", "N.m", 0.0, "disturbance yaw torque on the chassis"),
-    Variable("spray", 5, "input", "1", 0.0, "spray valve command, saturated to [0, 1]", min=0, max=1),
+    Variable(
+        "spray", 5, "input", "1", 0.0, "spray valve command; outside [0, 1] saturated, with a warning", min=0, max=1
+    ),
 )
 
 OUTPUTS = (
     Variable("x", 10, "output", "m", 0.0, "position x of point B"),
     Variable("y", 11, "output", "m", 0.0, "position y of point B"),
-    Variable("alpha", 12, "output", "rad", 0.0, "heading"),
+    Variable("alpha", 12, "output", "rad", 0.0, "heading", display_unit="deg"),
     Variable("v", 13, "output", "m/s", 0.0, "linear velocity of point B (eq. 7)"),
     Variable("omega", 14, "output", "rad/s", 0.0, "angular velocity of the chassis (eq. 8)"),
     Variable("i_L", 15, "output", "A", 0.0, "left motor current"),
     Variable("i_R", 16, "output", "A", 0.0, "right motor current"),
-    Variable("omega_L", 17, "output", "rad/s", 0.0, "left motor-shaft speed"),
-    Variable("omega_R", 18, "output", "rad/s", 0.0, "right motor-shaft speed"),
+    Variable("omega_L", 17, "output", "rad/s", 0.0, "left motor-shaft speed", display_unit="rpm"),
+    Variable("omega_R", 18, "output", "rad/s", 0.0, "right motor-shaft speed", display_unit="rpm"),
     Variable("m_h", 19, "output", "kg", 0.0, "herbicide mass in the tank"),
 )
 
@@ -79,34 +101,53 @@ PARAMETERS = tuple(
 ) + (
     Variable("x0", 140, "parameter", "m", 0.0, "initial x"),
     Variable("y0", 141, "parameter", "m", 0.0, "initial y"),
-    Variable("alpha0", 142, "parameter", "rad", 0.0, "initial heading"),
-    Variable("h_int", 150, "parameter", "s", 1e-3, "fixed RK4 step inside doStep", rule="positive"),
+    Variable("alpha0", 142, "parameter", "rad", 0.0, "initial heading", display_unit="deg"),
+    Variable(
+        "h_int",
+        150,
+        "parameter",
+        "s",
+        1e-3,
+        "largest RK4 substep inside doStep (each step is split into ceil(step / h_int) equal substeps); "
+        "refused at initialization above RK4's stability limit for the parameters (14 ms for the defaults)",
+        rule="positive",
+    ),
 )
 
 VARIABLES: tuple[Variable, ...] = INPUTS + OUTPUTS + PARAMETERS
 BY_NAME: dict[str, Variable] = {v.name: v for v in VARIABLES}
 
-#: SI base-unit exponents (kg, m, s, A) of every unit used, for <UnitDefinitions>.
+#: The states of the model, in the order of the C core (model.c) and the Python oracle (models.plant).
+STATES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
+
+#: Base-unit exponents (kg, m, s, A, rad) of every unit used, for <UnitDefinitions>, in Modelica's spelling.
 UNITS: dict[str, dict[str, int]] = {
     "1": {},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},
     "m": {"m": 1},
-    "rad": {},
+    "rad": {"rad": 1},
     "m/s": {"m": 1, "s": -1},
-    "rad/s": {"s": -1},
+    "rad/s": {"s": -1, "rad": 1},
     "A": {"A": 1},
     "kg": {"kg": 1},
     "s": {"s": 1},
-    "ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
+    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
     "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
     "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
-    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
     "kg.m2": {"kg": 1, "m": 2},
-    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "N.s/m": {"kg": 1, "s": -1},
     "kg/m3": {"kg": 1, "m": -3},
     "m2": {"m": 2},
+}
+
+
+#: Display units per unit: name -> factor (display value = factor * value).
+DISPLAY_UNITS: dict[str, dict[str, float]] = {
+    "rad": {"deg": 57.29577951308232},
+    "rad/s": {"rpm": 9.549296585513721, "deg/s": 57.29577951308232},
 }
 
 
@@ -117,6 +158,9 @@ def _check_table() -> None:
     missing = {v.unit for v in VARIABLES} - set(UNITS)
     if missing:
         raise AssertionError(f"units without a definition: {sorted(missing)}")
+    for v in VARIABLES:
+        if v.display_unit and v.display_unit not in DISPLAY_UNITS.get(v.unit, {}):
+            raise AssertionError(f"{v.name}: display unit {v.display_unit!r} is not one of {v.unit!r}'s")
 
 
 _check_table()

@@ -63,10 +63,10 @@ ASSUMED = "assumed"
 
 #: The parameter table of DESIGN.md section 2, in its order.
 SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("R_a", 4.0, "ohm", PAPER, "positive", "armature winding resistance"),
+    ParameterSpec("R_a", 4.0, "Ohm", PAPER, "positive", "armature winding resistance"),
     ParameterSpec("L_a", 0.024, "H", PAPER, "positive", "armature inductance"),
     ParameterSpec("K_b", 0.1, "V.s/rad", PAPER, "positive", "motor constant (back-emf = torque constant)"),
-    ParameterSpec("R_z", 0.4, "ohm", PAPER, "nonnegative", "shared source resistance"),
+    ParameterSpec("R_z", 0.4, "Ohm", PAPER, "nonnegative", "shared source resistance"),
     ParameterSpec("U_0", 24.0, "V", PAPER, "positive", "source voltage"),
     ParameterSpec("J_m", 0.0025, "kg.m2", PAPER, "positive", "rotor inertia"),
     ParameterSpec("K_r", 5e-5, "N.m.s/rad", PAPER, "nonnegative", "rotor viscous friction"),

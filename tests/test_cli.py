@@ -154,12 +154,16 @@ def test_a_diverged_run_fails_with_one_line_and_leaves_no_result(tmp_path, capsy
 def test_the_master_refuses_a_blow_up_that_validation_did_not_catch():
     import dataclasses
 
-    from sprayer_cosim.cosim.errors import RunDiverged
+    from sprayer_cosim.cosim.errors import FMUError, RunDiverged
     from sprayer_cosim.cosim.runner import simulate
 
-    sc = load_scenario("circle", {"duration": 2.0})
+    sc = load_scenario("circle", {"duration": 2.0, "inputs.F_d.value": 5e5})  # valid input, no motor balances it
+    with pytest.raises(
+        RunDiverged, match=r"at t = 0\.[1-9] s: \|(i|omega)_[LR]\| = .* over 100x what the motors can reach"
+    ):
+        simulate(sc)
     sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, h_int=0.05, record_step=0.1))  # past validation
-    with pytest.raises(RunDiverged, match=r"\|i_[LR]\| = .* over 100x what the motors can reach"):
+    with pytest.raises(FMUError, match="above RK4's stability limit"):  # then the FMU itself refuses it
         simulate(sc)
 
 

@@ -73,9 +73,16 @@ def test_archive_carries_binary_sources_and_build_description(fmu_file):
     } <= names
     assert f"sources/fmi{5 - v}_cs.c" not in names  # one front end per FMU
     assert build.get("fmiVersion") == "3.0"  # the FMI 3.0 build description, read by FMPy's builder
-    in_build = [f.get("name") for f in build.iter("SourceFile")]
+    configs = build.findall("BuildConfiguration")
+    assert len(configs) == 2  # a shared library (first: what FMPy builds), then static linking with the prefix
+    in_build = [f.get("name") for f in configs[0].iter("SourceFile")]
+    assert in_build == [f.get("name") for f in configs[1].iter("SourceFile")]
     assert all(f"sources/{f}" in names for f in in_build) and f"fmi{v}_cs.c" in in_build
-    if v == 2:
+    defines = [{d.get("name"): d.get("value") for d in c.iter("PreprocessorDefinition")} for c in configs]
+    if v == 3:
+        assert defines == [{"FMI3_OVERRIDE_FUNCTION_PREFIX": "1"}, {}]  # the source sets FMI3_FUNCTION_PREFIX
+    else:
+        assert defines == [{}, {"FMI2_FUNCTION_PREFIX": "SprayerRobot_"}]
         listed = [f.get("name") for f in md.find("CoSimulation/SourceFiles")]
         assert listed == in_build
 
@@ -198,19 +205,19 @@ def _rk4(p, s, u, h):
     return s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def test_step_not_a_multiple_of_h_int_ends_with_shorter_step(plant):
+def test_step_not_a_multiple_of_h_int_takes_equal_substeps(plant):
     p = Parameters()
     plant.initialize({"h_int": 0.002})
     u = np.array([0.5, 0.7, 0.3, 0.1, 1.0])
     plant.set_inputs(u)
-    plant.do_step(0.0, 0.0075)  # three steps of 2 ms, then one of 1.5 ms
+    plant.do_step(0.0, 0.0075)  # ceil(7.5 / 2) = 4 equal substeps of 1.875 ms
     if plant.fmi_version == 2:
         assert plant._slave.getRealStatus(2) == pytest.approx(0.0075)  # fmi2LastSuccessfulTime
     else:
         assert plant.last_successful_time == pytest.approx(0.0075)  # from fmi3DoStep
     s = initial_state(p)
-    for h in (0.002, 0.002, 0.002, 0.0015):
-        s = _rk4(p, s, u, h)
+    for _ in range(4):
+        s = _rk4(p, s, u, 0.0075 / 4)
     np.testing.assert_allclose(plant.get_real(STATE_OUTPUTS), s, rtol=1e-12, atol=1e-15)
 
 
@@ -246,14 +253,34 @@ def test_non_finite_input_refused_and_instance_stays_failed(plant):
         plant.do_step(0.0, 0.1)
 
 
-def test_state_becoming_non_finite_is_refused(plant):
-    plant.initialize({"h_int": 0.1})  # explicit RK4 far beyond its stability limit for 1/200 s poles
+@pytest.mark.parametrize("h_int", [0.015, 0.1], ids=["just-above", "far-above"])
+def test_an_unstable_integration_step_is_refused_at_initialisation(plant, h_int):
+    """RK4 is stable below 2.785 / 199.4 s for the electrical pole; the FMU computes it from its parameters."""
+    with pytest.raises(FMUError, match=r"h_int = [\d.]+ s is above RK4's stability limit 0\.01397 s"):
+        plant.initialize({"h_int": h_int})
+
+
+def test_the_fmus_step_limit_equals_the_python_oracles(plant):
+    from sprayer_cosim.models.plant import rk4_step_limit
+
+    for params in ({}, {"L_a": 0.01, "m_b": 80.0}, {"R_a": 1.0, "R_z": 0.0}):
+        limit = rk4_step_limit(Parameters.from_mapping(params)).h_max
+        plant.initialize({**params, "h_int": limit * (1 - 1e-6)})  # just inside: accepted
+        with pytest.raises(FMUError, match="above RK4's stability limit"):
+            plant.initialize({**params, "h_int": limit * (1 + 1e-5)})  # just outside: refused
+
+
+def test_state_becoming_non_finite_is_discarded_with_the_state_as_before(plant):
+    plant.initialize({})
     plant.set_inputs([1, 1, 0, 0, 0])
-    with pytest.raises(FMUError, match=r"state \w+ became non-finite"):
-        for k in range(200):
-            plant.do_step(k * 1.0, 1.0)
-    with pytest.raises(FMUError, match="not allowed in state 'error'"):
-        plant.do_step(200.0, 1.0)
+    plant.do_step(0.0, 0.5)
+    before = plant.get_real(STATE_OUTPUTS)
+    plant.set_inputs([1, 1, 1e308, 0, 0])  # a force no state can hold: the states overflow within the step
+    with pytest.raises(FMUError, match=r"fmi[23]DoStep.*(Discard|2).*state \w+ became non-finite"):
+        plant.do_step(0.5, 0.5)
+    assert plant.get_real(STATE_OUTPUTS) == before  # the step was integrated on a copy and not committed
+    with pytest.raises(FMUError, match="not allowed in state 'step failed'"):
+        plant.do_step(0.5, 0.5)
 
 
 def test_out_of_sequence_calls_refused(plant):

@@ -1,25 +1,30 @@
 /*
  * core.c -- FMI-version independent machinery: value table access, parameter
  * validation, fixed-step RK4 stepping, snapshots and logging. Nothing in this
- * file knows what the model is.
+ * file knows what the model is; the RK4 stability limit comes from the
+ * model's own derivatives (stability.c).
  */
 #include "core.h"
 
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
-#define SERIAL_MAGIC "SRS1"
-#define SERIAL_MAGIC_LEN 4
+/* A doStep may take at most this many RK4 substeps (n = ceil(step / h_int)). */
+#define MAX_SUBSTEPS 1000000.0
+
+/* -- logging ---------------------------------------------------------------- */
 
 static const char *status_category(CoreStatus status) {
     switch (status) {
     case CORE_OK:
         return "logEvents";
     case CORE_WARNING:
-    case CORE_DISCARD:
         return "logStatusWarning";
+    case CORE_DISCARD:
+        return "logStatusDiscard";
     default:
         return "logStatusError";
     }
@@ -30,31 +35,43 @@ static unsigned int status_bit(CoreStatus status) {
     case CORE_OK:
         return LOG_EVENTS;
     case CORE_WARNING:
-    case CORE_DISCARD:
         return LOG_STATUS_WARNING;
+    case CORE_DISCARD:
+        return LOG_STATUS_DISCARD;
     default:
         return LOG_STATUS_ERROR;
     }
 }
 
-void core_setup(CoreInstance *inst, CoreLogger logger, void *env) {
+static unsigned int category_bit(const char *name) {
+    if (strcmp(name, "logEvents") == 0) return LOG_EVENTS;
+    if (strcmp(name, "logStatusWarning") == 0) return LOG_STATUS_WARNING;
+    if (strcmp(name, "logStatusDiscard") == 0) return LOG_STATUS_DISCARD;
+    if (strcmp(name, "logStatusError") == 0) return LOG_STATUS_ERROR;
+    return 0;
+}
+
+void core_setup(CoreInstance *inst, CoreLogger logger, void *env, int logging_on) {
     inst->logger = logger;
     inst->logger_env = env;
-    inst->log_mask = LOG_STATUS_ERROR; /* errors are always reported */
+    inst->log_mask = logging_on ? LOG_ALL : 0u;
     core_reset(inst);
 }
 
 void core_log(CoreInstance *inst, CoreStatus status, const char *fmt, ...) {
-    char message[512];
+    char raw[512], message[1024];
     va_list args;
-    size_t k;
+    size_t i, j = 0;
     if (!inst->logger || !(inst->log_mask & status_bit(status))) return;
     va_start(args, fmt);
-    vsnprintf(message, sizeof message, fmt, args);
+    vsnprintf(raw, sizeof raw, fmt, args);
     va_end(args);
-    /* The importer's logger may treat the message as a format string. */
-    for (k = 0; message[k]; k++)
-        if (message[k] == '%') message[k] = '_';
+    /* '#' starts a variable reference (#r12#) in both standards; a literal '#' is written '##'. */
+    for (i = 0; raw[i] && j + 2 < sizeof message; i++) {
+        if (raw[i] == '#') message[j++] = '#';
+        message[j++] = raw[i];
+    }
+    message[j] = '\0';
     inst->logger(inst->logger_env, status, status_category(status), message);
 }
 
@@ -71,6 +88,8 @@ static const char *mode_name(Mode mode) {
         return "initialization mode";
     case MODE_STEP_COMPLETE:
         return "step complete";
+    case MODE_STEP_FAILED:
+        return "step failed";
     case MODE_TERMINATED:
         return "terminated";
     default:
@@ -81,28 +100,39 @@ static const char *mode_name(Mode mode) {
 CoreStatus core_require(CoreInstance *inst, const char *function, unsigned int allowed) {
     if (inst->snap.mode & allowed) return CORE_OK;
     core_log(inst, CORE_ERROR, "%s: not allowed in state '%s'", function, mode_name(inst->snap.mode));
-    if (inst->snap.mode == MODE_ERROR) return CORE_ERROR;
     return core_fail(inst);
 }
 
-CoreStatus core_set_log_category(CoreInstance *inst, const char *category, int on) {
-    unsigned int bit;
-    if (strcmp(category, "logEvents") == 0)
-        bit = LOG_EVENTS;
-    else if (strcmp(category, "logStatusError") == 0)
-        bit = LOG_STATUS_ERROR;
-    else if (strcmp(category, "logStatusWarning") == 0)
-        bit = LOG_STATUS_WARNING;
-    else {
-        core_log(inst, CORE_ERROR, "setDebugLogging: unknown log category '%s'", category);
-        return CORE_ERROR;
+CoreStatus core_set_debug_logging(CoreInstance *inst, const char *function, int on, size_t n,
+                                  const char *const categories[]) {
+    unsigned int bits = 0;
+    size_t k;
+    if (n == 0) {
+        bits = LOG_ALL;
+    } else if (!categories) {
+        core_log(inst, CORE_ERROR, "%s: %lu categories announced but the array is null", function, (unsigned long)n);
+        return core_fail(inst);
+    } else {
+        for (k = 0; k < n; k++) {
+            unsigned int bit = categories[k] ? category_bit(categories[k]) : 0u;
+            if (!bit) {
+                core_log(inst, CORE_ERROR,
+                         "%s: unknown log category '%s' (known: logEvents, logStatusWarning, logStatusDiscard, "
+                         "logStatusError)",
+                         function, categories[k] ? categories[k] : "(null)");
+                return core_fail(inst);
+            }
+            bits |= bit;
+        }
     }
     if (on)
-        inst->log_mask |= bit;
+        inst->log_mask |= bits;
     else
-        inst->log_mask &= ~bit;
+        inst->log_mask &= ~bits;
     return CORE_OK;
 }
+
+/* -- values ----------------------------------------------------------------------- */
 
 void core_reset(CoreInstance *inst) {
     size_t k;
@@ -111,6 +141,8 @@ void core_reset(CoreInstance *inst) {
     model_outputs(inst->snap.values, inst->snap.states);
     inst->snap.time = 0.0;
     inst->snap.mode = MODE_INSTANTIATED;
+    inst->stop_time_defined = 0;
+    inst->stop_time = 0.0;
 }
 
 static int find_variable(unsigned int vr) {
@@ -123,6 +155,7 @@ static int find_variable(unsigned int vr) {
 CoreStatus core_set_real(CoreInstance *inst, const char *function, const unsigned int vr[], size_t nvr,
                          const double value[]) {
     size_t k;
+    CoreStatus status = CORE_OK;
     int before_init = inst->snap.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION);
     if (nvr > 0 && (!vr || !value)) {
         core_log(inst, CORE_ERROR, "%s: null value reference or value array", function);
@@ -150,9 +183,18 @@ CoreStatus core_set_real(CoreInstance *inst, const char *function, const unsigne
                      var->causality == CAUSALITY_INPUT ? "input" : "parameter", var->name, value[k]);
             return core_fail(inst);
         }
+        if (var->has_range) {
+            double tol_lo = 1e-9 * (1.0 + fabs(var->min)), tol_hi = 1e-9 * (1.0 + fabs(var->max));
+            if (value[k] < var->min - tol_lo || value[k] > var->max + tol_hi) {
+                core_log(inst, CORE_WARNING, "%s: input %s = %g is outside [%g, %g]; the FMU saturates it to %g",
+                         function, var->name, value[k], var->min, var->max,
+                         value[k] < var->min ? var->min : var->max);
+                status = CORE_WARNING;
+            }
+        }
         inst->snap.values[idx] = value[k];
     }
-    return CORE_OK;
+    return status;
 }
 
 CoreStatus core_get_real(CoreInstance *inst, const char *function, const unsigned int vr[], size_t nvr,
@@ -186,6 +228,8 @@ CoreStatus core_no_variables(CoreInstance *inst, const char *function, const uns
     return core_fail(inst);
 }
 
+/* -- initialization and stepping ------------------------------------------------------- */
+
 static CoreStatus check_parameters(CoreInstance *inst) {
     int k;
     for (k = 0; k < N_VARIABLES; k++) {
@@ -212,11 +256,22 @@ static CoreStatus check_parameters(CoreInstance *inst) {
 }
 
 CoreStatus core_exit_initialization(CoreInstance *inst) {
+    double h_int, limit;
     if (check_parameters(inst) != CORE_OK) return CORE_ERROR;
     model_initial_state(inst->snap.values, inst->snap.states);
     model_outputs(inst->snap.values, inst->snap.states);
+    h_int = inst->snap.values[IDX_H_INT];
+    limit = core_rk4_step_limit(inst->snap.values);
+    if (h_int > limit) {
+        core_log(inst, CORE_ERROR,
+                 "exitInitializationMode: h_int = %g s is above RK4's stability limit %.4g s for these parameters "
+                 "(the run would diverge); use h_int <= %.4g s",
+                 h_int, limit, limit);
+        return core_fail(inst);
+    }
     inst->snap.mode = MODE_STEP_COMPLETE;
-    core_log(inst, CORE_OK, "exitInitializationMode: initialized at t = %g", inst->snap.time);
+    core_log(inst, CORE_OK, "exitInitializationMode: initialized at t = %g (h_int %g s, RK4 stable up to %.4g s)",
+             inst->snap.time, h_int, limit);
     return CORE_OK;
 }
 
@@ -238,9 +293,8 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
     Snapshot *s = &inst->snap;
     double h_int = s->values[IDX_H_INT];
     double tol = 1e-9 * (1.0 + fabs(s->time));
-    double n_real;
-    long n_full, k;
-    double rest;
+    double x[N_STATES], n_real, h;
+    long n, k;
     int i;
 
     if (!(step_size > 0) || !isfinite(step_size)) {
@@ -252,58 +306,50 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
                  current_time, s->time);
         return core_fail(inst);
     }
-    /* Whole h_int steps, then one shorter step for what remains. */
-    n_real = step_size / h_int;
-    n_full = (long)floor(n_real + 1e-9);
-    rest = step_size - (double)n_full * h_int;
-    if (rest < 1e-12 * step_size) rest = 0.0;
-    for (k = 0; k <= n_full; k++) {
-        double h = (k < n_full) ? h_int : rest;
-        if (h <= 0.0) continue;
-        rk4(s->values, s->states, h);
+    if (inst->stop_time_defined &&
+        current_time + step_size > inst->stop_time + 1e-9 * (1.0 + fabs(inst->stop_time))) {
+        core_log(inst, CORE_ERROR, "doStep: the step to t = %.17g would pass the stop time %.17g set at initialization",
+                 current_time + step_size, inst->stop_time);
+        return core_fail(inst);
+    }
+    /* n equal substeps, none longer than h_int: n = ceil(step / h_int), within a stated cap. */
+    n_real = ceil(step_size / h_int * (1.0 - 1e-12));
+    if (n_real < 1.0) n_real = 1.0;
+    if (!(n_real <= MAX_SUBSTEPS)) {
+        core_log(inst, CORE_ERROR,
+                 "doStep: a step of %g s needs %.3g RK4 substeps of h_int = %g s, more than the %.0f allowed; "
+                 "use a larger h_int or shorter steps",
+                 step_size, n_real, h_int, MAX_SUBSTEPS);
+        return core_fail(inst);
+    }
+    n = (long)n_real;
+    h = step_size / (double)n;
+    memcpy(x, s->states, sizeof x); /* integrate on a copy: a refused step leaves the FMU as it was */
+    for (k = 0; k < n; k++) {
+        rk4(s->values, x, h);
         for (i = 0; i < N_STATES; i++) {
-            if (!isfinite(s->states[i])) {
-                core_log(inst, CORE_ERROR, "doStep: state %s became non-finite at t = %.17g", model_state_names[i],
-                         current_time + (double)k * h_int);
-                return core_fail(inst);
+            if (!isfinite(x[i])) {
+                core_log(inst, CORE_DISCARD,
+                         "doStep: state %s became non-finite at t = %.17g; the FMU state is as before this step "
+                         "(t = %.17g): roll back, reset or terminate",
+                         model_state_names[i], current_time + (double)(k + 1) * h, s->time);
+                s->mode = MODE_STEP_FAILED;
+                return CORE_DISCARD;
             }
         }
     }
+    memcpy(s->states, x, sizeof x);
     s->time = current_time + step_size;
     model_outputs(s->values, s->states);
     return CORE_OK;
 }
 
-size_t core_serialized_size(void) { return SERIAL_MAGIC_LEN + sizeof(size_t) + sizeof(Snapshot); }
+/* -- mode changes both front ends share --------------------------------------------------- */
 
-void core_serialize(const Snapshot *snap, char *buffer) {
-    size_t size = sizeof(Snapshot);
-    memcpy(buffer, SERIAL_MAGIC, SERIAL_MAGIC_LEN);
-    memcpy(buffer + SERIAL_MAGIC_LEN, &size, sizeof size);
-    memcpy(buffer + SERIAL_MAGIC_LEN + sizeof size, snap, sizeof(Snapshot));
-}
-
-CoreStatus core_deserialize(CoreInstance *inst, const char *buffer, size_t size, Snapshot *snap) {
-    size_t stored;
-    if (!buffer || size != core_serialized_size() || memcmp(buffer, SERIAL_MAGIC, SERIAL_MAGIC_LEN) != 0) {
-        core_log(inst, CORE_ERROR, "deSerializeFMUstate: buffer of %lu bytes is not a serialized " MODEL_NAME " state",
-                 (unsigned long)size);
-        return CORE_ERROR;
-    }
-    memcpy(&stored, buffer + SERIAL_MAGIC_LEN, sizeof stored);
-    if (stored != sizeof(Snapshot)) {
-        core_log(inst, CORE_ERROR, "deSerializeFMUstate: state size %lu does not match this build (%lu)",
-                 (unsigned long)stored, (unsigned long)sizeof(Snapshot));
-        return CORE_ERROR;
-    }
-    memcpy(snap, buffer + SERIAL_MAGIC_LEN + sizeof stored, sizeof(Snapshot));
-    return CORE_OK;
-}
-
-/* -- what both FMI front ends do the same way -------------------------------- */
-
-void core_enter_initialization(CoreInstance *inst, double start_time) {
+void core_enter_initialization(CoreInstance *inst, double start_time, int stop_time_defined, double stop_time) {
     inst->snap.time = start_time;
+    inst->stop_time_defined = stop_time_defined;
+    inst->stop_time = stop_time;
     inst->snap.mode = MODE_INITIALIZATION;
 }
 
@@ -314,26 +360,18 @@ void core_reset_logged(CoreInstance *inst, const char *function) {
     core_log(inst, CORE_OK, "%s: back to the instantiated state", function);
 }
 
-CoreStatus core_set_debug_logging(CoreInstance *inst, int on, size_t n, const char *const categories[]) {
-    size_t k;
-    static const char *const all[] = {"logEvents", "logStatusWarning", "logStatusError"};
-    if (n == 0) {
-        for (k = 0; k < sizeof all / sizeof all[0]; k++) core_set_log_category(inst, all[k], on);
-        inst->log_mask |= LOG_STATUS_ERROR;
-        return CORE_OK;
-    }
-    for (k = 0; k < n; k++)
-        if (core_set_log_category(inst, categories[k], on) != CORE_OK) return CORE_ERROR;
-    return CORE_OK;
-}
+/* -- FMU state ------------------------------------------------------------------------------- */
 
 CoreStatus core_get_state(CoreInstance *inst, const char *function, Snapshot **state, CoreAlloc alloc) {
-    if (!state) return CORE_ERROR;
+    if (!state) {
+        core_log(inst, CORE_ERROR, "%s: null FMUstate pointer", function);
+        return core_fail(inst);
+    }
     if (!*state) {
         *state = (Snapshot *)alloc(1, sizeof(Snapshot));
         if (!*state) {
             core_log(inst, CORE_ERROR, "%s: out of memory", function);
-            return CORE_ERROR;
+            return core_fail(inst);
         }
     }
     **state = inst->snap;
@@ -343,33 +381,8 @@ CoreStatus core_get_state(CoreInstance *inst, const char *function, Snapshot **s
 CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapshot *state) {
     if (!state) {
         core_log(inst, CORE_ERROR, "%s: null FMU state", function);
-        return CORE_ERROR;
+        return core_fail(inst);
     }
     inst->snap = *state;
-    return CORE_OK;
-}
-
-CoreStatus core_serialize_state(CoreInstance *inst, const char *function, const Snapshot *state, char *buffer,
-                                size_t size) {
-    if (!state || !buffer || size < core_serialized_size()) {
-        core_log(inst, CORE_ERROR, "%s: buffer of %lu bytes is too small (need %lu)", function, (unsigned long)size,
-                 (unsigned long)core_serialized_size());
-        return CORE_ERROR;
-    }
-    core_serialize(state, buffer);
-    return CORE_OK;
-}
-
-CoreStatus core_deserialize_state(CoreInstance *inst, const char *buffer, size_t size, Snapshot **state,
-                                  CoreAlloc alloc, CoreFree release) {
-    Snapshot *snap;
-    if (!state) return CORE_ERROR;
-    snap = (Snapshot *)alloc(1, sizeof(Snapshot));
-    if (!snap) return CORE_ERROR;
-    if (core_deserialize(inst, buffer, size, snap) != CORE_OK) {
-        release(snap);
-        return CORE_ERROR;
-    }
-    *state = snap;
     return CORE_OK;
 }

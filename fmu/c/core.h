@@ -5,9 +5,14 @@
  * outputs, reading its parameters and inputs from the value array. The core
  * (core.c) owns everything else that is not FMI-version specific: the value
  * array and its table (generated into config.h / variables.c from
- * fmu/variables.py), parameter validation, fixed-step RK4 stepping, state
- * snapshots and logging. The FMI 2.0 entry points (fmi2_cs.c) are a thin
- * layer over it; an FMI 3.0 layer is one more such file.
+ * fmu/variables.py), parameter validation, fixed-step RK4 stepping and its
+ * stability limit, state snapshots and their serialization, and logging. The
+ * FMI 2.0 and 3.0 entry points (fmi2_cs.c, fmi3_cs.c) are thin layers over it;
+ * which calls each state allows is generated into masks.h from fmu/states.py.
+ *
+ * Every symbol the core and the model export carries the model identifier
+ * (SprayerRobot_core_setup, ...), so that several FMUs built from this core
+ * can be linked statically into one program.
  */
 #ifndef CORE_H
 #define CORE_H
@@ -26,17 +31,56 @@ typedef struct {
     Causality causality;
     Rule rule;
     double start;
+    int has_range; /* inputs: the FMU saturates to [min, max] and says so with a warning */
+    double min;
+    double max;
 } VariableInfo;
 
+/* The exported names, prefixed with the model identifier (defined in config.h, expanded where used). */
+#define CORE_PASTE2(a, b) a##_##b
+#define CORE_PASTE(a, b) CORE_PASTE2(a, b)
+#define CORE_SYMBOL(name) CORE_PASTE(MODEL_IDENTIFIER, name)
+#define model_variables CORE_SYMBOL(model_variables)
+#define model_state_names CORE_SYMBOL(model_state_names)
+#define model_initial_state CORE_SYMBOL(model_initial_state)
+#define model_derivatives CORE_SYMBOL(model_derivatives)
+#define model_constrain_state CORE_SYMBOL(model_constrain_state)
+#define model_outputs CORE_SYMBOL(model_outputs)
+#define core_setup CORE_SYMBOL(core_setup)
+#define core_log CORE_SYMBOL(core_log)
+#define core_require CORE_SYMBOL(core_require)
+#define core_reset CORE_SYMBOL(core_reset)
+#define core_set_real CORE_SYMBOL(core_set_real)
+#define core_get_real CORE_SYMBOL(core_get_real)
+#define core_no_variables CORE_SYMBOL(core_no_variables)
+#define core_exit_initialization CORE_SYMBOL(core_exit_initialization)
+#define core_do_step CORE_SYMBOL(core_do_step)
+#define core_rk4_step_limit CORE_SYMBOL(core_rk4_step_limit)
+#define core_serialized_size CORE_SYMBOL(core_serialized_size)
+#define core_enter_initialization CORE_SYMBOL(core_enter_initialization)
+#define core_terminate CORE_SYMBOL(core_terminate)
+#define core_reset_logged CORE_SYMBOL(core_reset_logged)
+#define core_set_debug_logging CORE_SYMBOL(core_set_debug_logging)
+#define core_get_state CORE_SYMBOL(core_get_state)
+#define core_set_state CORE_SYMBOL(core_set_state)
+#define core_serialize_state CORE_SYMBOL(core_serialize_state)
+#define core_deserialize_state CORE_SYMBOL(core_deserialize_state)
+#define core_fail CORE_SYMBOL(core_fail)
+
 #include "config.h"
+
 
 typedef enum {
     MODE_INSTANTIATED = 1 << 0,
     MODE_INITIALIZATION = 1 << 1,
     MODE_STEP_COMPLETE = 1 << 2,
-    MODE_TERMINATED = 1 << 3,
-    MODE_ERROR = 1 << 4
+    MODE_STEP_FAILED = 1 << 3, /* a doStep returned Discard; the state is as before that call */
+    MODE_TERMINATED = 1 << 4,
+    MODE_ERROR = 1 << 5
 } Mode;
+
+#define ALL_MODES \
+    (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_STEP_FAILED | MODE_TERMINATED | MODE_ERROR)
 
 /* Everything a rollback restores. */
 typedef struct {
@@ -46,7 +90,13 @@ typedef struct {
     Mode mode;
 } Snapshot;
 
-typedef enum { LOG_EVENTS = 1 << 0, LOG_STATUS_ERROR = 1 << 1, LOG_STATUS_WARNING = 1 << 2 } LogCategory;
+typedef enum {
+    LOG_EVENTS = 1 << 0,
+    LOG_STATUS_WARNING = 1 << 1,
+    LOG_STATUS_DISCARD = 1 << 2,
+    LOG_STATUS_ERROR = 1 << 3
+} LogCategory;
+#define LOG_ALL (LOG_EVENTS | LOG_STATUS_WARNING | LOG_STATUS_DISCARD | LOG_STATUS_ERROR)
 
 typedef void (*CoreLogger)(void *env, CoreStatus status, const char *category, const char *message);
 
@@ -54,7 +104,9 @@ typedef struct {
     Snapshot snap;
     CoreLogger logger;
     void *logger_env;
-    unsigned int log_mask; /* enabled LogCategory bits */
+    unsigned int log_mask; /* enabled LogCategory bits: nothing is logged unless the importer switched it on */
+    int stop_time_defined;
+    double stop_time;
 } CoreInstance;
 
 /* -- the model (model.c) -------------------------------------------------- */
@@ -66,15 +118,16 @@ void model_constrain_state(double *states);
 void model_outputs(double *values, const double *states);
 
 /* -- the core (core.c) ----------------------------------------------------- */
-void core_setup(CoreInstance *inst, CoreLogger logger, void *env);
+/* `logging_on`: the importer's loggingOn at instantiation (every category, or none). */
+void core_setup(CoreInstance *inst, CoreLogger logger, void *env, int logging_on);
+/* Log under the category of `status`, if the importer enabled it; '#' is escaped as the standards ask. */
 void core_log(CoreInstance *inst, CoreStatus status, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
-/* Refuse (and log) a call made in a mode not in `allowed`. */
+/* Refuse (and log) a call made in a mode not in `allowed` (a MASK_ from masks.h). */
 CoreStatus core_require(CoreInstance *inst, const char *function, unsigned int allowed);
-CoreStatus core_set_log_category(CoreInstance *inst, const char *category, int on);
 void core_reset(CoreInstance *inst);
 CoreStatus core_set_real(CoreInstance *inst, const char *function, const unsigned int vr[], size_t nvr,
                          const double value[]);
@@ -83,30 +136,32 @@ CoreStatus core_get_real(CoreInstance *inst, const char *function, const unsigne
 CoreStatus core_no_variables(CoreInstance *inst, const char *function, const unsigned int vr[], size_t nvr,
                              const char *type);
 CoreStatus core_exit_initialization(CoreInstance *inst);
+/* Integrate on a copy; commit only on success. Non-finite states: Discard, state unchanged. */
 CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_size);
-
-size_t core_serialized_size(void);
-void core_serialize(const Snapshot *snap, char *buffer);
-CoreStatus core_deserialize(CoreInstance *inst, const char *buffer, size_t size, Snapshot *snap);
+/* The largest fixed RK4 step that is stable on the model linearised at its initial state (0 if none). */
+double core_rk4_step_limit(const double *values);
 
 /* -- what both FMI front ends do the same way -------------------------------- */
 typedef void *(*CoreAlloc)(size_t n, size_t size); /* calloc, or FMI 2.0's allocateMemory */
 typedef void (*CoreFree)(void *p);                 /* free, or FMI 2.0's freeMemory */
-/* The mode transitions: enter initialization at `start_time`, terminate, reset (logged under `function`). */
-void core_enter_initialization(CoreInstance *inst, double start_time);
+/* Enter initialization at `start_time`, with an optional stop time that doStep must not pass. */
+void core_enter_initialization(CoreInstance *inst, double start_time, int stop_time_defined, double stop_time);
 void core_terminate(CoreInstance *inst);
 void core_reset_logged(CoreInstance *inst, const char *function);
-/* setDebugLogging: no categories means all of them (errors stay on). */
-CoreStatus core_set_debug_logging(CoreInstance *inst, int on, size_t n, const char *const categories[]);
+/* setDebugLogging: no categories means every category. */
+CoreStatus core_set_debug_logging(CoreInstance *inst, const char *function, int on, size_t n,
+                                  const char *const categories[]);
 /* Copy the instance's snapshot into *state, allocating it with `alloc` if *state is NULL. */
 CoreStatus core_get_state(CoreInstance *inst, const char *function, Snapshot **state, CoreAlloc alloc);
 CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapshot *state);
+size_t core_serialized_size(void);
 CoreStatus core_serialize_state(CoreInstance *inst, const char *function, const Snapshot *state, char *buffer,
                                 size_t size);
-CoreStatus core_deserialize_state(CoreInstance *inst, const char *buffer, size_t size, Snapshot **state,
-                                  CoreAlloc alloc, CoreFree release);
+/* Check and restore a serialized state; into *state if it is not NULL, else into a new one from `alloc`. */
+CoreStatus core_deserialize_state(CoreInstance *inst, const char *function, const char *buffer, size_t size,
+                                  Snapshot **state, CoreAlloc alloc);
 
-/* Record an error and move to MODE_ERROR: an instance that has failed refuses to step again. */
+/* Record an error and move to MODE_ERROR. */
 CoreStatus core_fail(CoreInstance *inst);
 
 #endif /* CORE_H */

@@ -3,13 +3,22 @@
  * core (core.c), the same core and variable table as the FMI 2.0 front end
  * (fmi2_cs.c). Float64 variables only; no event mode, clocks or model
  * exchange: those entry points exist (importers bind every symbol), log why
- * and return fmi3Error.
+ * and return fmi3Error. Which calls each state allows comes from masks.h
+ * (generated from fmu/states.py).
+ *
+ * Function names (FMI 3.0 section 2.2.2): the source defines
+ * FMI3_FUNCTION_PREFIX as SprayerRobot_, so a static or source build gets
+ * prefixed entry points; a shared library is built with
+ * FMI3_OVERRIDE_FUNCTION_PREFIX and keeps the standard names.
  */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "core.h"
+#define FMI3_FUNCTION_PREFIX MODEL_FUNCTION_PREFIX
 #include "fmi3Functions.h"
+#include "masks.h"
 
 typedef struct {
     CoreInstance core; /* first member: an Instance* is a CoreInstance* */
@@ -19,9 +28,6 @@ typedef struct {
 } Instance;
 
 #define VR_TIME 0u /* the independent variable `time` */
-#define ALL_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_TERMINATED | MODE_ERROR)
-#define GET_MODES (MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_TERMINATED | MODE_ERROR)
-#define SET_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE)
 
 static fmi3Status to_fmi3(CoreStatus s) {
     switch (s) {
@@ -48,28 +54,36 @@ static Instance *enter(fmi3Instance c, const char *function, unsigned int allowe
     return inst;
 }
 
-#define ENTER(function, allowed)                     \
-    Instance *inst = enter(c, function, (allowed)); \
+/* Every entry point starts here: the instance, and the state it is in against the standard's table. */
+#define ENTER(function)                                    \
+    Instance *inst = enter(c, #function, MASK_##function); \
     if (!inst) return fmi3Error
 
 static fmi3Status refuse(Instance *inst, const char *function, const char *why) {
     core_log(&inst->core, CORE_ERROR, "%s: %s", function, why);
+    core_fail(&inst->core);
     return fmi3Error;
 }
 
-static fmi3Status check_sizes(Instance *inst, const char *function, size_t nvr, size_t nValues) {
-    if (nvr == nValues) return fmi3OK;
-    core_log(&inst->core, CORE_ERROR, "%s: %lu values for %lu scalar variables", function, (unsigned long)nValues,
-             (unsigned long)nvr);
-    return fmi3Error;
+/* nValues must match nvr (scalar variables only), and no array may be null where values are expected. */
+static fmi3Status check_arrays(Instance *inst, const char *function, const void *vr, size_t nvr, const void *values,
+                               size_t nValues) {
+    if (nvr != nValues) {
+        core_log(&inst->core, CORE_ERROR, "%s: %lu values for %lu scalar variables", function,
+                 (unsigned long)nValues, (unsigned long)nvr);
+        core_fail(&inst->core);
+        return fmi3Error;
+    }
+    if (nvr > 0 && (!vr || !values)) return refuse(inst, function, "null value reference or value array");
+    return fmi3OK;
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    ENTER("fmi3SetDebugLogging", ALL_MODES);
-    return to_fmi3(core_set_debug_logging(&inst->core, loggingOn, nCategories, categories));
+    ENTER(fmi3SetDebugLogging);
+    return to_fmi3(core_set_debug_logging(&inst->core, "fmi3SetDebugLogging", loggingOn, nCategories, categories));
 }
 
 /* -- instances -------------------------------------------------------------- */
@@ -86,20 +100,20 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
     if (!instanceName || !instanceName[0]) {
-        if (logMessage)
+        if (logMessage && loggingOn) /* no callback when logging is off */
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "fmi3InstantiateCoSimulation: missing instance name");
         return NULL;
     }
     if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
-        if (logMessage)
+        if (logMessage && loggingOn) /* no callback when logging is off */
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "fmi3InstantiateCoSimulation: instantiation token does not match this binary "
                        "(" INSTANTIATION_TOKEN ")");
         return NULL;
     }
     if (eventModeUsed || nRequiredIntermediateVariables > 0) {
-        if (logMessage)
+        if (logMessage && loggingOn) /* no callback when logging is off */
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "fmi3InstantiateCoSimulation: " MODEL_NAME " has no event mode and no intermediate "
                        "variables (hasEventMode and providesIntermediateUpdate are false)");
@@ -115,8 +129,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     strcpy(inst->name, instanceName);
     inst->env = instanceEnvironment;
     inst->log = logMessage;
-    core_setup(&inst->core, logMessage ? fmi3_logger : NULL, inst);
-    if (loggingOn) inst->core.log_mask |= LOG_EVENTS | LOG_STATUS_WARNING;
+    core_setup(&inst->core, logMessage ? fmi3_logger : NULL, inst, loggingOn);
     core_log(&inst->core, CORE_OK, "fmi3InstantiateCoSimulation: instance '%s' created", instanceName);
     return inst;
 }
@@ -125,8 +138,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
-    (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    if (logMessage)
+    (void)instantiationToken, (void)resourcePath, (void)visible;
+    if (logMessage && loggingOn)
         logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                    "fmi3InstantiateModelExchange: " MODEL_NAME " supports co-simulation only");
     (void)instanceName;
@@ -140,9 +153,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3ClockUpdateCallback clockUpdate,
                                                fmi3LockPreemptionCallback lockPreemption,
                                                fmi3UnlockPreemptionCallback unlockPreemption) {
-    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible;
     (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
-    if (logMessage)
+    if (logMessage && loggingOn)
         logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                    "fmi3InstantiateScheduledExecution: " MODEL_NAME " supports co-simulation only");
     return NULL;
@@ -159,25 +172,27 @@ void fmi3FreeInstance(fmi3Instance c) {
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    ENTER("fmi3EnterInitializationMode", MODE_INSTANTIATED);
-    (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
-    core_enter_initialization(&inst->core, startTime);
+    ENTER(fmi3EnterInitializationMode);
+    (void)toleranceDefined, (void)tolerance;
+    if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime)))
+        return refuse(inst, "fmi3EnterInitializationMode", "startTime and stopTime are not a time interval");
+    core_enter_initialization(&inst->core, startTime, stopTimeDefined, stopTime);
     return fmi3OK;
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
-    ENTER("fmi3ExitInitializationMode", MODE_INITIALIZATION);
+    ENTER(fmi3ExitInitializationMode);
     return to_fmi3(core_exit_initialization(&inst->core));
 }
 
 fmi3Status fmi3Terminate(fmi3Instance c) {
-    ENTER("fmi3Terminate", MODE_STEP_COMPLETE);
+    ENTER(fmi3Terminate);
     core_terminate(&inst->core);
     return fmi3OK;
 }
 
 fmi3Status fmi3Reset(fmi3Instance c) {
-    ENTER("fmi3Reset", ALL_MODES);
+    ENTER(fmi3Reset);
     core_reset_logged(&inst->core, "fmi3Reset");
     return fmi3OK;
 }
@@ -187,8 +202,8 @@ fmi3Status fmi3Reset(fmi3Instance c) {
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     size_t k;
-    ENTER("fmi3GetFloat64", GET_MODES);
-    if (check_sizes(inst, "fmi3GetFloat64", nvr, nValues) != fmi3OK) return fmi3Error;
+    ENTER(fmi3GetFloat64);
+    if (check_arrays(inst, "fmi3GetFloat64", vr, nvr, values, nValues) != fmi3OK) return fmi3Error;
     for (k = 0; k < nvr; k++) {
         if (vr[k] == VR_TIME) {
             values[k] = inst->core.snap.time;
@@ -202,8 +217,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
                           size_t nValues) {
     size_t k;
-    ENTER("fmi3SetFloat64", SET_MODES);
-    if (check_sizes(inst, "fmi3SetFloat64", nvr, nValues) != fmi3OK) return fmi3Error;
+    ENTER(fmi3SetFloat64);
+    if (check_arrays(inst, "fmi3SetFloat64", vr, nvr, values, nValues) != fmi3OK) return fmi3Error;
     for (k = 0; k < nvr; k++)
         if (vr[k] == VR_TIME) return refuse(inst, "fmi3SetFloat64", "time (value reference 0) cannot be set");
     return to_fmi3(core_set_real(&inst->core, "fmi3SetFloat64", vr, nvr, values));
@@ -213,13 +228,13 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 #define NO_VARIABLES_OF_TYPE(T)                                                                              \
     fmi3Status fmi3Get##T(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3##T values[],    \
                           size_t nValues) {                                                                \
-        ENTER("fmi3Get" #T, GET_MODES);                                                                    \
+        ENTER(fmi3Get##T);                                                                    \
         (void)values, (void)nValues;                                                                       \
         return to_fmi3(core_no_variables(&inst->core, "fmi3Get" #T, vr, nvr, #T));                          \
     }                                                                                                      \
     fmi3Status fmi3Set##T(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3##T values[], \
                           size_t nValues) {                                                                \
-        ENTER("fmi3Set" #T, SET_MODES);                                                                    \
+        ENTER(fmi3Set##T);                                                                    \
         (void)values, (void)nValues;                                                                       \
         return to_fmi3(core_no_variables(&inst->core, "fmi3Set" #T, vr, nvr, #T));                          \
     }
@@ -239,17 +254,17 @@ NO_VARIABLES_OF_TYPE(String)
 /* -- FMU state ------------------------------------------------------------------------ */
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    ENTER("fmi3GetFMUState", SET_MODES | MODE_TERMINATED);
+    ENTER(fmi3GetFMUState);
     return to_fmi3(core_get_state(&inst->core, "fmi3GetFMUState", (Snapshot **)FMUState, calloc));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
-    ENTER("fmi3SetFMUState", SET_MODES | MODE_TERMINATED);
+    ENTER(fmi3SetFMUState);
     return to_fmi3(core_set_state(&inst->core, "fmi3SetFMUState", (const Snapshot *)FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    ENTER("fmi3FreeFMUState", ALL_MODES);
+    ENTER(fmi3FreeFMUState);
     if (FMUState && *FMUState) {
         free(*FMUState);
         *FMUState = NULL;
@@ -258,24 +273,24 @@ fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
-    ENTER("fmi3SerializedFMUStateSize", ALL_MODES);
+    ENTER(fmi3SerializedFMUStateSize);
     (void)FMUState;
-    if (!size) return fmi3Error;
+    if (!size) return refuse(inst, "fmi3SerializedFMUStateSize", "null size pointer");
     *size = core_serialized_size();
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
-    ENTER("fmi3SerializeFMUState", ALL_MODES);
+    ENTER(fmi3SerializeFMUState);
     return to_fmi3(core_serialize_state(&inst->core, "fmi3SerializeFMUState", (const Snapshot *)FMUState,
                                         (char *)serializedState, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    ENTER("fmi3DeserializeFMUState", ALL_MODES);
-    return to_fmi3(
-        core_deserialize_state(&inst->core, (const char *)serializedState, size, (Snapshot **)FMUState, calloc, free));
+    ENTER(fmi3DeserializeFMUState);
+    return to_fmi3(core_deserialize_state(&inst->core, "fmi3DeserializeFMUState", (const char *)serializedState, size,
+                                          (Snapshot **)FMUState, calloc));
 }
 
 /* -- co-simulation ------------------------------------------------------------------ */
@@ -284,7 +299,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     CoreStatus s;
-    ENTER("fmi3DoStep", MODE_STEP_COMPLETE);
+    ENTER(fmi3DoStep);
     (void)noSetFMUStatePriorToCurrentPoint;
     s = core_do_step(&inst->core, currentCommunicationPoint, communicationStepSize);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
@@ -298,32 +313,32 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 
 fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues) {
-    ENTER("fmi3GetBinary", ALL_MODES);
+    ENTER(fmi3GetBinary);
     (void)vr, (void)nvr, (void)valueSizes, (void)values, (void)nValues;
     return refuse(inst, "fmi3GetBinary", "the FMU has no Binary variables");
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
                          const fmi3Binary values[], size_t nValues) {
-    ENTER("fmi3SetBinary", ALL_MODES);
+    ENTER(fmi3SetBinary);
     (void)vr, (void)nvr, (void)valueSizes, (void)values, (void)nValues;
     return refuse(inst, "fmi3SetBinary", "the FMU has no Binary variables");
 }
 
 fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
-    ENTER("fmi3GetClock", ALL_MODES);
+    ENTER(fmi3GetClock);
     (void)vr, (void)nvr, (void)values;
     return refuse(inst, "fmi3GetClock", "the FMU has no clocks");
 }
 
 fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
-    ENTER("fmi3SetClock", ALL_MODES);
+    ENTER(fmi3SetClock);
     (void)vr, (void)nvr, (void)values;
     return refuse(inst, "fmi3SetClock", "the FMU has no clocks");
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference vr, size_t *nDependencies) {
-    ENTER("fmi3GetNumberOfVariableDependencies", ALL_MODES);
+    ENTER(fmi3GetNumberOfVariableDependencies);
     (void)vr, (void)nDependencies;
     return refuse(inst, "fmi3GetNumberOfVariableDependencies", "dependencies are given in the model structure only");
 }
@@ -332,7 +347,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
                                        size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
                                        size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
                                        size_t nDependencies) {
-    ENTER("fmi3GetVariableDependencies", ALL_MODES);
+    ENTER(fmi3GetVariableDependencies);
     (void)dependent, (void)elementIndicesOfDependent, (void)independents, (void)elementIndicesOfIndependents, (void)dependencyKinds, (void)nDependencies;
     return refuse(inst, "fmi3GetVariableDependencies", "dependencies are given in the model structure only");
 }
@@ -340,95 +355,95 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                     fmi3Float64 sensitivity[], size_t nSensitivity) {
-    ENTER("fmi3GetDirectionalDerivative", ALL_MODES);
+    ENTER(fmi3GetDirectionalDerivative);
     (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity, (void)nSensitivity;
-    return refuse(inst, "fmi3GetDirectionalDerivative", "not provided (providesDirectionalDerivative and providesAdjointDerivative are false)");
+    return refuse(inst, "fmi3GetDirectionalDerivative", "not provided (providesDirectionalDerivatives and providesAdjointDerivatives are false)");
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                     fmi3Float64 sensitivity[], size_t nSensitivity) {
-    ENTER("fmi3GetAdjointDerivative", ALL_MODES);
+    ENTER(fmi3GetAdjointDerivative);
     (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity, (void)nSensitivity;
-    return refuse(inst, "fmi3GetAdjointDerivative", "not provided (providesDirectionalDerivative and providesAdjointDerivative are false)");
+    return refuse(inst, "fmi3GetAdjointDerivative", "not provided (providesDirectionalDerivatives and providesAdjointDerivatives are false)");
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
-    ENTER("fmi3EnterConfigurationMode", ALL_MODES);
+    ENTER(fmi3EnterConfigurationMode);
     return refuse(inst, "fmi3EnterConfigurationMode", "the FMU has no structural parameters or clocks");
 }
 
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
-    ENTER("fmi3ExitConfigurationMode", ALL_MODES);
+    ENTER(fmi3ExitConfigurationMode);
     return refuse(inst, "fmi3ExitConfigurationMode", "the FMU has no structural parameters or clocks");
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
-    ENTER("fmi3EnterEventMode", ALL_MODES);
+    ENTER(fmi3EnterEventMode);
     return refuse(inst, "fmi3EnterEventMode", "the FMU has no event mode (hasEventMode is false)");
 }
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
-    ENTER("fmi3EvaluateDiscreteStates", ALL_MODES);
+    ENTER(fmi3EvaluateDiscreteStates);
     return refuse(inst, "fmi3EvaluateDiscreteStates", "the FMU has no structural parameters or clocks");
 }
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
-    ENTER("fmi3EnterContinuousTimeMode", ALL_MODES);
+    ENTER(fmi3EnterContinuousTimeMode);
     return refuse(inst, "fmi3EnterContinuousTimeMode", "co-simulation only");
 }
 
 fmi3Status fmi3EnterStepMode(fmi3Instance c) {
-    ENTER("fmi3EnterStepMode", ALL_MODES);
+    ENTER(fmi3EnterStepMode);
     return refuse(inst, "fmi3EnterStepMode", "only used with event mode, which this FMU does not have");
 }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
-    ENTER("fmi3GetIntervalDecimal", ALL_MODES);
+    ENTER(fmi3GetIntervalDecimal);
     (void)vr, (void)nvr, (void)intervals, (void)qualifiers;
     return refuse(inst, "fmi3GetIntervalDecimal", "the FMU has no clocks");
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
                                    fmi3IntervalQualifier qualifiers[]) {
-    ENTER("fmi3GetIntervalFraction", ALL_MODES);
+    ENTER(fmi3GetIntervalFraction);
     (void)vr, (void)nvr, (void)counters, (void)resolutions, (void)qualifiers;
     return refuse(inst, "fmi3GetIntervalFraction", "the FMU has no clocks");
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
-    ENTER("fmi3GetShiftDecimal", ALL_MODES);
+    ENTER(fmi3GetShiftDecimal);
     (void)vr, (void)nvr, (void)shifts;
     return refuse(inst, "fmi3GetShiftDecimal", "the FMU has no clocks");
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
-    ENTER("fmi3GetShiftFraction", ALL_MODES);
+    ENTER(fmi3GetShiftFraction);
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
     return refuse(inst, "fmi3GetShiftFraction", "the FMU has no clocks");
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 intervals[]) {
-    ENTER("fmi3SetIntervalDecimal", ALL_MODES);
+    ENTER(fmi3SetIntervalDecimal);
     (void)vr, (void)nvr, (void)intervals;
     return refuse(inst, "fmi3SetIntervalDecimal", "the FMU has no clocks");
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[],
                                    const fmi3UInt64 resolutions[]) {
-    ENTER("fmi3SetIntervalFraction", ALL_MODES);
+    ENTER(fmi3SetIntervalFraction);
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
     return refuse(inst, "fmi3SetIntervalFraction", "the FMU has no clocks");
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[]) {
-    ENTER("fmi3SetShiftDecimal", ALL_MODES);
+    ENTER(fmi3SetShiftDecimal);
     (void)vr, (void)nvr, (void)shifts;
     return refuse(inst, "fmi3SetShiftDecimal", "the FMU has no clocks");
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    ENTER("fmi3SetShiftFraction", ALL_MODES);
+    ENTER(fmi3SetShiftFraction);
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
     return refuse(inst, "fmi3SetShiftFraction", "the FMU has no clocks");
 }
@@ -437,75 +452,75 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                    fmi3Float64 *nextEventTime) {
-    ENTER("fmi3UpdateDiscreteStates", ALL_MODES);
+    ENTER(fmi3UpdateDiscreteStates);
     (void)discreteStatesNeedUpdate, (void)terminateSimulation, (void)nominalsOfContinuousStatesChanged, (void)valuesOfContinuousStatesChanged, (void)nextEventTimeDefined, (void)nextEventTime;
     return refuse(inst, "fmi3UpdateDiscreteStates", "the FMU has no event mode");
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode,
                                       fmi3Boolean *terminateSimulation) {
-    ENTER("fmi3CompletedIntegratorStep", ALL_MODES);
+    ENTER(fmi3CompletedIntegratorStep);
     (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
     return refuse(inst, "fmi3CompletedIntegratorStep", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
-    ENTER("fmi3SetTime", ALL_MODES);
+    ENTER(fmi3SetTime);
     (void)time;
     return refuse(inst, "fmi3SetTime", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    ENTER("fmi3SetContinuousStates", ALL_MODES);
+    ENTER(fmi3SetContinuousStates);
     (void)continuousStates, (void)nContinuousStates;
     return refuse(inst, "fmi3SetContinuousStates", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    ENTER("fmi3GetContinuousStateDerivatives", ALL_MODES);
+    ENTER(fmi3GetContinuousStateDerivatives);
     (void)derivatives, (void)nContinuousStates;
     return refuse(inst, "fmi3GetContinuousStateDerivatives", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    ENTER("fmi3GetEventIndicators", ALL_MODES);
+    ENTER(fmi3GetEventIndicators);
     (void)eventIndicators, (void)nEventIndicators;
     return refuse(inst, "fmi3GetEventIndicators", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    ENTER("fmi3GetContinuousStates", ALL_MODES);
+    ENTER(fmi3GetContinuousStates);
     (void)continuousStates, (void)nContinuousStates;
     return refuse(inst, "fmi3GetContinuousStates", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
-    ENTER("fmi3GetNominalsOfContinuousStates", ALL_MODES);
+    ENTER(fmi3GetNominalsOfContinuousStates);
     (void)nominals, (void)nContinuousStates;
     return refuse(inst, "fmi3GetNominalsOfContinuousStates", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
-    ENTER("fmi3GetNumberOfEventIndicators", ALL_MODES);
+    ENTER(fmi3GetNumberOfEventIndicators);
     (void)nEventIndicators;
     return refuse(inst, "fmi3GetNumberOfEventIndicators", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates) {
-    ENTER("fmi3GetNumberOfContinuousStates", ALL_MODES);
+    ENTER(fmi3GetNumberOfContinuousStates);
     (void)nContinuousStates;
     return refuse(inst, "fmi3GetNumberOfContinuousStates", "co-simulation only (no model exchange interface)");
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 orders[],
                                    fmi3Float64 values[], size_t nValues) {
-    ENTER("fmi3GetOutputDerivatives", ALL_MODES);
+    ENTER(fmi3GetOutputDerivatives);
     (void)vr, (void)nvr, (void)orders, (void)values, (void)nValues;
     return refuse(inst, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder is 0");
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
-    ENTER("fmi3ActivateModelPartition", ALL_MODES);
+    ENTER(fmi3ActivateModelPartition);
     (void)clockReference, (void)activationTime;
     return refuse(inst, "fmi3ActivateModelPartition", "scheduled execution is not supported");
 }

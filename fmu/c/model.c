@@ -8,8 +8,6 @@
 
 #include <math.h>
 
-const char *const model_state_names[N_STATES] = {"i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h"};
-
 static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 void model_initial_state(const double *p, double *s) {
