@@ -32,48 +32,60 @@ on which worker ran what, nor on how many workers there were. The engine is
 each worker process loads the FMU once and re-initialises it (``fmi2Reset``)
 for every run.
 
-Results: ``DIR/rows/<index>.json`` (one finished run, written atomically),
-``DIR/runs.parquet`` and ``DIR/summary.csv`` (every finished row, rewritten
-atomically as runs finish), ``DIR/runs/<index>/`` (time series unless
-``--no-timeseries``), and ``DIR/sweep.json`` (the expanded design: a re-run
-with the same sweep resumes; another sweep is refused).
+Results: ``DIR/rows/<index>.json`` (one finished run, written atomically
+as it finishes: a constant cost per row), ``DIR/runs.parquet`` and
+``DIR/summary.csv`` (the table, compacted from the rows once, at the end),
+``DIR/runs/<index>/`` (time series unless ``--no-timeseries``), and
+``DIR/sweep.json`` (the expanded design: a re-run with the same sweep
+resumes; another sweep is refused).
 
 A sweep's identity (``sweep.json``) is its design, its seed, its ``[set]``
 table, the *content* of its fully resolved base scenario (not the base
 file's path), the project's version and the FMU's instantiation token. A
 re-run whose identity differs in any of these is refused with one line that
-names what changed; it never resumes onto stale rows. Failed rows are kept on
-resume, not retried (delete their ``rows/<index>.json`` to re-run them).
+names what changed; it never resumes onto stale rows. Each row also carries
+its run's key (the sweep's identity, the sample, the seed), and a row counts
+as finished only under the same key. Failed rows are kept on resume, and
+the status line says how many; ``retry_failed`` (``--retry-failed``) runs
+them again.
+
+One command at a time per output folder: a second is refused (a lock on
+``DIR/.lock``), and the first removes what a killed batch left behind
+(hidden temporary files and ``.partial`` folders) before it resumes. Where
+the runs execute, and what happens when a worker dies or the output cannot
+be written, is :mod:`cosim.executors`.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import contextlib
 import dataclasses
+import fcntl
 import itertools
 import json
 import math
-import multiprocessing
-import sys
-import threading
+import os
+import shutil
 import time
-import traceback
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from sprayer_cosim.analysis.files import atomic_write_text
-from sprayer_cosim.cosim.errors import CosimError, ScenarioError
+from sprayer_cosim.analysis.files import atomic_write_text, umask_mode
+from sprayer_cosim.cosim import executors
+from sprayer_cosim.cosim.errors import OutputTargetError, ScenarioError
+from sprayer_cosim.cosim.identity import content_hash
 from sprayer_cosim.cosim.progress import Progress
+from sprayer_cosim.cosim.workers import one_line
 
 SWEEP_KEYS = {"name", "base", "seed", "description", "set", "grid", "montecarlo"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
-ROW_FIXED = ("index", "status", "error", "wall_time_s", "seed")
-#: Columns that measure the machine, not the simulation: they differ between any two runs.
-TIMING_COLUMNS = ("wall_time_s", "solve_time_median_s", "solve_time_p95_s")
+ROW_FIXED = ("index", "status", "error", "wall_time_s", "seed", "run_key", "worker")
+#: Columns that describe the machine, not the simulation: they differ between any two runs of a batch.
+TIMING_COLUMNS = ("wall_time_s", "solve_time_median_s", "solve_time_p95_s", "worker")
 
 
 class SweepError(ScenarioError):
@@ -263,94 +275,6 @@ def run_seed(sweep_seed: int, index: int) -> int:
     return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1)[0])
 
 
-# -- one run (in a worker) --------------------------------------------------------------------------
-_local = threading.local()
-
-
-def _worker_plant(fmu: str):
-    """This worker's FMU instance: loaded once, re-initialised for every run."""
-    from sprayer_cosim.cosim.plant_fmu import FMUPlant
-
-    plant = getattr(_local, "plant", None)
-    if plant is None or str(plant.path) != fmu:
-        plant = _local.plant = FMUPlant(fmu)
-    return plant
-
-
-def run_one(task: dict) -> dict:
-    """Run one sample; return its row (never raises: a failure is a row with status 'failed')."""
-    from sprayer_cosim.cosim.results import write_run
-    from sprayer_cosim.cosim.runner import simulate
-    from sprayer_cosim.cosim.scenario import load_scenario
-    from sprayer_cosim.fmu import fmu_path
-
-    t0 = time.perf_counter()
-    settings = task["settings"]
-    row: dict[str, Any] = {
-        "index": task["index"],
-        "seed": task["seed"],
-        **{f"setting.{k}": v for k, v in settings.items()},
-    }
-    try:
-        overrides = {"seed": task["seed"], **task["fixed"], **settings}
-        sc = load_scenario(task["base"], overrides)
-        sc = dataclasses.replace(sc, name=f"{task['sweep']}-{task['index']}")
-        fmu = task["fmu"] if sc.sim.fmi_version == 2 else str(fmu_path(3))
-        plant = _worker_plant(fmu)
-        try:
-            result = simulate(sc, plant=plant)
-        except CosimError:
-            # the instance may be unusable after an FMU error: drop it so the next run starts fresh
-            _local.plant = None
-            plant.close()
-            raise
-        if task["timeseries"]:
-            write_run(result, Path(task["out"]) / "runs", str(task["index"]))
-        row.update(metric_row(result))
-        row.update(status="ok", error="")
-    except Exception as exc:  # noqa: BLE001 - a failed run is data: record it, the batch goes on
-        row.update(status="failed", error=_one_line(exc))
-        if not isinstance(exc, CosimError | ScenarioError):
-            row["error"] += " | " + traceback.format_exc(limit=-1).strip().splitlines()[-1][:200]
-    row["wall_time_s"] = time.perf_counter() - t0
-    return row
-
-
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}"[:300]
-
-
-def metric_row(result) -> dict[str, float]:
-    """The per-run metrics of a sweep row: every signal metric plus the run's maxima and controller cost.
-
-    The position-error summary is the one ``metrics.json`` carries (:func:`analysis.metrics.position_summary`).
-    """
-    out: dict[str, float] = {}
-    for signal, metrics in result.metrics.items():
-        if signal in ("units", "position"):
-            continue
-        for name, value in metrics.items():
-            if isinstance(value, int | float) and not isinstance(value, bool):
-                out[f"{name}.{signal}"] = float(value)
-    pos = result.metrics["position"]
-    m = result.meta
-    out.update(
-        {
-            "IAE.position": pos["IAE"],
-            "position_error_tail_mean": pos["tail_mean"],
-            "position_error_end": pos["end"],
-            "max_abs_v": m["max_abs_v"],
-            "max_abs_omega": m["max_abs_omega"],
-            "max_abs_duty": m["max_abs_duty"],
-            "solve_time_median_s": m["solve_time_median_s"],
-            "solve_time_p95_s": m["solve_time_p95_s"],
-            "solver_failures": float(m["solver_failures"]),
-        }
-    )
-    return out
-
-
 # -- the batch ----------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class BatchOutcome:
@@ -360,6 +284,7 @@ class BatchOutcome:
     skipped: int
     wall_time_s: float
     out: Path
+    kept_failed: int = 0  # failed rows of an earlier run kept on resume (not retried)
 
 
 def _check_out(out: Path, identity: dict) -> None:
@@ -409,7 +334,8 @@ def results_table(rows: Iterable[Mapping], sweep: Sweep) -> pd.DataFrame:
     for c in settings:
         if c not in df:
             df[c] = None
-    return df[["index", *settings, *metrics, "status", "error", "wall_time_s", "seed"]]
+    tail = [c for c in ("status", "error", "wall_time_s", "seed", "worker", "run_key") if c in df]
+    return df[["index", *settings, *metrics, *tail]]
 
 
 def _write_tables(out: Path, rows: Iterable[Mapping], sweep: Sweep) -> pd.DataFrame:
@@ -419,24 +345,6 @@ def _write_tables(out: Path, rows: Iterable[Mapping], sweep: Sweep) -> pd.DataFr
     tmp.replace(out / "runs.parquet")
     atomic_write_text(out / "summary.csv", df.to_csv(index=False))
     return df
-
-
-Executor = Callable[[list[dict], Callable[[dict], None]], None]
-
-
-def _local_executor(workers: int) -> Executor:
-    def run(tasks: list[dict], on_row: Callable[[dict], None]) -> None:
-        if workers == 1:
-            for task in tasks:
-                on_row(run_one(task))
-            return
-        method = "fork" if sys.platform.startswith("linux") else "spawn"
-        with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method)) as pool:
-            futures = [pool.submit(run_one, t) for t in tasks]
-            for fut in cf.as_completed(futures):
-                on_row(fut.result())
-
-    return run
 
 
 def connect(address: str, timeout: float = 10.0):
@@ -451,25 +359,67 @@ def connect(address: str, timeout: float = 10.0):
         return Client(address, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SweepError(
-            f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({_one_line(exc)})"
+            f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({one_line(exc)})"
         ) from None
-
-
-def _dask_executor(client) -> Executor:
-    def run(tasks: list[dict], on_row: Callable[[dict], None]) -> None:
-        from distributed import as_completed
-
-        futures = client.map(run_one, tasks, key=[f"sprayer-run-{t['sweep']}-{t['index']}" for t in tasks], pure=False)
-        for fut in as_completed(futures):
-            on_row(fut.result())
-
-    return run
 
 
 def _fmu_token() -> str:
     from sprayer_cosim.fmu import instantiation_token
 
     return instantiation_token()
+
+
+def task_key(task: dict) -> str:
+    """A task's identity: the content hash of its resolved run, plus where its results go.
+
+    The run is (the sweep's content identity, the sample's settings, its
+    seed); its destination is (output folder, index, whether the time series
+    is kept). Two sweeps that share a name, a scheduler or a folder, but not
+    content, never share a key; so neither can receive the other's results.
+    """
+    where = {"out": task["out"], "index": task["index"], "timeseries": task["timeseries"]}
+    return f"sprayer-run-{content_hash({'run': task['run_key'], **where})}"
+
+
+@contextlib.contextmanager
+def _locked(out: Path):
+    """One ``cosim batch`` per output folder at a time: a second one is refused (exit 2), not interleaved."""
+    lock_path = out / ".lock"
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, umask_mode(0o666))
+    try:
+        try:
+            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a POSIX lock: the forked workers do not inherit it
+        except (BlockingIOError, PermissionError):
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            raise SweepError(
+                f"output directory {out} is in use by another cosim batch (pid {holder}); "
+                f"wait for it to finish or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        os.close(fd)  # releases the lock (so does the process's death)
+
+
+def _remove_leftovers(out: Path) -> int:
+    """Temporary files and folders of a killed batch: never results, so removed on resume."""
+    leftovers = [*(out / "runs").glob(".*"), *(out / "rows").glob(".*"), *out.glob(".runs.parquet.*")]
+    leftovers += [*out.glob(".summary.csv.*"), *out.glob(".sweep.json.*")]
+    for path in leftovers:
+        shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
+    return len(leftovers)
+
+
+def _prepare(out: Path) -> None:
+    try:
+        (out / "rows").mkdir(parents=True, exist_ok=True)
+        (out / "runs").mkdir(exist_ok=True)
+        probe = out / "rows" / f".probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputTargetError(f"cannot write to the output directory {out}: {exc.strerror}") from None
 
 
 def run_batch(
@@ -480,12 +430,19 @@ def run_batch(
     timeseries: bool = True,
     progress: bool = True,
     client=None,
-    table_interval_s: float = 2.0,
+    retries: int = 1,
+    retry_failed: bool = False,
 ) -> BatchOutcome:
     """Run every sample of ``sweep`` not yet finished in ``out``; return the full table.
 
     ``scheduler`` (or an existing Dask ``client``) sends the runs to Dask
-    distributed; otherwise ``workers`` local processes run them.
+    distributed; otherwise ``workers`` local processes run them (``1``: this
+    process). A run is finished when its row (``rows/<index>.json``) exists
+    with the same run key; failed rows are kept unless ``retry_failed``. A
+    local run whose worker died is tried ``retries`` more times. An output
+    that cannot be written stops the batch at once (:class:`OutputTargetError`,
+    the rows so far kept). The table (``runs.parquet``, ``summary.csv``) is
+    written once at the end, from the rows.
     """
     from sprayer_cosim.cosim.results import json_ready
     from sprayer_cosim.fmu import fmu_path
@@ -493,59 +450,90 @@ def run_batch(
     out = Path(out)
     if not isinstance(workers, int) or workers < 1:
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
+    if not isinstance(retries, int) or retries < 0:
+        raise SweepError(f"--retries must be a whole number >= 0, got {retries!r}")
     fmu = str(fmu_path())
     identity = sweep.identity(_fmu_token())
     _check_out(out, identity)
     own_client = None
     if scheduler and client is None:
-        client = own_client = connect(scheduler)
+        client = own_client = connect(scheduler)  # before anything is written: an unreachable one writes nothing
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "rows").mkdir(exist_ok=True)
-        if not (out / "sweep.json").exists():
-            atomic_write_text(out / "sweep.json", json.dumps(identity, indent=2) + "\n")
-        rows = _finished_rows(out)
-        tasks = [
-            {
-                "index": i,
-                "settings": s,
-                "fixed": sweep.fixed,
-                "base": sweep.base,
-                "seed": run_seed(sweep.seed, i),
-                "sweep": sweep.name,
-                "fmu": fmu,
-                "out": str(out),
-                "timeseries": timeseries,
-            }
-            for i, s in enumerate(sweep.samples)
-            if i not in rows
-        ]
-        bar = Progress(len(sweep.samples), f"{sweep.name}", initial=len(rows), enabled=bool(progress))
-        if rows:
-            bar.write(f"{sweep.name}: {len(rows)} of {len(sweep.samples)} runs resumed from {out}")
-        failed = 0
-        last_table = time.perf_counter()
-        t0 = time.perf_counter()
-
-        def on_row(row: dict) -> None:
-            nonlocal last_table, failed
-            row = json_ready(row)
-            atomic_write_text(out / "rows" / f"{row['index']}.json", json.dumps(row) + "\n")
-            rows[row["index"]] = row
-            failed += row["status"] != "ok"
-            bar.update(f"run {row['index']}: {row['status']} ({row['wall_time_s']:.2f} s)", f"{failed} failed")
-            if time.perf_counter() - last_table > table_interval_s:
-                _write_tables(out, rows.values(), sweep)
-                last_table = time.perf_counter()
-
-        executor = _dask_executor(client) if client is not None else _local_executor(workers)
         try:
-            executor(tasks, on_row)
-        finally:
-            bar.close()
-        table = _write_tables(out, rows.values(), sweep)
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputTargetError(f"cannot create the output directory {out}: {exc.strerror}") from None
+        with _locked(out):
+            _check_out(out, identity)  # again, now that no other command can change it
+            _prepare(out)
+            _remove_leftovers(out)
+            if not (out / "sweep.json").exists():
+                atomic_write_text(out / "sweep.json", json.dumps(identity, indent=2) + "\n")
+            sweep_key = content_hash(identity)
+            tasks = []
+            for i, s in enumerate(sweep.samples):
+                seed = run_seed(sweep.seed, i)
+                task = {
+                    "index": i,
+                    "settings": s,
+                    "fixed": sweep.fixed,
+                    "base": sweep.base,
+                    "seed": seed,
+                    "sweep": sweep.name,
+                    "fmu": fmu,
+                    "out": str(out),
+                    "timeseries": timeseries,
+                    "run_key": content_hash({"sweep": sweep_key, "settings": s, "seed": seed}),
+                }
+                tasks.append(task)
+            stored = _finished_rows(out)
+            rows = {i: r for i, r in stored.items() if i < len(tasks) and r.get("run_key") == tasks[i]["run_key"]}
+            kept_failed = [i for i, r in rows.items() if r.get("status") != "ok"]
+            if retry_failed:
+                for i in kept_failed:
+                    del rows[i]
+                kept_failed = []
+            todo = [t for t in tasks if t["index"] not in rows]
+            bar = Progress(len(tasks), sweep.name, initial=len(rows), enabled=bool(progress))
+            if rows:
+                bar.write(
+                    f"{sweep.name}: {len(rows)} of {len(tasks)} runs resumed from {out}"
+                    + (f" ({len(kept_failed)} failed rows kept; --retry-failed re-runs them)" if kept_failed else "")
+                )
+            failed_now = 0
+            t0 = time.perf_counter()
+
+            def on_row(row: dict) -> None:
+                nonlocal failed_now
+                row = json_ready(row)
+                try:
+                    atomic_write_text(out / "rows" / f"{row['index']}.json", json.dumps(row) + "\n")
+                except OSError as exc:
+                    raise OutputTargetError(
+                        f"cannot write the results to {out}: {exc.strerror}; the batch stopped, and the "
+                        f"{len(rows)} rows written so far are kept: re-run the same command to resume"
+                    ) from None
+                rows[row["index"]] = row
+                failed_now += row["status"] != "ok"
+                bar.update(f"run {row['index']}: {row['status']} ({row['wall_time_s']:.2f} s)", f"{failed_now} failed")
+
+            if client is not None:
+                execute = executors.dask(client, task_key)
+            elif workers == 1:
+                execute = executors.in_process()
+            else:
+                execute = executors.local_pool(workers, retries)
+            try:
+                execute(todo, on_row)
+            finally:
+                bar.close()
+            try:
+                table = _write_tables(out, rows.values(), sweep)
+            except OSError as exc:
+                raise OutputTargetError(f"cannot write the table to {out}: {exc.strerror}") from None
     finally:
         if own_client is not None:
             own_client.close()
     failed = int((table["status"] != "ok").sum()) if len(table) else 0
-    return BatchOutcome(table, len(tasks), failed, len(sweep.samples) - len(tasks), time.perf_counter() - t0, out)
+    wall = time.perf_counter() - t0
+    return BatchOutcome(table, len(todo), failed, len(tasks) - len(todo), wall, out, len(kept_failed))

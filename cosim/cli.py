@@ -113,11 +113,20 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("batch") / sweep.name
     if args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
-    res = run_batch(sweep, out, workers=args.workers, scheduler=args.scheduler, timeseries=not args.no_timeseries)
+    res = run_batch(
+        sweep,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        timeseries=not args.no_timeseries,
+        retries=args.retries,
+        retry_failed=args.retry_failed,
+    )
     where = f"Dask at {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    kept = f", {res.kept_failed} failed rows kept (--retry-failed re-runs them)" if res.kept_failed else ""
     print(
         f"{sweep.name}: {len(sweep.samples)} runs ({res.skipped} resumed, {res.done} run now on {where}), "
-        f"{res.failed} failed, {res.wall_time_s:.1f} s -> {out / 'runs.parquet'}"
+        f"{res.failed} failed{kept}, {res.wall_time_s:.1f} s -> {out / 'runs.parquet'}"
     )
     if res.failed:
         for _, row in res.table[res.table.status != "ok"].head(5).iterrows():
@@ -233,12 +242,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("directory", help="the repository root to write fmus/<version>/cs/... into")
 
-    p = add("batch", "run a parameter grid or Monte Carlo design, locally or on a Dask cluster", _cmd_batch)
+    p = add(
+        "batch",
+        "run a parameter grid or Monte Carlo design, locally or on a Dask cluster "
+        "(exit 0: all ran; 1: some runs failed, each has its row; 2: bad input or an unusable output; "
+        "130: interrupted)",
+        _cmd_batch,
+    )
     p.add_argument("sweep", help="a sweep file (TOML): base scenario, [set], then [grid] or [montecarlo]")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, e.g. tcp://host:8786")
     p.add_argument("--out", help="output directory (default: batch/<sweep name>); re-running resumes")
     p.add_argument("--no-timeseries", action="store_true", help="keep only the table, not runs/<index>/")
+    p.add_argument("--retries", type=int, default=1, help="tries again for a run whose local worker died (default 1)")
+    p.add_argument("--retry-failed", action="store_true", help="on resume, run the failed rows again")
     return parser
 
 

@@ -28,5 +28,9 @@ class OutputExistsError(ValueError):
     """The output folder already holds a different run (pass ``force`` / ``--force`` to replace it)."""
 
 
-#: Errors that mean the user's input is bad: the CLI prints one line and exits 2.
-INPUT_ERRORS = (ScenarioError, ParameterError, TrajectoryError, OutputExistsError)
+class OutputTargetError(ValueError):
+    """The output cannot be written (read-only, full disk, not a folder): nothing more can be saved."""
+
+
+#: Errors that mean the user's input or output target is bad: the CLI prints one line and exits 2.
+INPUT_ERRORS = (ScenarioError, ParameterError, TrajectoryError, OutputExistsError, OutputTargetError)

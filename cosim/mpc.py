@@ -34,6 +34,7 @@ the two equal to 1e-6). ``python benchmarks/peers.py`` measures the result.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 from typing import Literal
 
@@ -50,6 +51,73 @@ from sprayer_cosim.models.trajectories import ReferencePoint, wrap_angle
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 Formulation = Literal["condensed", "sparse"]
+
+
+def structure_key(config: MPCConfig, mode: Mode) -> tuple:
+    """What the condensed cvxpy problem is made of: two configs with one key share one compiled problem.
+
+    The horizons and mode size it; the speed, duty and increment bounds, the
+    bound kind and the slack weight are written into it as constants. The
+    weights W, L and du_weight, Ts, the terminal weight, the plant parameters
+    and the reference are parameter values, set before every solve.
+    """
+    c = config
+    return (mode, c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_bound)
+
+
+_CACHE = threading.local()  # per thread: a compiled problem's parameter values are set, then solved
+
+
+def _structure_cache() -> dict:
+    if not hasattr(_CACHE, "problems"):
+        _CACHE.problems = {}
+    return _CACHE.problems
+
+
+@dataclasses.dataclass
+class _SharedProblem:
+    """One condensed problem (variables, parameters, cvxpy problem) and, once solved, its compiled form."""
+
+    problem: cp.Problem
+    u: cp.Variable
+    S: cp.Variable
+    p_R: cp.Parameter
+    p_q: cp.Parameter
+    p_Gv: cp.Parameter
+    p_hv: cp.Parameter
+    p_uref_flat: cp.Parameter
+    p_delta0: cp.Parameter | None
+    compiled: CompiledQP | None = None
+
+
+def _condensed_problem(c: MPCConfig, Hflat: np.ndarray, Dflat: np.ndarray) -> _SharedProblem:
+    P, m = c.P, c.m
+    u = cp.Variable(2 * m, name="u_tilde")  # [u~(0); u~(1); ...], each (u_L, u_R)
+    S = cp.Variable(2 * P, name="slack")  # per stage (v, omega), >= 0 by a constraint
+    p_R = cp.Parameter((2 * m, 2 * m), name="R")
+    p_q = cp.Parameter(2 * m, name="q")
+    p_Gv = cp.Parameter((2 * P, 2 * m), name="G_v")
+    p_hv = cp.Parameter(2 * P, name="h_v")  # V at u = 0, plus the reference speeds
+    p_uref_flat = cp.Parameter(2 * P, name="u_ref")
+    V = p_Gv @ u + p_hv
+    Uh = Hflat @ u + p_uref_flat
+    vmax = np.tile([c.v_max, c.omega_max], P)
+    cons = [S >= 0, V <= vmax + S, V >= -vmax - S, Uh <= c.u_max, Uh >= -c.u_max]
+    cost = cp.sum_squares(p_R @ u) + p_q @ u + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
+    # duty increments: delta = D u + delta0 (delta0: the increments of u_ref, the first from the last duty)
+    p_delta0 = None
+    if c.du_max > 0:
+        p_delta0 = cp.Parameter(2 * P, name="delta0")
+        dU = Dflat @ u + p_delta0
+        if c.du_bound == "soft":
+            S_du = cp.Variable(2 * P, name="slack_du")
+            cons += [S_du >= 0, dU <= c.du_max + S_du, dU >= -c.du_max - S_du]
+            cost = cost + c.slack_weight * (cp.sum_squares(S_du) + cp.sum(S_du))
+        else:
+            cons += [dU <= c.du_max, dU >= -c.du_max]
+    problem = cp.Problem(cp.Minimize(cost), cons)
+    assert problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
+    return _SharedProblem(problem, u, S, p_R, p_q, p_Gv, p_hv, p_uref_flat, p_delta0)
 
 
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
@@ -180,42 +248,35 @@ class LTVMPC:
         Y = G_y u + h_y and V = G_v u + h_v (built by :meth:`_condense`), the
         cost of eq. 27 is ||F u + f||^2 = ||R u||^2 + q'u + const with R the
         Cholesky factor of F'F; the bounds are those of the sparse form.
+
+        The cvxpy problem and its compiled Clarabel form depend only on the
+        structure (:func:`structure_key`: horizons, mode and the bounds and
+        slack weight written into it as constants); the weights, the model and
+        the reference enter as parameter values. So a process reuses one
+        compiled problem for every controller of the same structure (a
+        sweep's runs) instead of canonicalising it again (about 26 ms).
         """
         c = self.config
-        P, m = c.P, c.m
-        u = cp.Variable(2 * m, name="u_tilde")  # [u~(0); u~(1); ...], each (u_L, u_R)
-        S = cp.Variable(2 * P, name="slack")  # per stage (v, omega), >= 0 by a constraint
-        self.p_R = cp.Parameter((2 * m, 2 * m), name="R")
-        self.p_q = cp.Parameter(2 * m, name="q")
-        self.p_Gv = cp.Parameter((2 * P, 2 * m), name="G_v")
-        self.p_hv = cp.Parameter(2 * P, name="h_v")  # V at u = 0, plus the reference speeds
-        self.p_uref_flat = cp.Parameter(2 * P, name="u_ref")
+        P = c.P
         self._Hflat = np.kron(self._hold.T, np.eye(2))  # (2P, 2m): u~(i) = u~(min(i, m-1))
         # square roots of the stage weights, stacked over the horizon (constant: built once)
         self._w_y = np.sqrt(np.tile(self._output_weights(), P))
         self._w_u = np.sqrt(np.tile(np.asarray(c.L, float), P))
         self._w_du = np.sqrt(np.tile(np.asarray(c.du_weight, float), P))
-        V = self.p_Gv @ u + self.p_hv
-        Uh = self._Hflat @ u + self.p_uref_flat
-        vmax = np.tile([c.v_max, c.omega_max], P)
-        cons = [S >= 0, V <= vmax + S, V >= -vmax - S, Uh <= c.u_max, Uh >= -c.u_max]
-        cost = cp.sum_squares(self.p_R @ u) + self.p_q @ u + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
-        # duty increments: delta = D u + delta0 (delta0: the increments of u_ref, the first from the last duty)
         diff = np.eye(2 * P) - np.eye(2 * P, k=-2)
         self._Dflat = diff @ self._Hflat
         self._diff = diff
-        if c.du_max > 0:
-            self.p_delta0 = cp.Parameter(2 * P, name="delta0")
-            dU = self._Dflat @ u + self.p_delta0
-            if c.du_bound == "soft":
-                S_du = cp.Variable(2 * P, name="slack_du")
-                cons += [S_du >= 0, dU <= c.du_max + S_du, dU >= -c.du_max - S_du]
-                cost = cost + c.slack_weight * (cp.sum_squares(S_du) + cp.sum(S_du))
-            else:
-                cons += [dU <= c.du_max, dU >= -c.du_max]
-        self.problem = cp.Problem(cp.Minimize(cost), cons)
-        assert self.problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
-        self._u, self._S = u, S
+        cache = _structure_cache()
+        key = structure_key(c, self.mode)
+        if key not in cache:
+            cache[key] = _condensed_problem(c, self._Hflat, self._Dflat)
+        shared = cache[key]
+        self._shared = shared
+        self.problem, self._u, self._S = shared.problem, shared.u, shared.S
+        self.p_R, self.p_q, self.p_Gv, self.p_hv = shared.p_R, shared.p_q, shared.p_Gv, shared.p_hv
+        self.p_uref_flat = shared.p_uref_flat
+        if shared.p_delta0 is not None:
+            self.p_delta0 = shared.p_delta0
 
     def set_mass(self, m_h: float) -> None:
         """Relinearise the dynamic model at herbicide mass ``m_h`` [kg] (the tank drains)."""
@@ -456,7 +517,13 @@ class LTVMPC:
         try:
             if self.fast_path:
                 if self._compiled is None:
-                    self._compiled = CompiledQP(self.problem)
+                    shared = getattr(self, "_shared", None)
+                    if shared is None:  # the sparse form: one per controller
+                        self._compiled = CompiledQP(self.problem)
+                    else:  # the condensed form: compiled once per structure and process, a solver each
+                        if shared.compiled is None:
+                            shared.compiled = CompiledQP(self.problem)
+                        self._compiled = shared.compiled.fork()
                 return self._compiled.solve(self._values)
             for param, value in self._values.items():
                 param.value = value

@@ -23,6 +23,7 @@ first call and the class falls back to ``problem.solve`` if they ever differ.
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Mapping
 
@@ -89,6 +90,18 @@ class CompiledQP:
         self._settings = clarabel.DefaultSettings()
         self._settings.verbose = False
         self._checked = False
+
+    def fork(self) -> CompiledQP:
+        """A solver of its own over the same compiled data (cheap: the canonicalisation is shared).
+
+        Clarabel keeps what it computed from its first data (its equilibration)
+        across ``update`` calls, so a controller that reused another's solver
+        would differ from a freshly built one within the solver's tolerance. A
+        fork starts from no solver, so it solves bit for bit as a fresh build.
+        """
+        twin = copy.copy(self)
+        twin._solver = None
+        return twin
 
     def _constant(self, tensor) -> bool:
         """True when only the constant column of a parameter tensor has entries."""

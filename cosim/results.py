@@ -11,6 +11,7 @@ of the user's umask, like any other file they create.
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -72,11 +73,15 @@ def write_run(result: RunResult, out: Path, name: str | None = None, force: bool
     """Write ``result`` into ``out/<name>/`` (name defaults to the scenario's); return that folder.
 
     An existing ``out/<name>`` that holds a different run is refused
-    (:class:`OutputExistsError`) unless ``force``.
+    (:class:`OutputExistsError`) unless ``force``. The folder is published
+    by one rename of a uniquely named temporary folder, which cannot
+    collide: when two writers meet, the one that finds the same run already
+    in place keeps it and discards its own copy.
     """
     out = Path(out)
     name = name or result.scenario.name
-    check_target(out, name, result.meta["run_id"], force)
+    run_id = result.meta["run_id"]
+    check_target(out, name, run_id, force)
     out.mkdir(parents=True, exist_ok=True)
     target = out / name
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".partial", dir=out))
@@ -87,14 +92,28 @@ def write_run(result: RunResult, out: Path, name: str | None = None, force: bool
         df.to_csv(tmp / "timeseries.csv", index=False, float_format="%.10g")
         write_json(tmp / "metrics.json", result.metrics)
         write_json(tmp / "run.json", result.meta)
-        old = None
-        if target.exists():
-            old = out / f".{name}.old-{os.getpid()}"
-            os.replace(target, old)
-        os.replace(tmp, target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        _publish(tmp, target, run_id, force)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # gone already when it was renamed into place
     return target
+
+
+def _publish(tmp: Path, target: Path, run_id: str, force: bool) -> None:
+    """Rename ``tmp`` to ``target``; an existing target is kept (same run), set aside (force) or refused."""
+    for _ in range(8):  # another writer may publish or remove the target between our tries
+        try:
+            os.rename(tmp, target)  # atomic; fails while target is a non-empty folder
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                raise
+        if stored_run_id(target) == run_id:
+            return  # the same run is in place already: keep it, discard ours
+        check_target(target.parent, target.name, run_id, force)  # refuses unless force
+        aside = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
+        try:
+            os.replace(target, aside / "run")
+        except FileNotFoundError:
+            pass  # removed meanwhile: try the rename again
+        shutil.rmtree(aside, ignore_errors=True)
+    raise OSError(errno.EBUSY, f"{target} keeps changing under another writer")

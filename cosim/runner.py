@@ -210,16 +210,17 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         if own_plant:
             plant.close()
     t = np.arange(n_rows) * h
-    df = _frame(t, outs, ins, traj, solve_time, status, slack)
+    extra: dict[str, np.ndarray] = {}
     if est is not None:
         for prefix, names in (("est", est_names), ("var", est.names), ("innov", est.filtered)):
             for j, name in enumerate(names):
-                df[f"{prefix}_{name}"] = est_cols[prefix][:, j]
-        df["est_nees"] = nees
+                extra[f"{prefix}_{name}"] = est_cols[prefix][:, j]
+        extra["est_nees"] = nees
     if sensor.std.any() or sensor.delay:  # what the controller saw, at the control instants
         for k, name in enumerate(OUTPUT_NAMES):
             if sensor.std[k] or sensor.delay:
-                df[f"meas_{name}"] = measured[:, k]
+                extra[f"meas_{name}"] = measured[:, k]
+    df = _frame(t, outs, ins, traj, solve_time, status, slack, extra)
     metrics = run_metrics(df["time"].to_numpy(), {c: df[c].to_numpy() for c in ERROR_COLUMNS})
     st = solve_time[np.isfinite(solve_time)]
     wall = time.perf_counter() - wall0
@@ -259,23 +260,23 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     return RunResult(sc, df, metrics, meta)
 
 
-def _frame(t, outs, ins, traj, solve_time, status, slack) -> pd.DataFrame:
+def _frame(t, outs, ins, traj, solve_time, status, slack, extra: dict | None = None) -> pd.DataFrame:
+    """The time series in DESIGN's column order, built in one go (column by column, pandas copies each time)."""
     ref = reference(traj, t)
-    df = pd.DataFrame(outs, columns=list(OUTPUT_NAMES))
-    df.insert(0, "time", t)
-    for k, name in enumerate(("u_L", "u_R", "F_d", "T_d", "spray")):
-        df[name] = ins[:, k]
-    df["x_ref"], df["y_ref"], df["alpha_ref"] = ref.x, ref.y, ref.alpha
-    df["v_ref"], df["omega_ref"] = ref.v, ref.omega
-    df["e_x"] = df["x_ref"] - df["x"]
-    df["e_y"] = df["y_ref"] - df["y"]
-    df["e_alpha"] = wrap_angle(df["alpha_ref"] - df["alpha"])
-    df["e_v"] = df["v_ref"] - df["v"]
-    df["e_omega"] = df["omega_ref"] - df["omega"]
-    df["solve_time"] = solve_time
-    df["solver_status"] = pd.Series(status, dtype="string")
-    df["slack"] = slack
-    return df
+    cols: dict[str, np.ndarray] = {"time": t}
+    cols.update({name: outs[:, k] for k, name in enumerate(OUTPUT_NAMES)})
+    cols.update({name: ins[:, k] for k, name in enumerate(("u_L", "u_R", "F_d", "T_d", "spray"))})
+    cols.update(x_ref=ref.x, y_ref=ref.y, alpha_ref=ref.alpha, v_ref=ref.v, omega_ref=ref.omega)
+    cols["e_x"] = ref.x - cols["x"]
+    cols["e_y"] = ref.y - cols["y"]
+    cols["e_alpha"] = wrap_angle(ref.alpha - cols["alpha"])
+    cols["e_v"] = ref.v - cols["v"]
+    cols["e_omega"] = ref.omega - cols["omega"]
+    cols["solve_time"] = solve_time
+    cols["solver_status"] = pd.array(status, dtype="string")
+    cols["slack"] = slack
+    cols.update(extra or {})
+    return pd.DataFrame(cols)
 
 
 def _versions() -> dict[str, str]:

@@ -22,6 +22,7 @@ from sprayer_cosim.cosim.batch import (
     run_seed,
 )
 from sprayer_cosim.cosim.cli import main
+from sprayer_cosim.cosim.workers import run_one
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -168,6 +169,10 @@ def test_two_local_workers_and_dask_give_bit_identical_tables(reference_batch):
     sweep = load_sweep(tmp / "sweep.toml")
     run_batch(sweep, tmp / "two", workers=2, progress=False, timeseries=False)
     pd.testing.assert_frame_equal(_table(out), _table(tmp / "two"), check_exact=True)
+    host = os.uname().nodename
+    assert set(pd.read_parquet(out / "runs.parquet")["worker"]) == {f"{host}:{os.getpid()}"}  # in this process
+    two = set(pd.read_parquet(tmp / "two" / "runs.parquet")["worker"])
+    assert len(two) == 2 and f"{host}:{os.getpid()}" not in two  # two worker processes did the runs
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         res = run_batch(sweep, tmp / "dask", scheduler=cl.scheduler_address, progress=False, timeseries=False)
     assert res.failed == 0
@@ -261,3 +266,230 @@ def test_a_run_that_diverges_inside_the_loop_becomes_a_failed_row(tmp_path):
     )
     cols = [c for c in df.columns if c.startswith(("IAE.", "ISE."))]
     assert df.loc[2, cols].tolist() == alone.table.loc[0, cols].tolist()  # the good run after it is untouched
+
+
+# -- faults, identity, exit statuses -----------------------------------------------------------------------
+
+SLOW = SMALL.replace("duration = 1.0", "duration = 4.0").replace('"mpc.P" = [6, 10]', '"mpc.P" = [6, 7, 8, 9, 10]')
+
+
+def _batch_process(sweep, out, *extra):
+    cmd = [sys.executable, "-m", "sprayer_cosim.cosim.cli", "batch", str(sweep), "--out", str(out), *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            fields = dict(line.split(":\t", 1) for line in status.read_text().splitlines() if ":\t" in line)
+        except OSError:
+            continue
+        if int(fields.get("PPid", "0").strip() or 0) == pid:
+            found.append(int(status.parent.name))
+    return found
+
+
+def _wait_rows(out: Path, n: int, timeout: float = 120) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline and len(list((out / "rows").glob("[0-9]*.json"))) < n:
+        time.sleep(0.05)
+
+
+def test_killing_the_master_leaves_no_orphan_workers(tmp_path):
+    out = tmp_path / "out"
+    proc = _batch_process(_sweep(tmp_path, SLOW), out, "--workers", "2", "--no-timeseries")
+    _wait_rows(out, 1)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2, workers  # the pool's worker processes
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 5
+    while time.time() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.05)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists() and "Z" not in Path(f"/proc/{w}/stat").read_text()]
+    assert not alive, f"workers {alive} outlived their master"
+    rows = sorted((out / "rows").glob("[0-9]*.json"))
+    time.sleep(1.0)
+    assert sorted((out / "rows").glob("[0-9]*.json")) == rows  # nothing written after the master died
+    res = run_batch(load_sweep(tmp_path / "sweep.toml"), out, workers=2, progress=False, timeseries=False)
+    assert res.failed == 0 and len(res.table) == 10 and res.skipped == len(rows)
+
+
+def test_a_killed_local_worker_is_replaced_and_its_runs_retried(tmp_path):
+    out = tmp_path / "out"
+    proc = _batch_process(_sweep(tmp_path, SLOW), out, "--workers", "2", "--no-timeseries")
+    _wait_rows(out, 1)
+    workers = _children(proc.pid)
+    os.kill(max(workers), signal.SIGKILL)  # one worker dies mid-batch
+    stdout, stderr = proc.communicate(timeout=180)
+    assert proc.returncode == 0, stdout + stderr
+    table = pd.read_parquet(out / "runs.parquet")
+    assert len(table) == 10 and (table["status"] == "ok").all()
+    assert len(list((out / "rows").glob("*.json"))) == 10
+
+
+def dies_on_index_1(task):
+    """A run that kills its worker process (module level: the pool pickles it by name)."""
+    if task["index"] == 1:
+        os._exit(9)
+    return run_one(task)
+
+
+def test_a_run_whose_worker_always_dies_becomes_a_failed_row(tmp_path, monkeypatch):
+    from sprayer_cosim.cosim import executors
+
+    monkeypatch.setattr(executors, "run_one", dies_on_index_1)
+    res = run_batch(load_sweep(_sweep(tmp_path)), tmp_path / "out", workers=2, progress=False, retries=2)
+    table = res.table.set_index("index")
+    assert (
+        table.loc[1, "status"] == "failed" and table.loc[1, "error"] == "WorkerDied: its worker process died on 3 tries"
+    )
+    assert (table.drop(index=1)["status"] == "ok").all() and res.failed == 1
+
+
+def test_two_sweeps_sharing_a_name_and_a_scheduler_never_share_results(tmp_path):
+    """Two `cosim batch` commands at once on one scheduler: the same sweep name, another seed, other folders."""
+    distributed = pytest.importorskip("distributed")
+    a = _sweep(tmp_path, SMALL.replace("seed = 11", "seed = 7"), "a.toml")
+    b = _sweep(tmp_path, SMALL.replace("seed = 11", "seed = 8"), "b.toml")  # same name "small", another seed
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        procs = [
+            _batch_process(s, tmp_path / name, "--scheduler", cl.scheduler_address, "--no-timeseries")
+            for s, name in ((a, "A"), (b, "B"))
+        ]
+        for proc in procs:
+            stdout, stderr = proc.communicate(timeout=180)
+            assert proc.returncode == 0, stdout + stderr
+        deadline = time.time() + 10
+        while cl.scheduler.tasks and time.time() < deadline:
+            time.sleep(0.05)
+        assert not cl.scheduler.tasks  # every future was released once its row was written: nothing to recompute
+    for s, name in ((a, "A"), (b, "B")):
+        alone = run_batch(load_sweep(s), tmp_path / f"{name}-local", progress=False, timeseries=False)
+        pd.testing.assert_frame_equal(_table(tmp_path / name), _table(alone.out), check_exact=True)
+    assert not np.allclose(_table(tmp_path / "A")["IAE.e_x"], _table(tmp_path / "B")["IAE.e_x"])  # seeds differ
+
+
+def test_an_unwritable_output_stops_the_batch_at_once_and_a_resume_finishes_it(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from sprayer_cosim.cosim import batch
+
+    real, written = batch.atomic_write_text, []
+
+    def disk_full_after_three(path, text):
+        if path.parent.name == "rows":
+            if len(written) >= 3:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            written.append(path)
+        real(path, text)
+
+    monkeypatch.setattr(batch, "atomic_write_text", disk_full_after_three)
+    sweep = _sweep(tmp_path, SLOW)
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    assert main(["batch", str(sweep), "--out", str(out), "--workers", "2", "--no-timeseries"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("cosim batch: error: cannot write the results to") and "No space left" in err[-1]
+    assert "re-run the same command to resume" in err[-1]
+    assert time.perf_counter() - t0 < 20  # stopped at once, not after the queued runs
+    assert len(list((out / "rows").glob("*.json"))) == 3
+    monkeypatch.setattr(batch, "atomic_write_text", real)
+    assert main(["batch", str(sweep), "--out", str(out), "--workers", "2", "--no-timeseries"]) == 0
+    assert "3 resumed" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("target", ["a-file/sub", "/proc/no-such-dir"], ids=["under-a-file", "proc"])
+def test_an_output_that_cannot_be_created_is_one_line_and_exit_2(tmp_path, capsys, target):
+    (tmp_path / "a-file").write_text("")
+    out = target if target.startswith("/") else str(tmp_path / target)
+    assert main(["batch", str(_sweep(tmp_path)), "--out", out, "--no-timeseries"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err and "cosim batch: error:" in err
+
+
+def test_failed_rows_are_kept_on_resume_unless_retry_failed(tmp_path, monkeypatch, capsys):
+    from sprayer_cosim.cosim import executors
+
+    real = executors.run_one
+    monkeypatch.setattr(
+        executors,
+        "run_one",
+        lambda t: {**real(t), "status": "failed", "error": "flaky"} if t["index"] == 2 else real(t),
+    )
+    sweep, out = _sweep(tmp_path), tmp_path / "out"
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 1
+    monkeypatch.setattr(executors, "run_one", real)  # the cause went away
+    capsys.readouterr()
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 1  # kept, and said so
+    captured = capsys.readouterr()
+    assert "1 failed rows kept (--retry-failed re-runs them)" in captured.out
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries", "--retry-failed"]) == 0
+    assert (pd.read_parquet(out / "runs.parquet")["status"] == "ok").all()
+
+
+def test_leftovers_of_a_killed_batch_are_removed_on_resume(tmp_path):
+    sweep, out = load_sweep(_sweep(tmp_path)), tmp_path / "out"
+    run_batch(sweep, out, progress=False)
+    (out / "runs" / ".3.x1y2.partial").mkdir()
+    (out / "runs" / ".3.x1y2.partial" / "timeseries.csv").write_text("half")
+    (out / "rows" / ".1.json.abc").write_text("{")
+    res = run_batch(sweep, out, progress=False)
+    assert res.skipped == 4 and not list((out / "runs").glob(".*")) and not list((out / "rows").glob(".*"))
+
+
+def test_a_second_command_into_the_same_folder_is_refused(tmp_path, capsys):
+    sweep, out = _sweep(tmp_path), tmp_path / "out"
+    out.mkdir()
+    holder = (
+        "import sys, time\nfrom pathlib import Path\nfrom sprayer_cosim.cosim.batch import _locked\n"
+        "with _locked(Path(sys.argv[1])):\n    print('locked', flush=True)\n    time.sleep(30)\n"
+    )
+    other = subprocess.Popen([sys.executable, "-c", holder, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert other.stdout.readline().strip() == "locked"
+        assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 2
+        assert f"is in use by another cosim batch (pid {other.pid})" in capsys.readouterr().err
+    finally:
+        other.kill()
+        other.wait()
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 0  # the lock died with its holder
+
+
+def test_ctrl_c_ends_a_batch_with_130_and_one_line(tmp_path, monkeypatch, capsys):
+    from sprayer_cosim.cosim import executors
+
+    def interrupted(task):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(executors, "run_one", interrupted)
+    assert main(["batch", str(_sweep(tmp_path)), "--out", str(tmp_path / "o"), "--no-timeseries"]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "cosim batch: interrupted"
+
+
+def test_a_published_run_folder_survives_a_second_writer_of_the_same_run(tmp_path):
+    from sprayer_cosim.cosim.errors import OutputExistsError
+    from sprayer_cosim.cosim.results import write_run
+    from sprayer_cosim.cosim.runner import run_scenario
+
+    r = run_scenario("circle-feasible", duration=0.5)
+    first = write_run(r, tmp_path, "7")
+    stamp = (first / "run.json").stat().st_mtime_ns
+    assert write_run(r, tmp_path, "7") == first  # the same run: the one in place is kept
+    assert (first / "run.json").stat().st_mtime_ns == stamp and not list(tmp_path.glob(".*"))
+    other = run_scenario("circle-feasible", duration=0.6)
+    with pytest.raises(OutputExistsError):
+        write_run(other, tmp_path, "7")
+
+
+def test_workers_run_their_numerical_libraries_single_threaded():
+    code = (
+        "import numpy, threadpoolctl\n"
+        "from sprayer_cosim.cosim.workers import single_threaded\n"
+        "single_threaded()\n"
+        "print(max(i['num_threads'] for i in threadpoolctl.threadpool_info()))"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.strip() == "1"

@@ -201,8 +201,8 @@ def test_result_files_and_folders_get_the_umask_permissions(tmp_path):
 def test_metrics_json_carries_units_and_the_batch_rows_position_summary(tmp_path):
     import numpy as np
 
-    from sprayer_cosim.cosim.batch import metric_row
     from sprayer_cosim.cosim.runner import run_scenario
+    from sprayer_cosim.cosim.workers import metric_row
 
     result = run_scenario("circle-feasible", duration=3.0)
     m = result.metrics

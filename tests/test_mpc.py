@@ -98,6 +98,37 @@ def test_problem_is_dpp_and_resolve_equals_fresh_build():
     np.testing.assert_allclose(got.sequence, fresh.sequence, rtol=1e-6, atol=1e-8)
 
 
+MEAS = {"i_L": 0.3, "i_R": 0.5, "omega_L": 40.0, "omega_R": 60.0, "v": 0.34, "omega": 0.27, "x": 0.1, "y": 0.05}
+
+
+def test_controllers_of_one_structure_share_one_compiled_problem_and_solve_as_fresh_ones(monkeypatch):
+    """The per-structure cache: other weights, mass and Ts reuse the compiled QP; a solve equals a fresh build's."""
+    import dataclasses
+
+    from sprayer_cosim.cosim import mpc as mpc_module
+
+    sc = load_scenario("circle-feasible")
+    meas = {**MEAS, "alpha": 1.4, "m_h": 9.9}
+    ref = reference(sc.reference, 1.3 + np.arange(sc.mpc.P + 1) * sc.mpc.Ts)
+    first = LTVMPC(sc.mpc, sc.parameters)
+    first.solve(meas, ref)
+    other_cfg = dataclasses.replace(sc.mpc, W=(20.0, 5.0, 3.0), L=(0.3, 0.05), Ts=0.08)
+    other_params = Parameters.from_mapping({"m_b": 45.0, "r_w": 0.2})
+    second = LTVMPC(other_cfg, other_params)
+    assert mpc_module.structure_key(other_cfg, "tracking") == mpc_module.structure_key(sc.mpc, "tracking")
+    got = second.solve(meas, reference(sc.reference, 1.3 + np.arange(sc.mpc.P + 1) * other_cfg.Ts))
+    assert second.problem is first.problem and second._compiled._q_tensor is first._compiled._q_tensor
+    assert second._compiled is not first._compiled and second._compiled.fast  # shared data, a solver of its own
+    monkeypatch.setattr(mpc_module._CACHE, "problems", {})  # an empty cache: built and compiled anew
+    fresh_ctl = LTVMPC(other_cfg, other_params)
+    fresh_ref = reference(sc.reference, 1.3 + np.arange(sc.mpc.P + 1) * other_cfg.Ts)
+    fresh = fresh_ctl.solve(meas, fresh_ref)
+    assert fresh_ctl.problem is not first.problem
+    np.testing.assert_array_equal(got.sequence, fresh.sequence)  # bit for bit: the same data, a new solver
+    bounded = LTVMPC(dataclasses.replace(sc.mpc, v_max=1.0), sc.parameters)  # a bound is part of the structure
+    assert bounded.problem is not first.problem
+
+
 def test_no_recompilation_between_solves():
     sc = load_scenario("circle-feasible")
     mpc = LTVMPC(sc.mpc, sc.parameters)

@@ -12,26 +12,14 @@
 
 #include "fmi2Functions.h"
 
-static int n_logged;
-static char last_category[64], last_message[1024];
-static fmi2Status last_status;
+#include "conformance.h"
 
 static void log_cb(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
     (void)env, (void)name;
-    n_logged++;
-    last_status = status;
-    snprintf(last_category, sizeof last_category, "%s", category);
-    snprintf(last_message, sizeof last_message, "%s", message);
+    record(status, category, message);
 }
 
-#define EXPECT(cond, what)                                  \
-    if (!(cond)) {                                          \
-        fprintf(stderr, "FAIL %s: %s (last log: %s)\n", case_name, what, last_message); \
-        return 1;                                           \
-    }
-
-static const char *case_name = "";
 static fmi2CallbackFunctions cb = {log_cb, calloc, free, NULL, NULL};
 static const fmi2ValueReference VR_IN[] = {1, 2, 3, 4, 5}, VR_X = 10, VR_V = 13, VR_HINT = 150, VR_M_B = 109;
 

@@ -13,24 +13,12 @@
 #define FMI3_FUNCTION_PREFIX SprayerRobot_
 #include "fmi3Functions.h"
 
-static int n_logged;
-static char last_category[64], last_message[1024];
-static fmi3Status last_status;
-static const char *case_name = "";
+#include "conformance.h"
 
 static void log_cb(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env;
-    n_logged++;
-    last_status = status;
-    snprintf(last_category, sizeof last_category, "%s", category);
-    snprintf(last_message, sizeof last_message, "%s", message);
+    record(status, category, message);
 }
-
-#define EXPECT(cond, what)                                                                  \
-    if (!(cond)) {                                                                          \
-        fprintf(stderr, "FAIL %s: %s (last log: %s)\n", case_name, what, last_message);    \
-        return 1;                                                                           \
-    }
 
 static const fmi3ValueReference VR_IN[] = {1, 2, 3, 4, 5}, VR_X = 10, VR_X0 = 140, VR_HINT = 150;
 
