@@ -1,4 +1,4 @@
-"""Performance metrics of DESIGN.md section 5, on any recorded time series.
+"""Performance metrics of docs/design.md section 5, on any recorded time series.
 
 Integral indices use the trapezoidal rule on the recorded grid. Time-domain
 figures follow MATLAB's ``stepinfo`` conventions: rise time 10-90 % of the
@@ -144,7 +144,7 @@ def step_info(t, y, final: float | None = None, initial: float | None = None, ba
 
 
 def signal_metrics(t, e) -> dict:
-    """Every metric of DESIGN.md section 5 for one error signal (JSON-ready; NaN as None)."""
+    """Every metric of docs/design.md section 5 for one error signal (JSON-ready; NaN as None)."""
     out: dict = dict(integral_indices(t, e))
     info = step_info(t, e, final=0.0)
     out.update(
@@ -177,7 +177,7 @@ def position_error(t, e_x, e_y, tail: float = 4.0) -> PositionError:
     return PositionError(iae(t, pos), float(pos[last].mean()), float(pos[-1]))
 
 
-#: Units of the error signals of DESIGN.md section 6.
+#: Units of the error signals of docs/design.md section 6.
 ERROR_UNITS = {"e_x": "m", "e_y": "m", "e_alpha": "rad", "e_v": "m/s", "e_omega": "rad/s"}
 
 

@@ -1,6 +1,6 @@
 """The paper's tables beside ours: Table 2, Table 3, the disturbance figures, the time-domain figures.
 
-Inputs are plain results (per scenario a time-series DataFrame with DESIGN.md's
+Inputs are plain results (per scenario a time-series DataFrame with docs/design.md's
 columns), so runs made by any tool can be compared. The paper's values live
 in ``analysis/data/paper_values.csv`` with their table and place in the paper.
 """

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from sprayer_cosim.cosim.errors import ScenarioError
 
-#: DESIGN order of the paper's scenarios; any other shipped file follows, sorted
+#: the paper's scenarios in the order of docs/design.md section 4; any other shipped file follows, sorted
 ORDER = ("velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible")
 
 

@@ -1,4 +1,4 @@
-"""Writing one run's results (DESIGN.md section 6) atomically.
+"""Writing one run's results (docs/design.md section 6) atomically.
 
 ``OUT/<scenario>/`` gets ``timeseries.parquet``, ``timeseries.csv``,
 ``metrics.json`` and ``run.json``. Everything is written into a temporary

@@ -37,7 +37,7 @@ DIVERGENCE_FACTOR = 100.0
 
 @dataclasses.dataclass
 class RunResult:
-    """One run: the time series (DESIGN.md section 6 columns), its metrics and metadata."""
+    """One run: the time series (docs/design.md section 6 columns), its metrics and metadata."""
 
     scenario: Scenario
     timeseries: pd.DataFrame
@@ -261,7 +261,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
 
 
 def _frame(t, outs, ins, traj, solve_time, status, slack, extra: dict | None = None) -> pd.DataFrame:
-    """The time series in DESIGN's column order, built in one go (column by column, pandas copies each time)."""
+    """The time series in the column order of docs/design.md section 6, built in one go (column by column, pandas copies each time)."""
     ref = reference(traj, t)
     cols: dict[str, np.ndarray] = {"time": t}
     cols.update({name: outs[:, k] for k, name in enumerate(OUTPUT_NAMES)})

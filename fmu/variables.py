@@ -1,4 +1,4 @@
-"""The one variable table of SprayerRobot.fmu (DESIGN.md section 6).
+"""The one variable table of SprayerRobot.fmu (docs/design.md section 6).
 
 Both the model description (``modelDescription.xml``) and the C header
 (``config.h``) are generated from :data:`VARIABLES`; nothing types the list a

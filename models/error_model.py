@@ -18,7 +18,7 @@ This is the paper's block structure as printed (with eq. 21's ``Z(k+1)`` on
 the right-hand side read as ``Z(k)``). Its second row makes the velocity block
 at k+1 the velocity at k, so the pose prediction uses velocities one step
 late; the alternative ``[C_D A_D 0 0]`` / ``C_D B_D`` removes that lag but
-makes the velocity block a function of x_D (rank 7, not the 9 that DESIGN.md
+makes the velocity block a function of x_D (rank 7, not the 9 that docs/design.md
 and the paper's minimal-realisation step describe), so we keep the paper's.
 """
 

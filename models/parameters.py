@@ -61,7 +61,7 @@ class ParameterSpec:
 PAPER = "paper Table 1"
 ASSUMED = "assumed"
 
-#: The parameter table of DESIGN.md section 2, in its order.
+#: The parameter table of docs/design.md section 2, in its order.
 SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("R_a", 4.0, "Ohm", PAPER, "positive", "armature winding resistance"),
     ParameterSpec("L_a", 0.024, "H", PAPER, "positive", "armature inductance"),
@@ -174,7 +174,7 @@ class Parameters:
     def as_dict(self) -> dict[str, float]:
         return {s.name: getattr(self, s.name) for s in SPECS}
 
-    # -- derived quantities (DESIGN.md section 2) --------------------------
+    # -- derived quantities (docs/design.md section 2) --------------------------
     @property
     def r_G(self) -> float:
         """Wheel radius over gear ratio [m]: wheel ground speed per motor-shaft rad/s."""

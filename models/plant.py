@@ -1,4 +1,4 @@
-"""The plant: DC motors, chassis and kinematics (DESIGN.md section 2).
+"""The plant: DC motors, chassis and kinematics (docs/design.md section 2).
 
 State order (8 states), shared with the FMU::
 
@@ -9,7 +9,7 @@ Inputs: duties ``u_L, u_R`` (saturated to [-1, 1]), disturbance force ``F_d``
 
 The first four states with ``F_d = T_d = 0`` and fixed mass are the linear
 model of the paper's eq. 9 (:func:`linear_model`), with the paper's typos
-corrected as DESIGN.md lists.
+corrected as docs/design.md lists.
 """
 
 from __future__ import annotations

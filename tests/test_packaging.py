@@ -1,5 +1,6 @@
 """The installed distribution: one import namespace that a user's own modules cannot shadow."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -10,9 +11,12 @@ TOP_FOLDERS = ("models", "fmu", "cosim", "analysis")
 
 
 def test_wheel_installs_under_one_namespace_beside_a_users_own_models_py(tmp_path):
+    src = tmp_path / "src"  # a copy: setuptools would leave a build/ folder in the checkout
+    skip = shutil.ignore_patterns(".git", ".venv", "build", "dist", "results", "*.egg-info", "__pycache__", "*.fmu")
+    shutil.copytree(ROOT, src, ignore=skip)
     wheels = tmp_path / "wheels"
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(src)],
         check=True,
         capture_output=True,
     )
@@ -48,3 +52,21 @@ def test_wheel_installs_under_one_namespace_beside_a_users_own_models_py(tmp_pat
     assert proc.returncode == 0, proc.stderr
     fmu_file, rows = proc.stdout.split()
     assert Path(fmu_file).is_relative_to(site) and int(rows) == 51
+
+
+def test_the_docs_links_resolve_and_nothing_points_outside_the_repository():
+    import re
+
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout.split()
+    if not tracked:  # not a git checkout (an sdist): the docs are still there
+        tracked = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*.md")]
+    for name in tracked:
+        path = ROOT / name
+        if path.suffix not in (".md", ".py", ".c", ".h", ".toml") or not path.is_file():
+            continue
+        text = path.read_text(errors="replace")
+        assert "../" + "shared" not in text, f"{name} points outside the repository"
+        if path.suffix == ".md":
+            for target in re.findall(r"\]\(([^)#:]+)\)", text):
+                assert (path.parent / target).exists(), f"{name} links to {target}, which does not exist"
+    assert "docs/design.md" in (ROOT / "README.md").read_text()

@@ -58,7 +58,7 @@ def test_steady_state_holds_the_set_point():
 
 def test_full_voltage_straight_speed_just_above_bound():
     _, u_ref = steady_state(P, 1.31, 0.0)
-    assert 0.99 < u_ref[0] < 1.01  # DESIGN: about 1.31 m/s at full voltage
+    assert 0.99 < u_ref[0] < 1.01  # docs/design.md: about 1.31 m/s at full voltage
 
 
 def test_duties_saturate_and_tank_never_negative():

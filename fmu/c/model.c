@@ -1,5 +1,5 @@
 /*
- * model.c -- the spraying robot's physics (DESIGN.md section 2). Only
+ * model.c -- the spraying robot's physics (docs/design.md section 2). Only
  * computes: start values, derivatives, outputs. States:
  *   [i_L, i_R, omega_L, omega_R, x, y, alpha, m_h]
  * The same equations as models/plant.py (the Python oracle).
