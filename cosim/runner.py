@@ -261,7 +261,10 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
 
 
 def _frame(t, outs, ins, traj, solve_time, status, slack, extra: dict | None = None) -> pd.DataFrame:
-    """The time series in the column order of docs/design.md section 6, built in one go (column by column, pandas copies each time)."""
+    """The time series in the column order of docs/design.md section 6, built in one go.
+
+    (Column by column, pandas would copy the frame at every insertion.)
+    """
     ref = reference(traj, t)
     cols: dict[str, np.ndarray] = {"time": t}
     cols.update({name: outs[:, k] for k, name in enumerate(OUTPUT_NAMES)})
