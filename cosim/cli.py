@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from sprayer_cosim.cosim.errors import INPUT_ERRORS, CosimError
+from sprayer_cosim.fmu.build import BuildError
 
 EXAMPLES = {
     "run": "cosim run circle-feasible --out results --set duration=5 --set mpc.P=12",
@@ -40,8 +41,12 @@ def _version() -> str:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
+    import math
+
     from sprayer_cosim.models.verify import format_table, standard_checks
 
+    if not (math.isfinite(args.ts) and args.ts > 0):
+        raise CLIError(f"--ts must be a positive, finite sample time [s], got {args.ts}")
     checks = standard_checks(Ts=args.ts)
     if args.json:
         print(json.dumps([c.as_dict() for c in checks], indent=2))
@@ -175,8 +180,24 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a "did you mean" for a mistyped command."""
+
+    def error(self, message: str):
+        import difflib
+        import re
+
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if m:
+            choices = re.findall(r"'([^']*)'", m.group(2))
+            close = difflib.get_close_matches(m.group(1), choices, n=1)
+            if close:
+                message = f"unknown command {m.group(1)!r}; did you mean {close[0]!r}?"
+        super().error(message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cosim",
         description="Co-simulation of the MPC-controlled pesticide-spraying robot (SprayerRobot.fmu + LTV MPC).",
         epilog="examples:\n" + "\n".join(f"  {e}" for e in EXAMPLES.values()),
@@ -270,8 +291,9 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"cosim {args.command}: error: file not found: {exc.filename}", file=sys.stderr)
         return 2
-    except CosimError as exc:
-        print(f"cosim {args.command}: failed: {exc}", file=sys.stderr)
+    except (CosimError, BuildError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"cosim {args.command}: failed: {first}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"cosim {args.command}: interrupted", file=sys.stderr)

@@ -122,10 +122,8 @@ def _condensed_problem(c: MPCConfig, Hflat: np.ndarray, Dflat: np.ndarray) -> _S
 
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
     """The diagonal of W for the weighted outputs: (e_x, e_y, e_alpha) in tracking mode, (e_v, e_omega) else."""
-    W = config.W
-    if mode == "tracking":
-        return np.asarray(W[:3] if len(W) == 3 else (*W, W[-1]), float)
-    return np.asarray(W[:2], float)
+    W = config.W  # validated: 3 weights in tracking mode; 2 or 3 (the first two used) in velocity mode
+    return np.asarray(W[:3] if mode == "tracking" else W[:2], float)
 
 
 @dataclasses.dataclass(frozen=True)

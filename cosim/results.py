@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from sprayer_cosim.analysis.files import atomic_write_text, umask_mode
-from sprayer_cosim.cosim.errors import OutputExistsError
+from sprayer_cosim.cosim.errors import OutputExistsError, OutputTargetError
 from sprayer_cosim.cosim.runner import RunResult
 
 
@@ -58,7 +58,10 @@ def check_target(out: Path, name: str, run_id: str, force: bool = False) -> None
     naming the folder, unless ``force``. Call it before running, so that a
     refusal costs nothing.
     """
-    target = Path(out) / name
+    out = Path(out)
+    if os.path.lexists(out) and not out.is_dir():
+        raise OutputExistsError(f"{out} is not a result folder (it is a file); choose another --out")
+    target = out / name
     if force or not os.path.lexists(target):
         return
     if not target.is_dir():
@@ -82,7 +85,10 @@ def write_run(result: RunResult, out: Path, name: str | None = None, force: bool
     name = name or result.scenario.name
     run_id = result.meta["run_id"]
     check_target(out, name, run_id, force)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputTargetError(f"cannot create the output directory {out}: {exc.strerror}") from None
     target = out / name
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".partial", dir=out))
     try:

@@ -75,6 +75,7 @@ TOP_KEYS = {
     "estimator",
 }
 DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
+MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 2m, P x P) stop being small
 CONTROLLERS = ("ltv-mpc", "kanayama-pi")
 MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
@@ -102,6 +103,11 @@ class MPCConfig:
     def validate(self) -> None:
         if not isinstance(self.P, int) or self.P < 1:
             raise ScenarioError(f"mpc.P must be an integer >= 1, got {self.P!r}")
+        if self.P > MAX_HORIZON:
+            raise ScenarioError(
+                f"mpc.P must be at most {MAX_HORIZON} steps ({MAX_HORIZON * self.Ts:g} s at Ts = {self.Ts:g} s), "
+                f"got {self.P}: the prediction matrices grow with P^2"
+            )
         if not isinstance(self.m, int) or self.m < 1:
             raise ScenarioError(f"mpc.m must be an integer >= 1, got {self.m!r}")
         if self.P < self.m:
@@ -316,13 +322,25 @@ def _number(key: str, value: Any) -> float:
 
 
 def _merge(base: dict, over: Mapping) -> dict:
+    """The one merge rule, for a user's file over its ``base`` and for ``--set``: tables merge key by key.
+
+    One exception makes switching references possible: a ``reference`` table
+    whose ``type`` differs from the base's replaces the base's reference (the
+    old type's keys mean nothing to the new one).
+    """
     out = copy.deepcopy(base)
     for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), dict) and k != "reference":
+        if k == "reference" and isinstance(v, Mapping) and _switches_type(out.get(k), v):
+            out[k] = copy.deepcopy(dict(v))
+        elif isinstance(v, Mapping) and isinstance(out.get(k), dict):
             out[k] = _merge(out[k], v)
         else:
             out[k] = copy.deepcopy(v)
     return out
+
+
+def _switches_type(base_ref: Any, over_ref: Mapping) -> bool:
+    return isinstance(base_ref, dict) and "type" in over_ref and over_ref["type"] != base_ref.get("type")
 
 
 def parse_set_value(text: str) -> Any:
@@ -334,20 +352,32 @@ def parse_set_value(text: str) -> Any:
 
 
 def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
-    """Apply dotted-key overrides (``mpc.P``, ``inputs.F_d.value``) to a raw scenario table."""
-    out = copy.deepcopy(raw)
+    """Apply dotted-key overrides (``mpc.P``, ``inputs.F_d.value``) to a raw scenario table.
+
+    The same rule as a file over its base (:func:`_merge`): ``--set
+    reference.type=line`` switches the reference, and the base's circle keys
+    are dropped; the other ``reference.*`` settings then apply to the new type.
+    """
+    nested: dict = {}
     for key, value in overrides.items():
         parts = key.split(".")
         if parts[0] not in TOP_KEYS:
-            raise ScenarioError(f"unknown setting {key!r}; top-level keys are {', '.join(sorted(TOP_KEYS))}")
-        node = out
+            import difflib
+
+            close = difflib.get_close_matches(parts[0], sorted(TOP_KEYS), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ScenarioError(f"unknown setting {key!r}{hint} (top-level keys: {', '.join(sorted(TOP_KEYS))})")
+        node = nested
         for part in parts[:-1]:
             nxt = node.setdefault(part, {})
             if not isinstance(nxt, dict):
                 raise ScenarioError(f"setting {key!r}: {part!r} is not a table")
             node = nxt
         node[parts[-1]] = value
-    return out
+    for head, value in nested.items():  # a setting into a scalar key of the scenario is refused, not merged
+        if isinstance(value, dict) and head in raw and not isinstance(raw[head], dict):
+            raise ScenarioError(f"setting {head}.{next(iter(value))!r}: {head!r} is not a table")
+    return _merge(raw, nested)
 
 
 def check_setting(key: str, base: Mapping | None = None) -> None:
@@ -482,6 +512,10 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     _positive("duration", duration)
     mpc = MPCConfig(**_fields(MPCConfig, _table(raw, "mpc"), "mpc"))
     mpc.validate()
+    if mode == "tracking" and len(mpc.W) != 3:
+        raise ScenarioError(
+            f"mpc.W must be 3 non-negative numbers in tracking mode (weights on e_x, e_y, e_alpha), got {list(mpc.W)}"
+        )
     sim = SimConfig(**_fields(SimConfig, _table(raw, "sim"), "sim"))
     sim.validate(mpc.Ts)
     n = duration / mpc.Ts

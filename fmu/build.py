@@ -385,7 +385,9 @@ def compile_binary(
     except FileNotFoundError:
         raise BuildError(f"C compiler {cc!r} not found; install gcc or set CC") from None
     if proc.returncode != 0:
-        raise BuildError(f"compiling the FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
+        said = (proc.stderr.strip().splitlines() or ["no message"])[0]
+        first = f"compiling the FMU failed: {cc} exited with status {proc.returncode}: {said}"
+        raise BuildError(f"{first}\n{' '.join(cmd)}\n{proc.stderr}")
 
 
 def build_fmu(out_dir: str | Path, name: str = f"{MODEL_IDENTIFIER}.fmu", fmi_version: int = 2) -> Path:

@@ -127,28 +127,85 @@ def velocity_arc(v: float, omega: float, start=(0.0, 0.0, 0.0)) -> Harmonic:
     )
 
 
+#: The keys of each reference type: (kind, default, unit, meaning); kind is number, pair, triple or table.
+REFERENCE_KEYS: dict[str, dict[str, tuple[str, Any, str, str]]] = {
+    "circle": {
+        "radius": ("number", 1.0, "m", "radius of the circle"),
+        "rate": ("number", 1.0, "rad/s", "angular rate along the circle (speed = radius x rate)"),
+        "center": ("pair", (0.0, 0.0), "m", "centre (x, y)"),
+    },
+    "eight": {
+        "a": ("number", 1.0, "m", "size: x = a cos(rate t), y = a sin(2 rate t)"),
+        "rate": ("number", 1.0, "rad/s", "angular rate"),
+    },
+    "line": {
+        "speed": ("number", 1.0, "m/s", "constant ground speed"),
+        "heading": ("number", 0.0, "rad", "direction of travel"),
+        "start": ("pair", (0.0, 0.0), "m", "where the line starts (x, y)"),
+    },
+    "velocity": {
+        "v": ("number", 1.0, "m/s", "linear velocity set-point"),
+        "omega": ("number", 0.0, "rad/s", "angular velocity set-point"),
+        "start": ("triple", (0.0, 0.0, 0.0), "m, m, rad", "start pose (x, y, alpha) of the reference"),
+    },
+    "harmonic": {
+        "x": ("table", None, "m", "x(t) = offset + rate t + sum of amp sin(freq t + phase): offset, rate, terms"),
+        "y": ("table", None, "m", "y(t), as x"),
+    },
+}
+
+
+def _finite_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x)
+
+
+def _check_value(kind: str, key: str, value: Any) -> Any:
+    size = {"pair": 2, "triple": 3}.get(kind)
+    if kind == "number":
+        if not _finite_number(value):
+            raise TrajectoryError(f"reference.{key} must be a finite number, got {value!r}")
+        return float(value)
+    if size:
+        if not isinstance(value, list | tuple) or len(value) != size or not all(_finite_number(v) for v in value):
+            raise TrajectoryError(f"reference.{key} must be a list of {size} finite numbers, got {value!r}")
+        return tuple(float(v) for v in value)
+    if not isinstance(value, Mapping):
+        raise TrajectoryError(f"reference.{key} must be a table (offset, rate, terms), got {value!r}")
+    return value
+
+
 def from_mapping(spec: Mapping[str, Any]) -> Harmonic:
-    """Build a trajectory from a TOML-like table.
+    """Build a trajectory from a TOML-like table (see :data:`REFERENCE_KEYS` for each type's keys).
 
     ``type`` is one of ``circle`` (radius, rate, center), ``eight`` (a, rate),
     ``line`` (speed, heading, start), ``velocity`` (v, omega, start pose) or
     ``harmonic`` (x = {offset, rate, terms = [[amp, freq, phase], ...]}, y = {...}).
+    Every key is checked: an unknown one is refused with the closest known one.
     """
+    import difflib
+
     spec = dict(spec)
     kind = spec.pop("type", None)
-    builders = {
-        "circle": lambda radius=1.0, rate=1.0, center=(0.0, 0.0): circle(radius, rate, tuple(center)),
-        "eight": lambda a=1.0, rate=1.0: figure_eight(a, rate),
-        "line": lambda speed=1.0, heading=0.0, start=(0.0, 0.0): straight_line(speed, heading, tuple(start)),
-        "velocity": lambda v=1.0, omega=0.0, start=(0.0, 0.0, 0.0): velocity_arc(v, omega, tuple(start)),
-        "harmonic": lambda x=None, y=None: Harmonic(_axis(x or {}, "x"), _axis(y or {}, "y")),
-    }
-    if kind not in builders:
-        raise TrajectoryError(f"reference.type must be one of {', '.join(builders)}, got {kind!r}")
-    try:
-        return builders[kind](**spec)
-    except TypeError as exc:
-        raise TrajectoryError(f"reference of type {kind!r}: {exc}") from None
+    if kind not in REFERENCE_KEYS:
+        raise TrajectoryError(f"reference.type must be one of {', '.join(REFERENCE_KEYS)}, got {kind!r}")
+    keys = REFERENCE_KEYS[kind]
+    for key in spec:
+        if key not in keys:
+            close = difflib.get_close_matches(key, list(keys), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise TrajectoryError(
+                f"unknown key 'reference.{key}' for a {kind} reference{hint} (known: {', '.join(keys)})"
+            )
+    values = {k: _check_value(keys[k][0], k, v) for k, v in spec.items()}
+    if kind == "circle":
+        return circle(values.get("radius", 1.0), values.get("rate", 1.0), values.get("center", (0.0, 0.0)))
+    if kind == "eight":
+        return figure_eight(values.get("a", 1.0), values.get("rate", 1.0))
+    if kind == "line":
+        return straight_line(values.get("speed", 1.0), values.get("heading", 0.0), values.get("start", (0.0, 0.0)))
+    if kind == "velocity":
+        return velocity_arc(values.get("v", 1.0), values.get("omega", 0.0), values.get("start", (0.0, 0.0, 0.0)))
+    return Harmonic(_axis(values.get("x", {}), "x"), _axis(values.get("y", {}), "y"))
 
 
 def _axis(spec: Mapping[str, Any], name: str) -> Axis:
@@ -160,7 +217,10 @@ def _axis(spec: Mapping[str, Any], name: str) -> Axis:
         clean = tuple((float(a), float(w), float(ph)) for a, w, ph in terms)
     except (TypeError, ValueError):
         raise TrajectoryError(f"reference.{name}.terms must be a list of [amp, freq, phase]") from None
-    return Axis(float(spec.get("offset", 0.0)), float(spec.get("rate", 0.0)), clean)
+    if not all(np.isfinite(v) for term in clean for v in term):
+        raise TrajectoryError(f"reference.{name}.terms must hold finite numbers")
+    offset = _check_value("number", f"{name}.offset", spec.get("offset", 0.0))
+    return Axis(offset, _check_value("number", f"{name}.rate", spec.get("rate", 0.0)), clean)
 
 
 @dataclasses.dataclass(frozen=True)

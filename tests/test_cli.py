@@ -80,7 +80,7 @@ def test_user_file_with_base_and_overrides(tmp_path):
     )
     sc = load_scenario(f)
     assert sc.name == "slow-circle" and sc.parameters.m_b == 35.0 and sc.mpc.W == (5.0, 5.0, 20.0)
-    assert sc.reference_spec == {"type": "circle", "rate": 0.5}
+    assert sc.reference_spec == {"type": "circle", "radius": 1.0, "rate": 0.5}  # merged key by key, as --set
     assert sc.inputs["F_d"](5.0) == 0.0 and sc.duration == 10.0
 
 
@@ -277,3 +277,73 @@ def test_review_checks_the_integration_step_against_rk4s_limit(h_int, status):
     sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, h_int=h_int))  # past validation for the fail case
     check = integration_step(sc)
     assert check.status == status and "RK4 is stable up to 14 ms (fastest pole -199 1/s)" in check.detail
+
+
+def test_one_merge_rule_for_a_users_file_and_for_set(tmp_path):
+    f = tmp_path / "bigger.toml"
+    f.write_text('base = "circle"\n[reference]\nradius = 2.0\n')  # only the key that changes
+    from_file = load_scenario(f)
+    from_set = load_scenario("circle", {"reference.radius": 2.0})
+    assert from_file.reference_spec == from_set.reference_spec == {"type": "circle", "radius": 2.0, "rate": 2.0}
+    line = tmp_path / "line.toml"
+    line.write_text('base = "circle"\n[reference]\ntype = "line"\nspeed = 0.5\n')  # another type: a new table
+    assert load_scenario(line).reference_spec == {"type": "line", "speed": 0.5}
+    switched = load_scenario("circle", {"reference.speed": 0.5, "reference.type": "line"})
+    assert switched.reference_spec == {"type": "line", "speed": 0.5}
+
+
+@pytest.mark.parametrize(
+    "argv, words, status",
+    [
+        (["run", "circle", "--set", "reference.raduis=2"], "did you mean 'radius'?", 2),
+        (["run", "circle", "--set", "reference.radius=big"], "reference.radius must be a finite number, got 'big'", 2),
+        (["run", "circle", "--set", "reference.center=5"], "reference.center must be a list of 2 finite numbers", 2),
+        (["run", "circle", "--set", "mpc.P=100000"], "mpc.P must be at most 500", 2),
+        (["run", "circle", "--set", "mpc.W=[1, 2]"], "mpc.W must be 3 non-negative numbers in tracking mode", 2),
+        (["run", "circle", "--set", "durration=3"], "did you mean 'duration'?", 2),
+        (["run", "circle", "--out", "FILE"], "is not a result folder", 2),
+        (["verify", "--ts", "0"], "--ts must be a positive, finite sample time", 2),
+        (["verify", "--ts", "nan"], "--ts must be a positive, finite sample time", 2),
+        (["review", "circle", "--set", "mpc.m=0"], "mpc.m must be an integer >= 1", 2),
+        (["export-ssp", "circl"], "did you mean 'circle'", 2),
+        (["report", "NOWHERE"], "does not exist", 2),
+    ],
+    ids=[
+        "ref-typo",
+        "ref-nan",
+        "ref-pair",
+        "P-huge",
+        "W-short",
+        "top-typo",
+        "out-file",
+        "ts-0",
+        "ts-nan",
+        "review-m",
+        "ssp-name",
+        "report-missing",
+    ],
+)
+def test_bad_input_on_every_verb_is_one_line_and_exit_2(argv, words, status, tmp_path, capsys):
+    (tmp_path / "FILE").write_text("")
+    argv = [a.replace("FILE", str(tmp_path / "FILE")).replace("NOWHERE", str(tmp_path / "nowhere")) for a in argv]
+    if argv[0] == "run" and "--out" not in argv:
+        argv += ["--out", str(tmp_path / "out")]
+    assert main(argv) == status
+    err = capsys.readouterr().err
+    assert words in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_mistyped_verb_gets_a_suggestion(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduec"])
+    assert exc.value.code == 2 and "did you mean 'reproduce'?" in capsys.readouterr().err
+
+
+def test_a_failed_compile_in_build_fmu_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CC", "false")  # a compiler that fails
+    assert main(["build-fmu", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cosim build-fmu: failed: compiling the FMU failed") and len(err.splitlines()) == 1
+    assert not list(tmp_path.glob("*.fmu"))

@@ -60,8 +60,14 @@ def test_velocity_arc_starts_at_pose_with_set_point():
 def test_bad_reference_specs():
     with pytest.raises(TrajectoryError, match="reference.type"):
         from_mapping({"type": "spiral"})
-    with pytest.raises(TrajectoryError, match="unexpected keyword"):
+    with pytest.raises(
+        TrajectoryError, match=r"unknown key 'reference.radus' for a circle reference; did you mean 'radius'\?"
+    ):
         from_mapping({"type": "circle", "radus": 1})
+    with pytest.raises(TrajectoryError, match="reference.radius must be a finite number, got 'big'"):
+        from_mapping({"type": "circle", "radius": "big"})
+    with pytest.raises(TrajectoryError, match="reference.center must be a list of 2 finite numbers, got 5"):
+        from_mapping({"type": "circle", "center": 5})
     with pytest.raises(TrajectoryError, match="reference.x.terms"):
         from_mapping({"type": "harmonic", "x": {"terms": [[1, 2]]}})
 
