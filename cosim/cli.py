@@ -14,6 +14,7 @@ EXAMPLES = {
     "run": "cosim run circle-feasible --out results --set duration=5 --set mpc.P=12",
     "reproduce": "cosim reproduce --out results",
     "scenarios": "cosim scenarios",
+    "show": "cosim show circle --set reference.radius=2 > my-circle.toml",
     "verify": "cosim verify --json",
     "build-fmu": "cosim build-fmu --out dist --fmi 3",
     "report": "cosim report results",
@@ -100,6 +101,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"controller median {1e3 * result.meta['solve_time_median_s']:.2f} ms/step, "
         f"IAE(e_x, e_y) = {m['e_x']['IAE']:.4g}, {m['e_y']['IAE']:.4g} -> {out}"
     )
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.cosim.schema import show
+
+    overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
+    print(show(load_scenario(args.scenario, overrides)), end="")
     return 0
 
 
@@ -234,6 +244,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help=FORCE_HELP)
 
     add("scenarios", "list the built-in scenarios", _cmd_scenarios)
+
+    p = add(
+        "show", "print a scenario, resolved, as a TOML file to copy and edit (docs/scenarios.md: every key)", _cmd_show
+    )
+    p.add_argument("scenario", help="built-in scenario name or a TOML file")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
 
     p = add("verify", "python-control checks: ranks, minimal realisation, poles, DC gain", _cmd_verify)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")

@@ -79,6 +79,13 @@ MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 
 CONTROLLERS = ("ltv-mpc", "kanayama-pi")
 MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
+#: the keys of each kind of input signal (besides ``type``)
+SIGNAL_KEYS = {
+    "constant": ("value",),
+    "step": ("value", "time", "before"),
+    "ramp": ("time", "before", "slope"),
+    "noise": ("value", "std", "period", "seed"),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -321,26 +328,30 @@ def _number(key: str, value: Any) -> float:
     return float(value)
 
 
-def _merge(base: dict, over: Mapping) -> dict:
+def _merge(base: dict, over: Mapping, path: str = "") -> dict:
     """The one merge rule, for a user's file over its ``base`` and for ``--set``: tables merge key by key.
 
-    One exception makes switching references possible: a ``reference`` table
-    whose ``type`` differs from the base's replaces the base's reference (the
-    old type's keys mean nothing to the new one).
+    One exception makes switching kinds possible: a ``reference`` or
+    ``inputs.<name>`` table whose ``type`` differs from the base's replaces
+    the base's table (the old type's keys mean nothing to the new one).
     """
     out = copy.deepcopy(base)
     for k, v in over.items():
-        if k == "reference" and isinstance(v, Mapping) and _switches_type(out.get(k), v):
+        here = f"{path}{k}"
+        typed = here == "reference" or (path == "inputs." and isinstance(v, Mapping))
+        if typed and isinstance(v, Mapping) and _switches_type(out.get(k), v):
             out[k] = copy.deepcopy(dict(v))
         elif isinstance(v, Mapping) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
+            out[k] = _merge(out[k], v, f"{here}.")
         else:
             out[k] = copy.deepcopy(v)
     return out
 
 
-def _switches_type(base_ref: Any, over_ref: Mapping) -> bool:
-    return isinstance(base_ref, dict) and "type" in over_ref and over_ref["type"] != base_ref.get("type")
+def _switches_type(base_table: Any, over_table: Mapping) -> bool:
+    if not isinstance(base_table, dict) or "type" not in over_table:
+        return False
+    return over_table["type"] != base_table.get("type", "constant" if "value" in base_table else None)
 
 
 def parse_set_value(text: str) -> Any:
@@ -480,12 +491,7 @@ def _signal(name: str, table: Any) -> Signal:
     kind = table.pop("type", "constant")
     if kind not in ("constant", "step", "ramp", "noise"):
         raise ScenarioError(f"inputs.{name}.type must be constant, step, ramp or noise, got {kind!r}")
-    allowed = {
-        "constant": {"value"},
-        "step": {"value", "time", "before"},
-        "ramp": {"time", "before", "slope"},
-        "noise": {"value", "std", "period", "seed"},
-    }[kind]
+    allowed = set(SIGNAL_KEYS[kind])
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ScenarioError(

@@ -1,0 +1,242 @@
+"""Every scenario key, documented once: type, unit, default, allowed range and meaning.
+
+This table is the scenario reference. ``docs/scenarios.md`` is generated
+from it (``python -m sprayer_cosim.cosim.schema > docs/scenarios.md``), and
+``cosim show SCENARIO`` prints a resolved scenario as a TOML file in its order.
+Tests keep the three in step with the code:
+
+- every field of the configuration dataclasses has a row here, and no row
+  names a field that does not exist;
+- the committed ``docs/scenarios.md`` equals the generated one;
+- every range stated here is enforced: a value just outside it is refused,
+  one inside is accepted;
+- ``cosim show`` round-trips: the TOML it prints loads as the same scenario.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+#: (dotted key, type, unit, allowed range, meaning); the defaults come from the code itself
+Row = tuple[str, str, str, str, str]
+
+TOP: list[Row] = [
+    ("name", "string", "", "no '/'", "the run's name: its result folder is OUT/<name>/ (default: the file's stem)"),
+    ("base", "string", "", "a built-in scenario", "start from this built-in scenario; everything else merges over it"),
+    ("description", "string", "", "", "one line, shown by `cosim scenarios` and in the report"),
+    ("mode", "string", "", "tracking, velocity", "tracking: the 9-state error model; velocity: the 4-state model"),
+    ("duration", "float", "s", "> 0, a whole number of mpc.Ts", "simulated time"),
+    ("seed", "int", "", ">= 0", "seeds the measurement noise (and noise inputs)"),
+    ("controller", "string", "", "ltv-mpc, kanayama-pi", "the paper's MPC, or the classical baseline"),
+]
+
+MPC: dict[str, tuple[str, str, str, str]] = {
+    "P": ("int", "steps", "1..500, >= m", "prediction horizon"),
+    "m": ("int", "steps", "1..P", "control horizon: the moves are held after m"),
+    "Ts": ("float", "s", "> 0", "sample time of the controller (the communication step)"),
+    "W": (
+        "list of 3 floats",
+        "1/m^2, 1/m^2, 1/rad^2",
+        ">= 0 each",
+        "output weights on (e_x, e_y, e_alpha); in velocity mode the first two weigh (e_v, e_omega)",
+    ),
+    "L": ("list of 2 floats", "1", "> 0 each", "weights on the duty moves (u_L, u_R)"),
+    "v_max": ("float", "m/s", "> 0", "soft bound on |v| over the horizon"),
+    "omega_max": ("float", "rad/s", "> 0", "soft bound on |omega| over the horizon"),
+    "u_max": ("float", "1", "0 < u_max <= 1", "hard bound on the duties |u_L|, |u_R|"),
+    "slack_weight": ("float", "", "> 0", "weight of the soft bounds' slacks (exact penalty)"),
+    "du_weight": ("list of 2 floats", "1", ">= 0 each", "weights on the duty increments (beyond eq. 27)"),
+    "du_max": ("float", "1 per step", ">= 0 (0: none)", "bound on |delta u| per control step (beyond eq. 27)"),
+    "du_bound": ("string", "", "hard, soft", "how du_max binds"),
+    "terminal": ("string", "", "lqr, none", "terminal weight: the LQR cost-to-go, or none (the paper's eq. 27)"),
+}
+
+SIM: dict[str, tuple[str, str, str, str]] = {
+    "record_step": ("float", "s", "> 0, divides mpc.Ts", "grid of the recorded time series (sub-steps of Ts)"),
+    "h_int": ("float", "s", "> 0, <= RK4's limit (14 ms at the defaults)", "the FMU's largest RK4 substep"),
+    "fmi_version": ("int", "", "2, 3", "which SprayerRobot.fmu the master drives"),
+}
+
+START: list[Row] = [
+    ("start.x", "float", "m", "finite", "initial x of the robot"),
+    ("start.y", "float", "m", "finite", "initial y"),
+    ("start.alpha", "float", "rad", "finite", "initial heading"),
+]
+
+MEASUREMENT: list[Row] = [
+    (
+        "measurement.outputs",
+        "list of strings",
+        "",
+        "FMU outputs",
+        "what an estimator gets (default: x, y, alpha, omega_L, omega_R)",
+    ),
+    ("measurement.noise.<output>", "float", "the output's", ">= 0", "standard deviation of Gaussian noise on it"),
+    ("measurement.delay", "int", "control steps", ">= 0", "the controller sees the outputs this many steps late"),
+]
+
+ESTIMATOR: dict[str, tuple[str, str, str, str]] = {
+    "type": ("string", "", "none, kf, ekf", "none: the paper's full state; kf along the reference; ekf"),
+    "disturbance": ("bool", "", "", "integrating disturbance states on the chassis force and torque (offset-free)"),
+    "q_force": ("float", "N", "> 0", "process noise: white force on the chassis, per step (assumed)"),
+    "q_torque": ("float", "N.m", "> 0", "process noise: white yaw torque (assumed)"),
+    "q_dist_force": ("float", "N", "> 0", "random-walk step of the force disturbance (assumed)"),
+    "q_dist_torque": ("float", "N.m", "> 0", "random-walk step of the torque disturbance (assumed)"),
+    "q_pose": ("float", "m or rad", "> 0", "pose slip per step (assumed)"),
+    "p0_pose": ("float", "m or rad", "> 0", "initial pose uncertainty (assumed)"),
+    "p0_speed": ("float", "rad/s", "> 0", "initial shaft-speed uncertainty (assumed)"),
+    "p0_current": ("float", "A", "> 0", "initial current uncertainty (assumed)"),
+    "p0_dist_force": ("float", "N", "> 0", "initial force-disturbance uncertainty (assumed)"),
+    "p0_dist_torque": ("float", "N.m", "> 0", "initial torque-disturbance uncertainty (assumed)"),
+    "n_sub": ("int", "", ">= 1", "sub-steps of the pose integration per control step"),
+}
+
+INPUTS: list[Row] = [
+    ("inputs.<F_d|T_d|spray>.type", "string", "", "constant, step, ramp, noise", "the input's time function"),
+    (
+        "inputs.<name>.value",
+        "float",
+        "N, N.m or 1",
+        "finite",
+        "constant: the value; step: after the step; noise: the mean",
+    ),
+    ("inputs.<name>.time", "float", "s", "finite", "step and ramp: when it starts"),
+    ("inputs.<name>.before", "float", "N, N.m or 1", "finite", "step and ramp: the value before"),
+    ("inputs.<name>.slope", "float", "per s", "finite", "ramp: the rate"),
+    ("inputs.<name>.std", "float", "N, N.m or 1", ">= 0", "noise: standard deviation"),
+    ("inputs.<name>.period", "float", "s", "> 0", "noise: how long each draw is held"),
+    ("inputs.<name>.seed", "int", "", "", "noise: its own seed"),
+]
+
+
+def _default(cls, name: str) -> Any:
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    return f.default
+
+
+def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
+    """Every key, by table: (key, type, unit, default, range, meaning)."""
+    from sprayer_cosim.cosim.estimation import EstimatorConfig
+    from sprayer_cosim.cosim.scenario import MPCConfig, SimConfig
+    from sprayer_cosim.models.parameters import SPECS
+    from sprayer_cosim.models.trajectories import REFERENCE_KEYS
+
+    defaults = {"mode": "tracking", "duration": 10.0, "seed": 0, "controller": "ltv-mpc"}
+    out = [("top level", [(k, t, u, defaults.get(k, ""), r, m) for k, t, u, r, m in TOP])]
+    out.append(("[mpc]", [(f"mpc.{k}", t, u, _default(MPCConfig, k), r, m) for k, (t, u, r, m) in MPC.items()]))
+    out.append(("[sim]", [(f"sim.{k}", t, u, _default(SimConfig, k), r, m) for k, (t, u, r, m) in SIM.items()]))
+    out.append(("[start]", [(k, t, u, 0.0, r, m) for k, t, u, r, m in START]))
+    ref = [("reference.type", "string", "", "", ", ".join(REFERENCE_KEYS), "which reference the robot tracks")]
+    for kind, keys in REFERENCE_KEYS.items():
+        for key, (vk, default, unit, meaning) in keys.items():
+            kind_text = {"number": "float", "pair": "list of 2 floats", "triple": "list of 3 floats"}.get(vk, "table")
+            ref.append(
+                (
+                    f"reference.{key} ({kind})",
+                    kind_text,
+                    unit,
+                    default if default is not None else "",
+                    "finite",
+                    meaning,
+                )
+            )
+    out.append(("[reference]", ref))
+    out.append(("[inputs.*]", [(k, t, u, "", r, m) for k, t, u, r, m in INPUTS]))
+    out.append(("[measurement]", [(k, t, u, "", r, m) for k, t, u, r, m in MEASUREMENT]))
+    est = [(f"estimator.{k}", t, u, _default(EstimatorConfig, k), r, m) for k, (t, u, r, m) in ESTIMATOR.items()]
+    out.append(("[estimator]", est))
+    params = [
+        (f"parameters.{s.name}", "float", s.unit, s.value, s.rule, f"{s.description} ({s.source})") for s in SPECS
+    ]
+    out.append(("[parameters]", params))
+    return out
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_cell(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value).replace("|", "\\|")
+
+
+def reference_markdown() -> str:
+    """``docs/scenarios.md``: the scenario reference, generated from this module."""
+    lines = [
+        "# Scenario reference",
+        "",
+        "<!-- Generated by `python -m sprayer_cosim.cosim.schema > docs/scenarios.md`; a test keeps it current. -->",
+        "",
+        "A scenario is a TOML file. A user's file names a built-in `base` and changes only what differs: tables",
+        "merge key by key, for a file over its base and for `--set key=value` alike; a `[reference]` of another",
+        "`type` replaces the base's reference. `cosim show NAME [--set ...]` prints any scenario, resolved, as a",
+        "file to copy and edit. Every key is checked before anything runs; a mistyped one gets a suggestion.",
+        "Values the paper does not give are assumptions (the MPC weights, the chassis, the estimator's noises).",
+        "",
+    ]
+    for table, entries in rows():
+        lines += [
+            f"## {table}",
+            "",
+            "| key | type | unit | default | range | meaning |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        lines += [
+            f"| `{k}` | {t} | {_cell(u)} | {_cell(d)} | {_cell(r)} | {_cell(m)} |" for k, t, u, d, r, m in entries
+        ]
+        lines.append("")
+    return "\n".join(lines)
+
+
+# -- TOML out (the standard library reads TOML but does not write it) -------------------------------------
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"TOML has no value for {v!r} here")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML for {type(v).__name__}")
+
+
+def to_toml(table: dict, prefix: str = "") -> str:
+    """A nested dict of TOML values as a TOML document (scalars first, then sub-tables)."""
+    out, subs = [], []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            subs.append((k, v))
+        else:
+            out.append(f"{k} = {_toml_value(v)}")
+    for k, v in subs:
+        name = f"{prefix}{k}"
+        body = to_toml(v, f"{name}.")
+        scalars = any(not isinstance(x, dict) for x in v.values())
+        out += ["", f"[{name}]", body] if scalars else ["", body]
+    return "\n".join(line for line in out if line is not None).strip("\n")
+
+
+def show(scenario) -> str:
+    """The resolved scenario as a TOML file that loads back as the same scenario."""
+    d = scenario.as_dict()
+    for key in ("source", "set_keys"):
+        d.pop(key, None)
+    from sprayer_cosim.cosim.scenario import SIGNAL_KEYS
+
+    d["inputs"] = {  # only the keys of each input's kind
+        name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
+        for name, sig in d["inputs"].items()
+    }
+    header = f"# {scenario.name}: resolved by `cosim show` (every key; edit and run with `cosim run FILE.toml`)\n"
+    return header + to_toml(d) + "\n"
+
+
+if __name__ == "__main__":
+    print(reference_markdown(), end="")
