@@ -186,7 +186,7 @@ class MeasurementConfig:
 def _measurement(table: dict) -> MeasurementConfig:
     bad = sorted(set(table) - {"noise", "delay", "outputs"})
     if bad:
-        raise ScenarioError(f"unknown key 'measurement.{bad[0]}'; known: noise, delay, outputs")
+        raise ScenarioError(unknown_key(f"measurement.{bad[0]}", bad[0], ("noise", "delay", "outputs")))
     outputs = table.get("outputs", list(DEFAULT_MEASURED))
     if not isinstance(outputs, list) or not outputs or any(o not in MEASURABLE for o in outputs):
         raise ScenarioError(f"measurement.outputs must be a non-empty list of {', '.join(MEASURABLE)}; got {outputs!r}")
@@ -311,6 +311,15 @@ class Scenario:
             "parameters": self.parameters.as_dict(),
             "set_keys": sorted(self.set_keys),
         }
+
+
+def unknown_key(where: str, key: str, known, what: str = "") -> str:
+    """One line for an unknown key: where it is, the closest known key, and every known key."""
+    import difflib
+
+    close = difflib.get_close_matches(key, list(known), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"unknown key {where!r}{what}{hint} (known: {', '.join(known)})"
 
 
 def _finite(x: Any) -> bool:
@@ -459,7 +468,7 @@ def _fields(cls, table: dict, prefix: str) -> dict:
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - set(names))
     if unknown:
-        raise ScenarioError(f"unknown key '{prefix}.{unknown[0]}'; known: {', '.join(names)}")
+        raise ScenarioError(unknown_key(f"{prefix}.{unknown[0]}", unknown[0], list(names)))
     out = {}
     for k, v in table.items():
         default = names[k].default
@@ -494,9 +503,7 @@ def _signal(name: str, table: Any) -> Signal:
     allowed = set(SIGNAL_KEYS[kind])
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise ScenarioError(
-            f"unknown key 'inputs.{name}.{unknown[0]}' for a {kind}; known: {', '.join(sorted(allowed))}"
-        )
+        raise ScenarioError(unknown_key(f"inputs.{name}.{unknown[0]}", unknown[0], sorted(allowed), f" for a {kind}"))
     values = {k: _number(f"inputs.{name}.{k}", v) for k, v in table.items()}
     if kind == "noise" and (values.get("std", 0.0) < 0 or values.get("period", 0.1) <= 0):
         raise ScenarioError(f"inputs.{name}: a noise needs std >= 0 and period > 0")
@@ -507,7 +514,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     """Turn a raw scenario table into a :class:`Scenario`, refusing anything malformed."""
     unknown = sorted(set(raw) - TOP_KEYS)
     if unknown:
-        raise ScenarioError(f"unknown key {unknown[0]!r}; known: {', '.join(sorted(TOP_KEYS))}")
+        raise ScenarioError(unknown_key(unknown[0], unknown[0], sorted(TOP_KEYS)))
     name = raw.get("name")
     if not isinstance(name, str) or not name or "/" in name:
         raise ScenarioError(f"name must be a non-empty string without '/', got {name!r}")
@@ -530,7 +537,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     start = _table(raw, "start")
     bad = sorted(set(start) - {"x", "y", "alpha"})
     if bad:
-        raise ScenarioError(f"unknown key 'start.{bad[0]}'; known: x, y, alpha")
+        raise ScenarioError(unknown_key(f"start.{bad[0]}", bad[0], ("x", "y", "alpha")))
     pose = tuple(_number(f"start.{k}", start.get(k, 0.0)) for k in ("x", "y", "alpha"))
     ref = _table(raw, "reference")
     try:
@@ -540,7 +547,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     inputs_raw = _table(raw, "inputs")
     bad = sorted(set(inputs_raw) - set(SIGNAL_NAMES))
     if bad:
-        raise ScenarioError(f"unknown key 'inputs.{bad[0]}'; known: {', '.join(SIGNAL_NAMES)}")
+        raise ScenarioError(unknown_key(f"inputs.{bad[0]}", bad[0], SIGNAL_NAMES))
     inputs = {k: _signal(k, inputs_raw.get(k, {"type": "constant", "value": 0.0})) for k in SIGNAL_NAMES}
     try:
         params = Parameters.from_mapping(_table(raw, "parameters"))

@@ -1,0 +1,69 @@
+"""Executable documentation: every code block of the README and docs/ runs (or, for TOML, loads) as written.
+
+Per page, the blocks run in order in one fresh folder that holds a copy of
+``examples/``: ``sh`` blocks in bash (``set -euo pipefail``), ``python``
+blocks in a fresh interpreter, ``toml`` blocks are parsed, and a block whose
+first line is ``# file: NAME`` is written there for the blocks after it; a
+TOML fragment without a file name is loaded as a scenario over
+``circle-feasible``. ``text`` blocks are output, not code. The one block the
+tests do not run is marked ``<!-- run by .ci/run -->``: it is the quick
+start, which CI runs; the test checks that .ci/run holds its commands.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from sprayer_cosim.cosim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+BLOCK = re.compile(r"(<!-- run by \.ci/run -->\n)?```(\w*)\n(.*?)```", re.S)
+
+
+def _blocks(page: Path):
+    return [(bool(ci), lang, code) for ci, lang, code in BLOCK.findall(page.read_text())]
+
+
+def test_every_block_is_tagged():
+    for page in PAGES:
+        for _, lang, code in _blocks(page):
+            assert lang in ("sh", "python", "toml", "text"), f"{page.name}: a block tagged {lang!r}:\n{code[:200]}"
+
+
+def test_the_quick_start_is_what_ci_runs():
+    ci = (ROOT / ".ci" / "run").read_text()
+    (quick,) = [code for page in PAGES for is_ci, _, code in _blocks(page) if is_ci]
+    for line in quick.strip().splitlines():
+        assert line.strip() in ci, f".ci/run does not run: {line}"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+def test_every_block_of_the_page_runs_as_written(page, tmp_path):
+    blocks = [(lang, code) for is_ci, lang, code in _blocks(page) if not is_ci and lang != "text"]
+    if not blocks:
+        return  # a page of prose and tables
+    shutil.copytree(ROOT / "examples", tmp_path / "examples")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    for lang, code in blocks:
+        first = code.splitlines()[0] if code.strip() else ""
+        if first.startswith("# file: "):
+            (tmp_path / first[len("# file: ") :].strip()).write_text(code)
+        if lang == "toml":
+            tomllib.loads(code)  # valid TOML
+            if not first.startswith("# file: "):  # a fragment: it must be a valid part of a scenario
+                fragment = tmp_path / "fragment.toml"
+                fragment.write_text('base = "circle-feasible"\n' + code)
+                load_scenario(fragment)
+            continue
+        cmd = ["bash", "-euo", "pipefail", "-c", code] if lang == "sh" else [sys.executable, "-c", code]
+        proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, (
+            f"{page.name}: this block failed:\n{code}\n{proc.stdout[-2000:]}{proc.stderr[-3000:]}"
+        )
