@@ -41,6 +41,7 @@ from typing import Literal
 import cvxpy as cp
 import numpy as np
 
+from sprayer_cosim.cosim import mpc_sparse
 from sprayer_cosim.cosim.errors import SolverError
 from sprayer_cosim.cosim.qp import CompiledQP
 from sprayer_cosim.cosim.scenario import Mode, MPCConfig
@@ -182,60 +183,13 @@ class LTVMPC:
         self.n_z = 9 if mode == "tracking" else 4
         self._Cd = velocity_output_matrix(params)
         self._hold = _hold_matrix(config.m, config.P)
-        self._build_condensed() if formulation == "condensed" else self._build_sparse()
+        if formulation == "condensed":
+            self._build_condensed()
+        else:
+            mpc_sparse.build(self)
         self.set_mass(params.m_h0)
 
     # -- problem -------------------------------------------------------------
-    def _build_sparse(self) -> None:
-        """The readable form: states are variables, the dynamics are constraints, stage by stage."""
-        c = self.config
-        P, m = c.P, c.m
-        nz = self.n_z
-        Z = cp.Variable((nz, P + 1), name="Z")
-        U = cp.Variable((2, m), name="u_tilde")
-        S = cp.Variable((2, P), name="slack")  # >= 0 as a constraint (an attribute would rename it)
-        hold = self._hold
-        Uh = U @ hold  # (2, P): u~ held after m
-
-        self.p_z0 = cp.Parameter(nz, name="z0")
-        self.p_Ad = cp.Parameter((4, 4), name="A_D")
-        self.p_Bd = cp.Parameter((4, 2), name="B_D")
-        self.p_dD = cp.Parameter((4, P), name="d_D")
-        self.p_uref = cp.Parameter((2, P), name="u_ref")
-        self.p_vref = cp.Parameter((2, P), name="y_ref")  # (v_r, omega_r) at stages 1..P
-        Cd = self._Cd
-        cons = [Z[:, 0] == self.p_z0]
-        cons.append(Z[0:4, 1:] == self.p_Ad @ Z[0:4, :P] + self.p_Bd @ Uh + self.p_dD)
-        if self.mode == "tracking":
-            self.p_dV = cp.Parameter((2, P), name="d_V")
-            self.p_ak = cp.Parameter((2, P), name="A_K")  # -v_r sin(a_r) Ts, v_r cos(a_r) Ts
-            self.p_bk = cp.Parameter((2, P), name="B_K")  # cos(a_r) Ts, sin(a_r) Ts
-            cons.append(Z[4:6, 1:] == Cd @ Z[0:4, :P] + self.p_dV)
-            cons += [
-                Z[6, 1:] == Z[6, :P] + cp.multiply(self.p_bk[0], Z[4, :P]) + cp.multiply(self.p_ak[0], Z[8, :P]),
-                Z[7, 1:] == Z[7, :P] + cp.multiply(self.p_bk[1], Z[4, :P]) + cp.multiply(self.p_ak[1], Z[8, :P]),
-                Z[8, 1:] == Z[8, :P] + c.Ts * Z[5, :P],
-            ]
-            Y = Z[6:9, 1:]
-            V = Z[4:6, 1:]
-        else:
-            V = Cd @ Z[0:4, 1:]
-            Y = V
-        w = np.sqrt(self._output_weights())
-        # soft speed bounds on the predicted (v, omega) = ref + error
-        vmax = np.array([[c.v_max], [c.omega_max]])
-        cons += [S >= 0, V + self.p_vref <= vmax + S, V + self.p_vref >= -vmax - S]
-        cons += [Uh + self.p_uref <= c.u_max, Uh + self.p_uref >= -c.u_max]
-        sqrtL = np.sqrt(np.asarray(c.L))
-        cost = (
-            cp.sum_squares(np.diag(w) @ Y)
-            + cp.sum_squares(np.diag(sqrtL) @ Uh)
-            + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
-        )
-        self.problem = cp.Problem(cp.Minimize(cost), cons)
-        assert self.problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
-        self._U, self._S = U, S
-
     def _output_weights(self) -> np.ndarray:
         return output_weights(self.config, self.mode)
 
@@ -348,7 +302,7 @@ class LTVMPC:
         if self.formulation == "condensed":
             self._set_condensed(stages, ref)
         else:
-            self._set_sparse(stages)
+            mpc_sparse.set_values(self, stages)
         status = self._solve_qp()
         ok = status in OK_STATUSES
         if ok:
@@ -411,16 +365,6 @@ class LTVMPC:
             return None
         vals, vecs = np.linalg.eigh(W)
         return (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
-
-    def _set_sparse(self, st: Stages) -> None:
-        self._values[self.p_z0] = st.z0
-        self._values[self.p_dD] = st.dD
-        self._values[self.p_uref] = st.u_ref
-        self._values[self.p_vref] = st.v_ref
-        if self.mode == "tracking":
-            self._values[self.p_dV] = st.dV
-            self._values[self.p_ak] = st.ak
-            self._values[self.p_bk] = st.bk
 
     def prediction(self, st: Stages) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The predictions as affine maps of the moves: Y = G_y u + h_y and V = G_v u + h_v (stages 1..P).

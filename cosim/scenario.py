@@ -33,154 +33,47 @@ A scenario file::
     [parameters]               # models.parameters overrides
     m_b = 35.0
 
-Everything is validated before anything runs; errors name the key.
+Everything is validated before anything runs; errors name the key. This
+module reads, merges and validates; the types it fills are
+:mod:`cosim.config`, and every key is documented in :mod:`cosim.schema`
+(``docs/scenarios.md``).
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal
-
-import numpy as np
+from typing import Any
 
 from sprayer_cosim.cosim.catalog import builtin_raw, read_toml
+from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of this module's interface too
+    CONTROLLERS,
+    DEFAULT_MEASURED,
+    MAX_HORIZON,
+    MEASURABLE,
+    SIGNAL_KEYS,
+    SIGNAL_NAMES,
+    TOP_KEYS,
+    MeasurementConfig,
+    Mode,
+    MPCConfig,
+    Scenario,
+    Signal,
+    SignalKind,
+    SimConfig,
+    _finite,
+    _number,
+    _positive,
+    unknown_key,
+)
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.models.parameters import ParameterError, Parameters
 from sprayer_cosim.models.plant import rk4_step_limit
-from sprayer_cosim.models.trajectories import Harmonic, TrajectoryError, from_mapping
-
-Mode = Literal["tracking", "velocity"]
-SignalKind = Literal["constant", "step", "ramp", "noise"]
-TOP_KEYS = {
-    "name",
-    "base",
-    "description",
-    "mode",
-    "duration",
-    "reference",
-    "start",
-    "mpc",
-    "sim",
-    "inputs",
-    "parameters",
-    "seed",
-    "controller",
-    "measurement",
-    "estimator",
-}
-DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
-MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 2m, P x P) stop being small
-CONTROLLERS = ("ltv-mpc", "kanayama-pi")
-MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
-SIGNAL_NAMES = ("F_d", "T_d", "spray")
-#: the keys of each kind of input signal (besides ``type``)
-SIGNAL_KEYS = {
-    "constant": ("value",),
-    "step": ("value", "time", "before"),
-    "ramp": ("time", "before", "slope"),
-    "noise": ("value", "std", "period", "seed"),
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class MPCConfig:
-    """Controller settings (paper sections 3.3-4; weights are our assumption, the paper gives none)."""
-
-    P: int = 10
-    m: int = 5
-    Ts: float = 0.1
-    W: tuple[float, ...] = (10.0, 10.0, 10.0)
-    L: tuple[float, float] = (0.1, 0.1)
-    v_max: float = 1.2
-    omega_max: float = 1.2
-    u_max: float = 1.0
-    slack_weight: float = 1e4
-    # beyond the paper's eq. 27 (condensed form only): weights on and bounds of the duty increments, a terminal cost
-    du_weight: tuple[float, float] = (0.0, 0.0)  # on (delta u_L, delta u_R) per step
-    du_max: float = 0.0  # |delta u| per control step; 0 means no bound
-    du_bound: str = "hard"  # or "soft" (a slack with slack_weight)
-    terminal: str = "lqr"  # "lqr": the LQR cost-to-go of the linearised model; "none": the paper's eq. 27
-
-    def validate(self) -> None:
-        if not isinstance(self.P, int) or self.P < 1:
-            raise ScenarioError(f"mpc.P must be an integer >= 1, got {self.P!r}")
-        if self.P > MAX_HORIZON:
-            raise ScenarioError(
-                f"mpc.P must be at most {MAX_HORIZON} steps ({MAX_HORIZON * self.Ts:g} s at Ts = {self.Ts:g} s), "
-                f"got {self.P}: the prediction matrices grow with P^2"
-            )
-        if not isinstance(self.m, int) or self.m < 1:
-            raise ScenarioError(f"mpc.m must be an integer >= 1, got {self.m!r}")
-        if self.P < self.m:
-            raise ScenarioError(f"mpc.P must be >= mpc.m (prediction horizon {self.P} < control horizon {self.m})")
-        _positive("mpc.Ts", self.Ts)
-        if len(self.W) not in (2, 3) or any(not _finite(w) or w < 0 for w in self.W):
-            raise ScenarioError(f"mpc.W must be 2 or 3 non-negative numbers, got {list(self.W)!r}")
-        if len(self.L) != 2 or any(not _finite(w) or w <= 0 for w in self.L):
-            raise ScenarioError(f"mpc.L must be 2 positive numbers, got {list(self.L)!r}")
-        for key in ("v_max", "omega_max", "u_max", "slack_weight"):
-            _positive(f"mpc.{key}", getattr(self, key))
-        if self.u_max > 1.0:
-            raise ScenarioError(f"mpc.u_max must be <= 1 (the FMU saturates duties at 1), got {self.u_max}")
-        if len(self.du_weight) != 2 or any(not _finite(w) or w < 0 for w in self.du_weight):
-            raise ScenarioError(f"mpc.du_weight must be 2 non-negative numbers, got {list(self.du_weight)!r}")
-        if not _finite(self.du_max) or self.du_max < 0:
-            raise ScenarioError(f"mpc.du_max must be >= 0 (0: no bound), got {self.du_max!r}")
-        if self.du_bound not in ("hard", "soft"):
-            raise ScenarioError(f"mpc.du_bound must be 'hard' or 'soft', got {self.du_bound!r}")
-        if self.terminal not in ("lqr", "none"):
-            raise ScenarioError(f"mpc.terminal must be 'lqr' or 'none', got {self.terminal!r}")
-
-    @property
-    def beyond_paper(self) -> bool:
-        """True when the cost or the bounds go beyond eq. 27 (then only the condensed form applies)."""
-        return self.terminal != "none" or any(self.du_weight) or self.du_max > 0
-
-
-@dataclasses.dataclass(frozen=True)
-class SimConfig:
-    """Master-loop settings."""
-
-    record_step: float = 0.01
-    h_int: float = 1e-3
-    fmi_version: int = 2  # which SprayerRobot.fmu the master drives: FMI 2.0 or 3.0
-
-    def validate(self, Ts: float) -> None:
-        if self.fmi_version not in (2, 3):
-            raise ScenarioError(f"sim.fmi_version must be 2 or 3, got {self.fmi_version!r}")
-        _positive("sim.record_step", self.record_step)
-        _positive("sim.h_int", self.h_int)
-        n = Ts / self.record_step
-        if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
-            raise ScenarioError(
-                f"sim.record_step must divide mpc.Ts = {Ts} into whole sub-steps, got {self.record_step}"
-            )
-
-
-@dataclasses.dataclass(frozen=True)
-class MeasurementConfig:
-    """What the controller sees: the FMU outputs plus Gaussian noise, ``delay`` control steps late.
-
-    ``noise`` maps output names to standard deviations (in the output's unit);
-    the noise is drawn from the scenario's ``seed``, so a run is repeatable.
-    """
-
-    noise: tuple[tuple[str, float], ...] = ()
-    delay: int = 0
-    outputs: tuple[str, ...] = DEFAULT_MEASURED  # what an estimator gets (the paper's MPC reads the full state)
-
-    @property
-    def noise_std(self) -> dict[str, float]:
-        return dict(self.noise)
-
-    def as_dict(self) -> dict:
-        return {"noise": dict(self.noise), "delay": self.delay, "outputs": list(self.outputs)}
+from sprayer_cosim.models.trajectories import TrajectoryError, from_mapping
 
 
 def _measurement(table: dict) -> MeasurementConfig:
@@ -216,125 +109,6 @@ def _estimator(table: dict) -> EstimatorConfig:
     if int(cfg.n_sub) != cfg.n_sub:
         raise ScenarioError(f"estimator.n_sub must be a whole number, got {cfg.n_sub!r}")
     return dataclasses.replace(cfg, n_sub=int(cfg.n_sub))
-
-
-@dataclasses.dataclass(frozen=True)
-class Signal:
-    """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``), ramp, or noise.
-
-    ``noise``: ``value`` plus Gaussian noise of standard deviation ``std``,
-    held over intervals of ``period`` seconds, from ``seed`` (for example a
-    random force on the chassis: process noise for estimator tests).
-    """
-
-    kind: SignalKind = "constant"
-    value: float = 0.0
-    time: float = 0.0
-    before: float = 0.0
-    slope: float = 0.0
-    std: float = 0.0
-    period: float = 0.1
-    seed: float = 0.0
-
-    def __call__(self, t: float) -> float:
-        if self.kind == "constant":
-            return self.value
-        if self.kind == "step":
-            return self.value if t >= self.time - 1e-12 else self.before
-        if self.kind == "noise":
-            return self.value + self.std * float(self._draws(int(t / self.period + 1e-9)))
-        return self.before if t < self.time else self.before + self.slope * (t - self.time)
-
-    def _draws(self, k: int) -> float:
-        block, i = divmod(k, 4096)  # blocks of draws, each from (seed, block): any t, in any order
-        cache = self.__dict__.setdefault("_cache", {})
-        if block not in cache:
-            cache[block] = np.random.default_rng([int(self.seed), block]).standard_normal(4096)
-        return cache[block][i]
-
-    def as_dict(self) -> dict:
-        return {"type": self.kind, **{k: v for k, v in dataclasses.asdict(self).items() if k != "kind"}}
-
-
-@dataclasses.dataclass(frozen=True)
-class Scenario:
-    name: str
-    description: str
-    mode: Mode
-    duration: float
-    reference_spec: dict
-    start: tuple[float, float, float]
-    mpc: MPCConfig
-    sim: SimConfig
-    inputs: dict[str, Signal]
-    parameters: Parameters
-    seed: int = 0
-    source: str = "built-in"
-    controller: str = "ltv-mpc"
-    measurement: MeasurementConfig = MeasurementConfig()
-    estimator: EstimatorConfig = EstimatorConfig()
-    #: the dotted keys that the scenario's files or overrides set (the rest are defaults; reports mark the
-    #: defaults that the paper does not give as assumed, and only those)
-    set_keys: frozenset[str] = frozenset()
-
-    @property
-    def reference(self) -> Harmonic:
-        return from_mapping(self.reference_spec)
-
-    @property
-    def n_steps(self) -> int:
-        return int(round(self.duration / self.mpc.Ts))
-
-    def fmu_parameters(self) -> dict[str, float]:
-        """Every FMU parameter of the scenario: the physical ones, the start pose and h_int."""
-        p = self.parameters.as_dict()
-        p.update(x0=self.start[0], y0=self.start[1], alpha0=self.start[2], h_int=self.sim.h_int)
-        return p
-
-    def as_dict(self) -> dict:
-        """The scenario as run, in the TOML schema (for run.json)."""
-        return {
-            "name": self.name,
-            "description": self.description,
-            "mode": self.mode,
-            "duration": self.duration,
-            "seed": self.seed,
-            "source": self.source,
-            "controller": self.controller,
-            "measurement": self.measurement.as_dict(),
-            "estimator": dataclasses.asdict(self.estimator),
-            "reference": self.reference_spec,
-            "start": dict(zip(("x", "y", "alpha"), self.start, strict=True)),
-            "mpc": dataclasses.asdict(self.mpc),
-            "sim": dataclasses.asdict(self.sim),
-            "inputs": {k: s.as_dict() for k, s in self.inputs.items()},
-            "parameters": self.parameters.as_dict(),
-            "set_keys": sorted(self.set_keys),
-        }
-
-
-def unknown_key(where: str, key: str, known, what: str = "") -> str:
-    """One line for an unknown key: where it is, the closest known key, and every known key."""
-    import difflib
-
-    close = difflib.get_close_matches(key, list(known), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"unknown key {where!r}{what}{hint} (known: {', '.join(known)})"
-
-
-def _finite(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _positive(key: str, value: Any) -> None:
-    if not _finite(value) or value <= 0:
-        raise ScenarioError(f"{key} must be a positive number, got {value!r}")
-
-
-def _number(key: str, value: Any) -> float:
-    if not _finite(value):
-        raise ScenarioError(f"{key} must be a finite number, got {value!r}")
-    return float(value)
 
 
 def _merge(base: dict, over: Mapping, path: str = "") -> dict:

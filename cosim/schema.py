@@ -118,8 +118,8 @@ def _default(cls, name: str) -> Any:
 
 def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     """Every key, by table: (key, type, unit, default, range, meaning)."""
+    from sprayer_cosim.cosim.config import MPCConfig, SimConfig
     from sprayer_cosim.cosim.estimation import EstimatorConfig
-    from sprayer_cosim.cosim.scenario import MPCConfig, SimConfig
     from sprayer_cosim.models.parameters import SPECS
     from sprayer_cosim.models.trajectories import REFERENCE_KEYS
 
@@ -228,7 +228,7 @@ def show(scenario) -> str:
     d = scenario.as_dict()
     for key in ("source", "set_keys"):
         d.pop(key, None)
-    from sprayer_cosim.cosim.scenario import SIGNAL_KEYS
+    from sprayer_cosim.cosim.config import SIGNAL_KEYS
 
     d["inputs"] = {  # only the keys of each input's kind
         name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
