@@ -199,10 +199,15 @@ class _Parser(argparse.ArgumentParser):
 
         m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
         if m:
-            choices = re.findall(r"'([^']*)'", m.group(2))
-            close = difflib.get_close_matches(m.group(1), choices, n=1)
+            from sprayer_cosim.cosim.catalog import builtin_scenarios
+
+            word, choices = m.group(1), re.findall(r"'([^']*)'", m.group(2))
+            close = difflib.get_close_matches(word, choices, n=1)
+            scenario = difflib.get_close_matches(word, builtin_scenarios(), n=1)
             if close:
-                message = f"unknown command {m.group(1)!r}; did you mean {close[0]!r}?"
+                message = f"unknown command {word!r}; did you mean {close[0]!r}?"
+            elif scenario:  # a scenario's name where the command goes: `cosim circl`
+                message = f"unknown command {word!r}; did you mean 'cosim run {scenario[0]}'?"
         super().error(message)
 
 

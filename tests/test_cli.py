@@ -305,6 +305,7 @@ def test_one_merge_rule_for_a_users_file_and_for_set(tmp_path):
         (["run", "circle", "--set", "measurement.dealy=1"], "did you mean 'delay'?", 2),
         (["run", "circle", "--set", "inputs.F_d.vlaue=1"], "did you mean 'value'?", 2),
         (["run", "circle", "--out", "FILE"], "is not a result folder", 2),
+        (["run", "circle", "--set", "duration=0.5", "--out", "/proc/nope"], "cannot create the output directory", 2),
         (["verify", "--ts", "0"], "--ts must be a positive, finite sample time", 2),
         (["verify", "--ts", "nan"], "--ts must be a positive, finite sample time", 2),
         (["review", "circle", "--set", "mpc.m=0"], "mpc.m must be an integer >= 1", 2),
@@ -322,6 +323,7 @@ def test_one_merge_rule_for_a_users_file_and_for_set(tmp_path):
         "meas-typo",
         "input-typo",
         "out-file",
+        "out-proc",
         "ts-0",
         "ts-nan",
         "review-m",
@@ -345,6 +347,21 @@ def test_a_mistyped_verb_gets_a_suggestion(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["reproduec"])
     assert exc.value.code == 2 and "did you mean 'reproduce'?" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["circl"])  # a scenario where the command goes
+    assert exc.value.code == 2 and "did you mean 'cosim run circle'?" in capsys.readouterr().err
+
+
+def test_ctrl_c_in_a_run_is_one_line_and_130_and_saves_nothing(tmp_path, monkeypatch, capsys):
+    from sprayer_cosim.cosim import runner
+
+    def interrupted(*args, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "simulate", interrupted)
+    assert main(["run", "circle-feasible", "--out", str(tmp_path / "out")]) == 130
+    assert capsys.readouterr().err.strip() == "cosim run: interrupted"
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_failed_compile_in_build_fmu_is_one_line(tmp_path, monkeypatch, capsys):
