@@ -81,7 +81,8 @@ def weights_note(metas: dict[str, dict]) -> str:
             f"of {_names(assumed)} are **assumed**: the paper gives none, and the run did not set them."
         )
     if own:
-        parts.append(f"{_names(own).capitalize()} set their own weights (below).")
+        verb = "sets its" if len(own) == 1 else "set their"
+        parts.append(f"{_names(own).capitalize()} {verb} own weights (below).")
     if any(not _is_mpc(m) for m in metas.values()):
         parts.append("The baseline's gains are **assumed** (benchmarks/tune_baseline.py chose them).")
     return " ".join(parts) or "No run uses an MPC."

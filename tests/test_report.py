@@ -247,7 +247,7 @@ def test_report_of_a_users_own_run_fits_that_run(tmp_path):
     row = settings.iloc[0]
     assert row["W (x, y, alpha)"] == "20, 20, 5" and row["L (u_L, u_R)"] == "0.1, 0.1 (assumed)"
     assert row["parameters the run set"] == "m_b = 45" and row["duration [s]"] == 3
-    assert "diag(10, 10, 10)" not in md
+    assert "diag(10, 10, 10)" not in md and "Run circle-feasible sets its own weights (below)." in md
     assumptions = (out / "report.md").read_text().split("## Assumptions", 1)[1]
     m_b = next(line for line in assumptions.splitlines() if line.startswith("| m_b |"))
     assert "set by the scenario" in m_b and "assumed" not in m_b and "| 45 |" in m_b
