@@ -9,17 +9,15 @@ from sprayer_cosim.models.verify import format_table, standard_checks
 P = Parameters()
 
 
-def test_zoh_matches_fine_euler_integration():
-    A, B, _ = linear_matrices(P)
-    Ad, Bd = zoh(A, B, 0.1)
-    x = np.array([0.5, -0.2, 10.0, 30.0])
-    u = np.array([0.3, -0.4])
-    n = 200000
-    h = 0.1 / n
-    M = np.eye(4) + h * A
-    Mn = np.linalg.matrix_power(M, n)
-    xe = Mn @ x + np.linalg.solve(np.eye(4) - M, (np.eye(4) - Mn)) @ (h * B @ u)
-    np.testing.assert_allclose(Ad @ x + Bd @ u, xe, rtol=1e-3)
+@pytest.mark.parametrize("Ts", [0.01, 0.1, 0.5])
+def test_zoh_equals_scipy_cont2discrete(Ts):
+    from scipy.signal import cont2discrete
+
+    A, B, C = linear_matrices(P)
+    Ad, Bd = zoh(A, B, Ts)
+    Ad_ref, Bd_ref, *_ = cont2discrete((A, B, C, np.zeros((2, 2))), Ts, method="zoh")
+    np.testing.assert_allclose(Ad, Ad_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Bd, Bd_ref, rtol=1e-12, atol=1e-14)
 
 
 def test_augmented_blocks_and_vectorisation():

@@ -31,8 +31,10 @@ def test_decaying_error_and_overshoot():
     t = np.linspace(0, 20, 20001)
     y = 1 - np.exp(-0.5 * t) * np.cos(2 * t)  # underdamped: overshoots 1
     info = step_info(t, y, final=1.0)
-    assert info.overshoot_pct > 10
-    assert info.peak_time == pytest.approx(t[np.argmax(y)])
+    t_peak = (math.pi - math.atan(0.25)) / 2  # y' = 0: tan(2t) = -1/4
+    overshoot = 100 * math.exp(-0.5 * t_peak) * math.cos(math.atan(0.25))  # the closed form: 47.03 %
+    assert info.overshoot_pct == pytest.approx(overshoot, abs=1e-4) and round(overshoot, 2) == 47.03
+    assert info.peak_time == pytest.approx(t_peak, abs=1e-3)  # the sampled peak, on a 1 ms grid
     e = signal_metrics(t, np.exp(-t))  # an error decaying from 1 to 0
     assert e["rise_time"] == pytest.approx(math.log(9), rel=1e-3)
 
