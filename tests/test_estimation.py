@@ -181,3 +181,16 @@ def test_review_fails_the_papers_circle_on_its_demanded_speed_and_passes_the_fea
     assert "FAIL  reference within the bounds" in out and "PASS  observable from the measured outputs" in out
     good = review(load_scenario("circle-feasible", {"estimator.type": "ekf"}))
     assert all(c.status == PASS for c in good), [c for c in good if c.status != PASS]
+
+
+def test_a_delay_of_two_steps_shows_the_controller_the_outputs_of_two_steps_before():
+    """With zero noise, what the controller saw at step k is the FMU's output at step k - 2 (exactly)."""
+    r = run_scenario("circle-feasible", {"measurement.delay": 2, "duration": 2.0})
+    df = r.timeseries
+    n_sub = int(round(0.1 / 0.01))
+    control = df.index[df["meas_x"].notna()]
+    assert len(control) == 20
+    for row in control[2:]:
+        assert df.loc[row, "meas_x"] == df.loc[row - 2 * n_sub, "x"]
+        assert df.loc[row, "meas_omega_L"] == df.loc[row - 2 * n_sub, "omega_L"]
+    assert df.loc[control[0], "meas_x"] == df.loc[0, "x"] == df.loc[control[1], "meas_x"]  # the first output, held

@@ -211,3 +211,42 @@ def test_disturbed_run_drains_tank_and_applies_force():
     df = r.timeseries
     assert df.m_h.iloc[-1] == pytest.approx(10.0 - 0.05 * 4.0, abs=1e-9)
     assert df.loc[df.time < 2.0 - 1e-9, "F_d"].eq(0).all() and df.loc[df.time >= 2.0, "F_d"].eq(1).all()
+
+
+def test_where_the_reference_exceeds_the_bound_the_soft_bound_binds_and_its_slack_says_by_how_much(runs):
+    """The paper's circle asks for 2 m/s: the planned speed sits on its 1.2 bound with a slack near zero, and
+    the predicted excess the slacks absorb is what the run records (not a placeholder)."""
+    r = runs["circle"]
+    df = r.timeseries
+    slack = df["slack"].dropna()
+    assert r.meta["max_slack"] == pytest.approx(float(slack.max()))
+    assert slack.max() < 0.05  # an exact penalty: the bound holds up to a small slack ...
+    assert df["omega"].abs().max() == pytest.approx(1.2, abs=0.02)  # ... and binds: omega rides its bound
+    assert df["omega_ref"].abs().max() > 1.9  # where the reference asks for 2 rad/s
+
+
+def test_the_fast_path_is_in_use_and_nothing_is_recompiled(monkeypatch):
+    """After the first solve, no solve goes through cvxpy: neither get_problem_data nor problem.solve is called."""
+    import cvxpy as cp
+
+    sc = load_scenario("circle-feasible")
+    mpc = LTVMPC(sc.mpc, sc.parameters)
+    meas = {**MEAS, "alpha": 1.4, "m_h": 9.9}
+    mpc.solve(meas, reference(sc.reference, np.arange(11) * 0.1))
+    assert mpc._compiled.fast  # the compiled data matched cvxpy's on the first call: no fallback
+    calls = {"get_problem_data": 0, "solve": 0}
+    real_data, real_solve = cp.Problem.get_problem_data, cp.Problem.solve
+
+    def counted_data(self, *a, **kw):
+        calls["get_problem_data"] += 1
+        return real_data(self, *a, **kw)
+
+    def counted_solve(self, *a, **kw):
+        calls["solve"] += 1
+        return real_solve(self, *a, **kw)
+
+    monkeypatch.setattr(cp.Problem, "get_problem_data", counted_data)
+    monkeypatch.setattr(cp.Problem, "solve", counted_solve)
+    for k in range(1, 20):
+        assert mpc.solve(meas, reference(sc.reference, k * 0.1 + np.arange(11) * 0.1)).ok
+    assert calls == {"get_problem_data": 0, "solve": 0}
