@@ -59,6 +59,12 @@ def test_tables_put_paper_beside_ours(results):
     assert row.difference == pytest.approx(row.ours - row.paper)
     runs = {"velocity-step": pd.read_parquet(results / "velocity-step" / "timeseries.parquet")}
     assert comparison(runs, "table2").ours.tolist() == pytest.approx(t2.ours.tolist())
+    df = runs["velocity-step"]  # and against an independent recomputation: the trapezoid rule, by hand
+    t, e = df["time"].to_numpy(), df["e_v"].abs().to_numpy()
+    iae = sum(0.5 * (e[k] + e[k + 1]) * (t[k + 1] - t[k]) for k in range(len(t) - 1))
+    assert row.ours == pytest.approx(iae, rel=1e-12)
+    ise = sum(0.5 * (e[k] ** 2 + e[k + 1] ** 2) * (t[k + 1] - t[k]) for k in range(len(t) - 1))
+    assert t2[(t2.signal == "e_v") & (t2.metric == "ISE")].ours.iloc[0] == pytest.approx(ise, rel=1e-12)
     assert all(s for s in pv.source)  # every published value cites where it is in the paper
 
 
