@@ -118,7 +118,6 @@ class Sweep:
         seed, project version or FMU.
         """
         from sprayer_cosim.cosim import __version__
-        from sprayer_cosim.cosim.identity import content_hash
 
         return {
             "name": self.name,

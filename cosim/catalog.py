@@ -6,7 +6,7 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 
 #: the paper's scenarios in the order of docs/design.md section 4; any other shipped file follows, sorted
 ORDER = ("velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible")
@@ -37,10 +37,6 @@ def builtin_raw(name: str) -> dict:
     """The raw table of built-in scenario ``name``; an unknown name suggests the closest ones."""
     res = resources.files("sprayer_cosim.cosim.scenarios") / f"{name}.toml"
     if not res.is_file():
-        import difflib
-
         names = builtin_scenarios()
-        close = difflib.get_close_matches(name, names, n=2)
-        hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-        raise ScenarioError(f"unknown scenario {name!r}{hint} (built-in: {', '.join(names)})")
+        raise ScenarioError(f"unknown scenario {name!r}{did_you_mean(name, names, n=2)} (built-in: {', '.join(names)})")
     return tomllib.loads(res.read_text())

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from sprayer_cosim.cosim.errors import INPUT_ERRORS, CosimError
+from sprayer_cosim.cosim.errors import INPUT_ERRORS, CosimError, did_you_mean
 from sprayer_cosim.fmu.build import BuildError
 
 EXAMPLES = {
@@ -83,15 +83,21 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
     return out
 
 
+def _overrides(args: argparse.Namespace) -> dict:
+    """The ``--set key=value`` pairs of a command, each value read as TOML."""
+    from sprayer_cosim.cosim.scenario import parse_set_value
+
+    return {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.identity import run_identity
     from sprayer_cosim.cosim.results import check_target, write_run
     from sprayer_cosim.cosim.runner import run_scenario
-    from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.cosim.scenario import load_scenario
     from sprayer_cosim.fmu import instantiation_token
 
-    overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
-    scenario = load_scenario(args.scenario, overrides)  # validated before anything runs
+    scenario = load_scenario(args.scenario, _overrides(args))  # validated before anything runs
     check_target(Path(args.out), scenario.name, run_identity(scenario.as_dict(), instantiation_token()), args.force)
     result = run_scenario(scenario)
     out = write_run(result, Path(args.out), force=args.force)
@@ -105,11 +111,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.cosim.scenario import load_scenario
     from sprayer_cosim.cosim.schema import show
 
-    overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
-    print(show(load_scenario(args.scenario, overrides)), end="")
+    print(show(load_scenario(args.scenario, _overrides(args))), end="")
     return 0
 
 
@@ -151,10 +156,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 def _cmd_review(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.review import FAIL, format_checks, review, to_json
-    from sprayer_cosim.cosim.scenario import load_scenario, parse_set_value
+    from sprayer_cosim.cosim.scenario import load_scenario
 
-    overrides = {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
-    checks = review(load_scenario(args.scenario, overrides))
+    checks = review(load_scenario(args.scenario, _overrides(args)))
     print(to_json(checks) if args.json else format_checks(checks))
     return 1 if any(c.status == FAIL for c in checks) else 0
 
@@ -194,7 +198,6 @@ class _Parser(argparse.ArgumentParser):
     """argparse, with a "did you mean" for a mistyped command."""
 
     def error(self, message: str):
-        import difflib
         import re
 
         m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
@@ -202,12 +205,12 @@ class _Parser(argparse.ArgumentParser):
             from sprayer_cosim.cosim.catalog import builtin_scenarios
 
             word, choices = m.group(1), re.findall(r"'([^']*)'", m.group(2))
-            close = difflib.get_close_matches(word, choices, n=1)
-            scenario = difflib.get_close_matches(word, builtin_scenarios(), n=1)
-            if close:
-                message = f"unknown command {word!r}; did you mean {close[0]!r}?"
-            elif scenario:  # a scenario's name where the command goes: `cosim circl`
-                message = f"unknown command {word!r}; did you mean 'cosim run {scenario[0]}'?"
+            # a close command, else a scenario's name where the command goes (`cosim circl`)
+            hint = did_you_mean(word, choices) or did_you_mean(
+                word, builtin_scenarios(), show=lambda c: f"'cosim run {c}'"
+            )
+            if hint:
+                message = f"unknown command {word!r}{hint}"
         super().error(message)
 
 

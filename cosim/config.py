@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.trajectories import Harmonic, from_mapping
@@ -243,11 +243,7 @@ class Scenario:
 
 def unknown_key(where: str, key: str, known, what: str = "") -> str:
     """One line for an unknown key: where it is, the closest known key, and every known key."""
-    import difflib
-
-    close = difflib.get_close_matches(key, list(known), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"unknown key {where!r}{what}{hint} (known: {', '.join(known)})"
+    return f"unknown key {where!r}{what}{did_you_mean(key, known)} (known: {', '.join(known)})"
 
 
 def _finite(x: Any) -> bool:

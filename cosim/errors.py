@@ -32,5 +32,13 @@ class OutputTargetError(ValueError):
     """The output cannot be written (read-only, full disk, not a folder): nothing more can be saved."""
 
 
+def did_you_mean(word: str, choices, n: int = 1, show=repr) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``choices`` to ``word`` (up to ``n`` of them), or ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=n)
+    return f"; did you mean {' or '.join(show(c) for c in close)}?" if close else ""
+
+
 #: Errors that mean the user's input or output target is bad: the CLI prints one line and exits 2.
 INPUT_ERRORS = (ScenarioError, ParameterError, TrajectoryError, OutputExistsError, OutputTargetError)

@@ -69,7 +69,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     _positive,
     unknown_key,
 )
-from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.models.parameters import ParameterError, Parameters
 from sprayer_cosim.models.plant import rk4_step_limit
@@ -156,11 +156,10 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
     for key, value in overrides.items():
         parts = key.split(".")
         if parts[0] not in TOP_KEYS:
-            import difflib
-
-            close = difflib.get_close_matches(parts[0], sorted(TOP_KEYS), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ScenarioError(f"unknown setting {key!r}{hint} (top-level keys: {', '.join(sorted(TOP_KEYS))})")
+            known = sorted(TOP_KEYS)
+            raise ScenarioError(
+                f"unknown setting {key!r}{did_you_mean(parts[0], known)} (top-level keys: {', '.join(known)})"
+            )
         node = nested
         for part in parts[:-1]:
             nxt = node.setdefault(part, {})
@@ -188,7 +187,7 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "sim": {f.name for f in dataclasses.fields(SimConfig)},
         "parameters": set(Parameters.__dataclass_fields__),
         "start": {"x", "y", "alpha"},
-        "inputs": {n: {"type", "value", "time", "before", "slope", "std", "period", "seed"} for n in SIGNAL_NAMES},
+        "inputs": {n: {"type", *(k for keys in SIGNAL_KEYS.values() for k in keys)} for n in SIGNAL_NAMES},
         "measurement": {"delay": None, "outputs": None, "noise": set(MEASURABLE)},
         "estimator": {f.name for f in dataclasses.fields(EstimatorConfig)},
         "reference": set((base or {}).get("reference", {})) | {"type"},

@@ -220,14 +220,14 @@ def to_toml(table: dict, prefix: str = "") -> str:
         body = to_toml(v, f"{name}.")
         scalars = any(not isinstance(x, dict) for x in v.values())
         out += ["", f"[{name}]", body] if scalars else ["", body]
-    return "\n".join(line for line in out if line is not None).strip("\n")
+    return "\n".join(out).strip("\n")
 
 
 def show(scenario) -> str:
     """The resolved scenario as a TOML file that loads back as the same scenario."""
-    d = scenario.as_dict()
-    for key in ("source", "set_keys"):
-        d.pop(key, None)
+    from sprayer_cosim.cosim.identity import scenario_content
+
+    d = scenario_content(scenario.as_dict())  # what makes the run: not where the file was, nor what was explicit
     from sprayer_cosim.cosim.config import SIGNAL_KEYS
 
     d["inputs"] = {  # only the keys of each input's kind
