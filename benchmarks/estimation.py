@@ -9,14 +9,18 @@
 2. circle-feasible with pose (1 cm, 0.01 rad) and encoders (0.2 rad/s): the
    position error over the last 4 s (mean, 95 %) for the KF along the
    reference and the EKF, over 5 seeds; and the cost per control step.
+3. The EKF's Jacobian: the analytic one against the finite differences that
+   it replaced (18 model calls), median over 2000 calls at one state.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from sprayer_cosim.cosim.plant_fmu import FMUPlant
-from sprayer_cosim.cosim.runner import simulate
+from sprayer_cosim.cosim.runner import make_estimator, simulate
 from sprayer_cosim.cosim.scenario import load_scenario
 
 NOISY = {
@@ -59,6 +63,22 @@ def main() -> None:
                 f"95 % {1e3 * min(p95s):.1f}-{1e3 * max(p95s):.1f} mm; "
                 f"per step median: MPC {1e3 * np.median(steps):.2f} ms, estimator {1e3 * np.median(est):.2f} ms"
             )
+
+    est = make_estimator(load_scenario("circle-feasible", {"estimator.type": "ekf"}))
+    est._relinearise(est.m_h)
+    s, u = np.array([1.0, 1.2, 30.0, 35.0, 0.1, 0.2, 1.0, -3.0, 0.5]), np.array([0.3, 0.4])
+    cost = {}
+    for label, jac in (("analytic", est.jacobian), ("finite differences", est.jacobian_fd)):
+        times = []
+        for _ in range(2000):
+            t0 = time.perf_counter()
+            jac(s, u)
+            times.append(time.perf_counter() - t0)
+        cost[label] = float(np.median(times))
+    print(
+        f"EKF Jacobian per call: analytic {1e6 * cost['analytic']:.1f} us, finite differences "
+        f"{1e6 * cost['finite differences']:.1f} us ({cost['finite differences'] / cost['analytic']:.0f}x)"
+    )
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ import numpy as np
 from sprayer_cosim.models.error_model import discrete_dynamics
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import mass_moved, steady_state_maps, velocity_output_matrix
-from sprayer_cosim.models.trajectories import wrap_angle
+from sprayer_cosim.models.trajectories import wrap_scalar
 
 STATE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha")
 DIST = ("d_F", "d_T")
@@ -108,6 +108,7 @@ class KalmanEstimator:
         self._mass = None
         self._history: deque = deque(maxlen=self.delay + 1)  # duties applied since the measured instant
         self._H = self._measurement_matrix()
+        self._eye = np.eye(self.n)
         self._alpha_row = filtered.index("alpha") if "alpha" in filtered else None
         self.innovation = np.zeros(len(filtered))
 
@@ -129,30 +130,84 @@ class KalmanEstimator:
         if self.nd:
             Q[7:, 7:] = np.diag([q.q_dist_force**2, q.q_dist_torque**2])
         self.Q = Q
+        self._precompute_substeps()
+
+    def _precompute_substeps(self) -> None:
+        """The sub-steps' linear part, as maps of the state: what :meth:`f` and :meth:`jacobian` share.
+
+        Over the n sub-steps the dynamic states are linear in the initial ones
+        and in the drive B_D u + E_D d: x_D(k) = A^k x_D(0) + G_k drive, with
+        G_k = sum_{j<k} A^j; so are (v, omega) = C_D x_D and the heading (the
+        trapezoid over omega). Only the position depends non-linearly on the
+        state, through cos and sin of the heading.
+        """
+        N, n = self.cfg.n_sub, self.n
+        Apow = np.empty((N + 1, 4, 4))
+        G = np.zeros((N + 1, 4, 4))
+        Apow[0] = np.eye(4)
+        for k in range(N):
+            Apow[k + 1] = self.Ad @ Apow[k]
+            G[k + 1] = G[k] + Apow[k]
+        self._Apow, self._G = Apow, G
+        # d x_D(k) / d s, (N+1, 4, n): the initial dynamic states and, through E_D, the disturbances
+        dxD = np.zeros((N + 1, 4, n))
+        dxD[:, :, :4] = Apow
+        if self.nd:
+            dxD[:, :, 7:9] = G @ self.Ed
+        dvw = np.einsum("ab,kbn->kan", self.Cd, dxD)  # (N+1, 2, n): d (v, omega)(k) / d s
+        h = self.Ts / N
+        da = np.zeros((N + 1, n))  # d alpha(k) / d s
+        da[:, 6] = 1.0
+        da[1:] += 0.5 * h * np.cumsum(dvw[:-1, 1] + dvw[1:, 1], axis=0)
+        self._dS = dvw[:-1, 0] + dvw[1:, 0]  # (N, n): d (v_k + v_k+1) / d s
+        self._dam = 0.5 * (da[:-1] + da[1:])  # (N, n): d (heading at the sub-step's middle) / d s
+        J = np.zeros((n, n))
+        J[:4] = dxD[N]
+        J[4, 4] = J[5, 5] = 1.0
+        J[6] = da[N]
+        J[7:, 7:] = np.eye(self.nd)
+        self._J_linear = J
+
+    def _substeps(self, s: np.ndarray, u: np.ndarray):
+        """x_D at the end, and per sub-step k: v_k + v_k+1 and the mid-step heading, plus the final heading."""
+        d = s[7:9] if self.nd else np.zeros(2)
+        drive = self.Bd @ np.clip(u, -1.0, 1.0) + self.Ed @ d
+        xD = self._Apow @ s[:4] + self._G @ drive  # (N+1, 4)
+        vw = xD @ self.Cd.T
+        h = self.Ts / self.cfg.n_sub
+        a = np.empty(len(vw))
+        a[0] = s[6]
+        a[1:] = s[6] + 0.5 * h * np.cumsum(vw[:-1, 1] + vw[1:, 1])
+        return xD[-1], vw[:-1, 0] + vw[1:, 0], 0.5 * (a[:-1] + a[1:]), a[-1]
 
     def f(self, s: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One control step of the estimator's model from state ``s`` with duties ``u`` held."""
-        xD = s[:4].copy()
-        x, y, a = s[4], s[5], s[6]
-        d = s[7:9] if self.nd else np.zeros(2)
-        v0, w0 = self.Cd @ xD
-        drive = self.Bd @ np.clip(u, -1.0, 1.0) + self.Ed @ d
-        h = self.Ts / self.cfg.n_sub
-        for _ in range(self.cfg.n_sub):
-            xD = self.Ad @ xD + drive
-            v1, w1 = self.Cd @ xD
-            a1 = a + 0.5 * h * (w0 + w1)
-            am = 0.5 * (a + a1)
-            x += 0.5 * h * (v0 + v1) * np.cos(am)
-            y += 0.5 * h * (v0 + v1) * np.sin(am)
-            a, v0, w0 = a1, v1, w1
-        out = np.empty_like(s)
-        out[:4], out[4:7] = xD, (x, y, a)
-        out[7:] = s[7:]
-        return out
+        return self.f_and_jacobian(s, u, jacobian=False)[0]
 
-    def jacobian(self, s: np.ndarray, u: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-        """d f / d s by central differences (the model is smooth away from duty saturation)."""
+    def jacobian(self, s: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """d f / d s, analytic: the linear rows are precomputed, the two position rows follow the heading."""
+        return self.f_and_jacobian(s, u)[1]
+
+    def f_and_jacobian(self, s: np.ndarray, u: np.ndarray, jacobian: bool = True):
+        """:meth:`f` and, unless ``jacobian`` is False, :meth:`jacobian` at (s, u), from one pass over the sub-steps."""
+        xD, S, am, a = self._substeps(s, u)
+        h = self.Ts / self.cfg.n_sub
+        c, sn = np.cos(am), np.sin(am)
+        out = np.empty_like(s)
+        out[:4] = xD
+        out[4] = s[4] + 0.5 * h * (S @ c)  # the trapezoid on v along the mid-step heading
+        out[5] = s[5] + 0.5 * h * (S @ sn)
+        out[6] = a
+        out[7:] = s[7:]
+        if not jacobian:
+            return out, None
+        J = self._J_linear.copy()  # the dynamic states, the heading and the disturbances: constant rows
+        J[4] += 0.5 * h * (c @ self._dS - (S * sn) @ self._dam)
+        J[5] += 0.5 * h * (sn @ self._dS + (S * c) @ self._dam)
+        return out, J
+
+    def jacobian_fd(self, s: np.ndarray, u: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+        """d f / d s by central differences: the oracle of :meth:`jacobian` (tests hold the two together)."""
         J = np.empty((self.n, self.n))
         for k in range(self.n):
             ds = np.zeros(self.n)
@@ -175,24 +230,23 @@ class KalmanEstimator:
     # -- filter -----------------------------------------------------------------------------------
     def _predict(self, u: np.ndarray, s_lin: np.ndarray | None) -> None:
         if self.ekf or s_lin is None:
-            F = self.jacobian(self.x, u)
-            self.x = self.f(self.x, u)
+            self.x, F = self.f_and_jacobian(self.x, u)
         else:  # linearised along the reference: x+ = f(s_ref) + F (x - s_ref)
             s_lin = s_lin.copy()
-            s_lin[6] = self.x[6] + float(wrap_angle(s_lin[6] - self.x[6]))  # the heading branch of the estimate
-            F = self.jacobian(s_lin, u)
-            self.x = self.f(s_lin, u) + F @ (self.x - s_lin)
+            s_lin[6] = self.x[6] + wrap_scalar(s_lin[6] - self.x[6])  # the heading branch of the estimate
+            f_lin, F = self.f_and_jacobian(s_lin, u)
+            self.x = f_lin + F @ (self.x - s_lin)
         self.P = F @ self.P @ F.T + self.Q
 
     def _update(self, y: np.ndarray) -> None:
         H, R = self._H, self.R
         r = y - H @ self.x
         if self._alpha_row is not None:
-            r[self._alpha_row] = float(wrap_angle(r[self._alpha_row]))
+            r[self._alpha_row] = wrap_scalar(r[self._alpha_row])
         S = H @ self.P @ H.T + R
         K = np.linalg.solve(S, H @ self.P).T
         self.x = self.x + K @ r
-        I_KH = np.eye(self.n) - K @ H
+        I_KH = self._eye - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
         self.innovation = r
 

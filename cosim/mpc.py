@@ -22,8 +22,9 @@ Two formulations of the same QP, both in cvxpy:
 - ``sparse``: the stage-by-stage form above, states as variables; the
   readable reference;
 - ``condensed`` (default): the states eliminated (:meth:`LTVMPC.prediction`),
-  only the m moves and the slacks remain; about 40 canonical variables
-  instead of 130, so Clarabel is 2-3x faster. A test holds the two together.
+  only the m moves (whitened: w = R u, see :func:`_condensed_problem`) and
+  the slacks remain; 30 canonical variables and 80 rows instead of 130
+  variables, so Clarabel is 2-3x faster. A test holds the two together.
 
 By default the problem is re-solved through :class:`cosim.qp.CompiledQP`,
 which maps the parameter values into cvxpy's canonical data and calls
@@ -34,21 +35,23 @@ the two equal to 1e-6). ``python benchmarks/peers.py`` measures the result.
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 from typing import Literal
 
 import cvxpy as cp
 import numpy as np
+from scipy.linalg.lapack import dpotrf, dtrtri
 
 from sprayer_cosim.cosim import mpc_sparse
 from sprayer_cosim.cosim.errors import SolverError
-from sprayer_cosim.cosim.qp import CompiledQP
+from sprayer_cosim.cosim.qp import SETTINGS, CompiledQP
 from sprayer_cosim.cosim.scenario import Mode, MPCConfig
 from sprayer_cosim.models.error_model import DiscreteDynamics, augmented, discrete_dynamics
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import mass_moved, steady_state_maps, velocity_output_matrix
-from sprayer_cosim.models.trajectories import ReferencePoint, wrap_angle
+from sprayer_cosim.models.trajectories import ReferencePoint, wrap_scalar
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 Formulation = Literal["condensed", "sparse"]
@@ -80,36 +83,49 @@ class _SharedProblem:
     """One condensed problem (variables, parameters, cvxpy problem) and, once solved, its compiled form."""
 
     problem: cp.Problem
-    u: cp.Variable
+    w: cp.Variable
     S: cp.Variable
-    p_R: cp.Parameter
-    p_q: cp.Parameter
-    p_Gv: cp.Parameter
+    p_qw: cp.Parameter
+    p_Rinv: cp.Parameter
+    p_Gw: cp.Parameter
     p_hv: cp.Parameter
-    p_uref_flat: cp.Parameter
+    p_ulo: cp.Parameter
+    p_uhi: cp.Parameter
+    p_Dw: cp.Parameter | None
     p_delta0: cp.Parameter | None
     compiled: CompiledQP | None = None
 
 
-def _condensed_problem(c: MPCConfig, Hflat: np.ndarray, Dflat: np.ndarray) -> _SharedProblem:
+def _condensed_problem(c: MPCConfig) -> _SharedProblem:
+    """Eq. 27 over the whitened moves w = R u (R' R the Hessian of the moves), so the Hessian is constant.
+
+    The moves u = R^-1 w. In w the tracking cost ||R u||^2 + q'u is
+    ||w||^2 + (R^-T q)'w: cvxpy then needs no auxiliary variable for the
+    quadratic term (it would add one per move and as many equality rows),
+    and the Hessian is the identity. The duty bounds |u~(i) + u_ref(i)| <=
+    u_max of the stages that hold the last move are one bound on that move,
+    the tightest (``u_lo``, ``u_hi``): the same feasible set in fewer rows.
+    """
     P, m = c.P, c.m
-    u = cp.Variable(2 * m, name="u_tilde")  # [u~(0); u~(1); ...], each (u_L, u_R)
+    w = cp.Variable(2 * m, name="w")  # R u~, u~ = [u~(0); u~(1); ...], each (u_L, u_R)
     S = cp.Variable(2 * P, name="slack")  # per stage (v, omega), >= 0 by a constraint
-    p_R = cp.Parameter((2 * m, 2 * m), name="R")
-    p_q = cp.Parameter(2 * m, name="q")
-    p_Gv = cp.Parameter((2 * P, 2 * m), name="G_v")
+    p_qw = cp.Parameter(2 * m, name="q_w")
+    p_Rinv = cp.Parameter((2 * m, 2 * m), name="R_inv")
+    p_Gw = cp.Parameter((2 * P, 2 * m), name="G_w")  # G_v R^-1
     p_hv = cp.Parameter(2 * P, name="h_v")  # V at u = 0, plus the reference speeds
-    p_uref_flat = cp.Parameter(2 * P, name="u_ref")
-    V = p_Gv @ u + p_hv
-    Uh = Hflat @ u + p_uref_flat
+    p_ulo = cp.Parameter(2 * m, name="u_lo")
+    p_uhi = cp.Parameter(2 * m, name="u_hi")
+    V = p_Gw @ w + p_hv
+    u = p_Rinv @ w
     vmax = np.tile([c.v_max, c.omega_max], P)
-    cons = [S >= 0, V <= vmax + S, V >= -vmax - S, Uh <= c.u_max, Uh >= -c.u_max]
-    cost = cp.sum_squares(p_R @ u) + p_q @ u + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
+    cons = [S >= 0, V <= vmax + S, V >= -vmax - S, u <= p_uhi, u >= p_ulo]
+    cost = cp.sum_squares(w) + p_qw @ w + c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
     # duty increments: delta = D u + delta0 (delta0: the increments of u_ref, the first from the last duty)
-    p_delta0 = None
+    p_Dw = p_delta0 = None
     if c.du_max > 0:
+        p_Dw = cp.Parameter((2 * P, 2 * m), name="D_w")  # D R^-1
         p_delta0 = cp.Parameter(2 * P, name="delta0")
-        dU = Dflat @ u + p_delta0
+        dU = p_Dw @ w + p_delta0
         if c.du_bound == "soft":
             S_du = cp.Variable(2 * P, name="slack_du")
             cons += [S_du >= 0, dU <= c.du_max + S_du, dU >= -c.du_max - S_du]
@@ -118,7 +134,7 @@ def _condensed_problem(c: MPCConfig, Hflat: np.ndarray, Dflat: np.ndarray) -> _S
             cons += [dU <= c.du_max, dU >= -c.du_max]
     problem = cp.Problem(cp.Minimize(cost), cons)
     assert problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
-    return _SharedProblem(problem, u, S, p_R, p_q, p_Gv, p_hv, p_uref_flat, p_delta0)
+    return _SharedProblem(problem, w, S, p_qw, p_Rinv, p_Gw, p_hv, p_ulo, p_uhi, p_Dw, p_delta0)
 
 
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
@@ -197,9 +213,10 @@ class LTVMPC:
         """The fast form of the same QP: the states are eliminated, only the moves and slacks remain.
 
         With u the m moves stacked (2m) and the predictions affine in them,
-        Y = G_y u + h_y and V = G_v u + h_v (built by :meth:`_condense`), the
+        Y = G_y u + h_y and V = G_v u + h_v (built by :meth:`prediction`), the
         cost of eq. 27 is ||F u + f||^2 = ||R u||^2 + q'u + const with R the
-        Cholesky factor of F'F; the bounds are those of the sparse form.
+        Cholesky factor of F'F; the bounds are those of the sparse form. The
+        QP is posed in w = R u (:func:`_condensed_problem`).
 
         The cvxpy problem and its compiled Clarabel form depend only on the
         structure (:func:`structure_key`: horizons, mode and the bounds and
@@ -218,17 +235,17 @@ class LTVMPC:
         diff = np.eye(2 * P) - np.eye(2 * P, k=-2)
         self._Dflat = diff @ self._Hflat
         self._diff = diff
+        F_u = self._w_u[:, None] * self._Hflat
+        self._F_du = self._w_du[:, None] * self._Dflat
+        self._H_const = F_u.T @ F_u + self._F_du.T @ self._F_du
         cache = _structure_cache()
         key = structure_key(c, self.mode)
         if key not in cache:
-            cache[key] = _condensed_problem(c, self._Hflat, self._Dflat)
+            cache[key] = _condensed_problem(c)
         shared = cache[key]
         self._shared = shared
-        self.problem, self._u, self._S = shared.problem, shared.u, shared.S
-        self.p_R, self.p_q, self.p_Gv, self.p_hv = shared.p_R, shared.p_q, shared.p_Gv, shared.p_hv
-        self.p_uref_flat = shared.p_uref_flat
-        if shared.p_delta0 is not None:
-            self.p_delta0 = shared.p_delta0
+        self.problem, self._S = shared.problem, shared.S
+        self.R = self.q = None  # the moves' cost ||R u||^2 + q'u of the last solve (set by _set_condensed)
 
     def set_mass(self, m_h: float) -> None:
         """Relinearise the dynamic model at herbicide mass ``m_h`` [kg] (the tank drains)."""
@@ -242,7 +259,11 @@ class LTVMPC:
             self._values[self.p_Bd] = self.dyn.Bd
         else:
             self._precompute_dynamics()
-        self._ss = steady_state_maps(self.params, m_h)  # the equilibrium, linear in (v_r, omega_r) and (F_d, T_d)
+        ss = steady_state_maps(self.params, m_h)  # the equilibrium, linear in (v_r, omega_r) and (F_d, T_d)
+        self._ss = ss
+        Ad, Bd = self.dyn.Ad, self.dyn.Bd
+        self._drift_of_ref = Ad @ ss.x_of_ref + Bd @ ss.u_of_ref  # x_ref(i+1) is subtracted per stage
+        self._drift_of_d = Ad @ ss.x_of_d + Bd @ ss.u_of_d + self.dyn.Ed - ss.x_of_d
         self._terminal_cache.clear()
 
     # -- references ------------------------------------------------------------
@@ -252,10 +273,10 @@ class LTVMPC:
         With an estimated disturbance this is the offset-free target: the duties
         that hold the reference speeds against the load.
         """
-        r = np.vstack([np.asarray(v_r, float), np.asarray(omega_r, float)])
+        r = np.stack([np.asarray(v_r, float), np.asarray(omega_r, float)])
         ss = self._ss
         x, u = ss.x_of_ref @ r, ss.u_of_ref @ r
-        if d is not None and np.any(d):
+        if d is not None and d.any():
             x = x + (ss.x_of_d @ d)[:, None]
             u = u + (ss.u_of_d @ d)[:, None]
         return x, u
@@ -263,14 +284,18 @@ class LTVMPC:
     def error_state(self, meas: dict[str, float], ref0: ReferencePoint, x_ref0: np.ndarray) -> np.ndarray:
         """Z(0) from the measured outputs and the reference at the current time."""
         x_D = np.array([meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]])
-        z = x_D - x_ref0
         if self.mode == "velocity":
-            return z
-        vel = np.array([meas["v"] - float(ref0.v), meas["omega"] - float(ref0.omega)])
-        pose = np.array(
-            [meas["x"] - float(ref0.x), meas["y"] - float(ref0.y), float(wrap_angle(meas["alpha"] - float(ref0.alpha)))]
+            return x_D - x_ref0
+        z = np.empty(9)
+        z[:4] = x_D - x_ref0
+        z[4:] = (
+            meas["v"] - float(ref0.v),
+            meas["omega"] - float(ref0.omega),
+            meas["x"] - float(ref0.x),
+            meas["y"] - float(ref0.y),
+            wrap_scalar(meas["alpha"] - float(ref0.alpha)),
         )
-        return np.concatenate([z, vel, pose])
+        return z
 
     # -- solve -------------------------------------------------------------------
     def solve(self, meas: dict[str, float], ref: ReferencePoint) -> Plan:
@@ -285,19 +310,31 @@ class LTVMPC:
         """
         t0 = time.perf_counter()
         c = self.config
-        P = c.P
+        P, Ts = c.P, c.Ts
         self.set_mass(meas.get("m_h", self.params.m_h0))
         d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
-        x_ref, u_ref = self.steady_states(ref.v, ref.omega, d)  # (4, P+1), (2, P+1)
-        Ad, Bd = self.dyn.Ad, self.dyn.Bd
+        r = np.empty((2, P + 1))  # (v_r, omega_r) over the horizon
+        r[0], r[1] = ref.v, ref.omega
+        ss = self._ss
+        x_ref, u_ref = ss.x_of_ref @ r, ss.u_of_ref @ r  # steady_states: (4, P+1), (2, P+1)
+        if d.any():
+            x_ref += (ss.x_of_d @ d)[:, None]
+            u_ref += (ss.u_of_d @ d)[:, None]
+        # the drift of the moving steady state, A_D x_ref(i) + B_D u_ref(i) + E_D d - x_ref(i+1), as maps of r
+        dD = self._drift_of_ref @ r[:, :P] - ss.x_of_ref @ r[:, 1:]
+        if d.any():
+            dD += (self._drift_of_d @ d)[:, None]
+        alpha = np.asarray(ref.alpha, float)[:P]
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        vTs = r[0, :P] * Ts
         stages = Stages(
-            z0=self.error_state(meas, _at(ref, 0), x_ref[:, 0]),
-            dD=Ad @ x_ref[:, :P] + Bd @ u_ref[:, :P] + (self.dyn.Ed @ d)[:, None] - x_ref[:, 1:],
-            dV=np.vstack([ref.v[:P] - ref.v[1:], ref.omega[:P] - ref.omega[1:]]),
-            ak=np.vstack([-ref.v[:P] * np.sin(ref.alpha[:P]) * c.Ts, ref.v[:P] * np.cos(ref.alpha[:P]) * c.Ts]),
-            bk=np.vstack([np.cos(ref.alpha[:P]) * c.Ts, np.sin(ref.alpha[:P]) * c.Ts]),
+            z0=self.error_state(meas, ReferencePoint(ref.x[0], ref.y[0], ref.alpha[0], r[0, 0], r[1, 0]), x_ref[:, 0]),
+            dD=dD,
+            dV=r[:, :P] - r[:, 1:],
+            ak=np.stack([-vTs * sa, vTs * ca]),
+            bk=np.stack([ca * Ts, sa * Ts]),
             u_ref=u_ref[:, :P],
-            v_ref=np.vstack([ref.v[1:], ref.omega[1:]]),
+            v_ref=r[:, 1:],
         )
         if self.formulation == "condensed":
             self._set_condensed(stages, ref)
@@ -306,10 +343,13 @@ class LTVMPC:
         status = self._solve_qp()
         ok = status in OK_STATUSES
         if ok:
-            U = self._u.value.reshape(2, c.m, order="F") if self.formulation == "condensed" else self._U.value
+            if self.formulation == "condensed":
+                U = (self._Rinv @ self._value(self._shared.w)).reshape(2, c.m, order="F")
+            else:
+                U = self._value(self._U)
             seq = U @ self._hold + u_ref[:, :P]
             self._previous = seq
-            slack = float(np.max(self._S.value))
+            slack = float(np.max(self._value(self._S)))
         else:
             seq = self._fallback(u_ref[:, :P])
             status = f"{status}: applied previous plan shifted"
@@ -359,12 +399,27 @@ class LTVMPC:
         return 0.5 * (W + W.T)
 
     def terminal_factor(self, v_r: float, alpha_r: float) -> np.ndarray | None:
-        """A matrix L_f with L_f' L_f = the terminal weight (an eigen-factor: the weight may be singular)."""
-        W = self.terminal_weight(v_r, alpha_r)
-        if W is None:
-            return None
-        vals, vecs = np.linalg.eigh(W)
-        return (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
+        """A matrix L_f with L_f' L_f = the terminal weight (an eigen-factor: the weight may be singular).
+
+        The weight is T' W0 T with T the rotation of the position errors
+        (:meth:`terminal_weight`), so its factor is W0's factor times T:
+        the eigen-decomposition is done once per speed.
+        """
+        key = (round(v_r, 6), self.mode, "factor")
+        if key not in self._terminal_cache:
+            W0 = self.terminal_weight(v_r, 0.0)
+            if W0 is None:
+                self._terminal_cache[key] = None
+            else:
+                vals, vecs = np.linalg.eigh(W0)
+                self._terminal_cache[key] = (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
+        L0 = self._terminal_cache[key]
+        if L0 is None or self.mode == "velocity":
+            return L0
+        ca, sa = math.cos(alpha_r), math.sin(alpha_r)
+        Lf = L0.copy()
+        Lf[:, 6], Lf[:, 7] = L0[:, 6] * ca - L0[:, 7] * sa, L0[:, 6] * sa + L0[:, 7] * ca  # L0 @ T
+        return Lf
 
     def prediction(self, st: Stages) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The predictions as affine maps of the moves: Y = G_y u + h_y and V = G_v u + h_v (stages 1..P).
@@ -378,36 +433,39 @@ class LTVMPC:
         """
         c = self.config
         P, Ts = c.P, c.Ts
-        xa = np.einsum("iab,b->ia", self._Apow, st.z0[0:4]) + np.einsum("ijab,jb->ia", self._T, st.dD.T)
+        z0 = st.z0
+        # x_D(i) - x_ref(i) = A^i z(0) + sum_{j<i} A^(i-1-j) d_D(j), stages 0..P
+        xa = (self._Apow_flat @ z0[0:4] + self._T_flat @ st.dD.T.reshape(-1)).reshape(P + 1, 4)
         if self.mode == "velocity":
             Gv = self._Vx[1:].reshape(2 * P, -1)
             hv = (xa[1:] @ self._Cd.T).reshape(-1)
             self._zP = (self._Mx[P], xa[P])  # the state at stage P, for the terminal cost
             return Gv, hv, Gv, hv
         # velocity errors at stages 0..P: vel(0) = measured, vel(i) = C_D x_D(i-1) + d_V(i-1)
-        Vs = self._Vs  # (P+1, 2, 2m), precomputed: C_D Mx(i-1), zero at i = 0
+        Vs, As = self._Vs, self._As  # (P+1, 2, 2m), (P+1, 2m): precomputed per mass
         va = np.empty((P + 1, 2))
-        va[0] = st.z0[4:6]
+        va[0] = z0[4:6]
         va[1:] = xa[:P] @ self._Cd.T + st.dV.T
         # heading error: alpha(i) = alpha(0) + Ts sum_{k<i} vel_omega(k)
-        As = np.zeros((P + 1, Vs.shape[2]))
-        As[1:] = Ts * np.cumsum(Vs[:P, 1], axis=0)
         aa = np.empty(P + 1)
-        aa[0] = st.z0[8]
-        aa[1:] = st.z0[8] + Ts * np.cumsum(va[:P, 1])
-        # position errors: e(i) = e(0) + sum_{k<i} (b_k vel_v(k) + a_k alpha(k))
-        bx, by, ax, ay = st.bk[0][:, None], st.bk[1][:, None], st.ak[0][:, None], st.ak[1][:, None]
-        Xs = np.cumsum(bx * Vs[:P, 0] + ax * As[:P], axis=0)
-        Ys = np.cumsum(by * Vs[:P, 0] + ay * As[:P], axis=0)
-        xe = st.z0[6] + np.cumsum(bx[:, 0] * va[:P, 0] + ax[:, 0] * aa[:P])
-        ye = st.z0[7] + np.cumsum(by[:, 0] * va[:P, 0] + ay[:, 0] * aa[:P])
-        Gy = np.stack([Xs, Ys, As[1:]], axis=1).reshape(3 * P, -1)
-        hy = np.stack([xe, ye, aa[1:]], axis=1).reshape(-1)
+        aa[0] = z0[8]
+        np.cumsum(va[:P, 1], out=aa[1:])
+        aa[1:] = z0[8] + Ts * aa[1:]
+        # position errors: e(i) = e(0) + sum_{k<i} (b_k vel_v(k) + a_k alpha(k)), as maps of the moves (Gy) ...
+        Gy = np.empty((P, 3, Vs.shape[2]))
+        step = st.bk.T[:, :, None] * Vs[:P, 0][:, None, :] + st.ak.T[:, :, None] * As[:P][:, None, :]
+        np.cumsum(step, axis=0, out=Gy[:, :2])
+        Gy[:, 2] = As[1:]
+        # ... and their values at u = 0 (hy)
+        hy = np.empty((P, 3))
+        np.cumsum(st.bk.T * va[:P, :1] + st.ak.T * aa[:P, None], axis=0, out=hy[:, :2])
+        hy[:, :2] += z0[6:8]
+        hy[:, 2] = aa[1:]
         # the whole error state at stage P, for the terminal cost
-        GzP = np.vstack([self._Mx[P], Vs[P], Xs[P - 1], Ys[P - 1], As[P]])
-        hzP = np.concatenate([xa[P], va[P], [xe[P - 1], ye[P - 1], aa[P]]])
+        GzP = np.vstack([self._Mx[P], Vs[P], Gy[P - 1]])
+        hzP = np.concatenate([xa[P], va[P], hy[P - 1]])
         self._zP = (GzP, hzP)
-        return Gy, hy, Vs[1:].reshape(2 * P, -1), va[1:].reshape(-1)
+        return Gy.reshape(3 * P, -1), hy.reshape(-1), Vs[1:].reshape(2 * P, -1), va[1:].reshape(-1)
 
     def _precompute_dynamics(self) -> None:
         """The mass-dependent part of :meth:`prediction`: powers of A_D and the move sensitivities."""
@@ -424,36 +482,62 @@ class LTVMPC:
         Mstage = np.einsum("ijab,bc->ijac", T, Bd)  # (P+1, P, 4, 2): d x_D(i) / d u~(j)
         Mx = Mstage.transpose(0, 2, 1, 3).reshape(P + 1, 4, 2 * P) @ self._Hflat  # per move, not per stage
         self._Apow, self._T, self._Mx = Apow, T, Mx
+        self._Apow_flat = Apow.reshape(4 * (P + 1), 4)
+        self._T_flat = T.transpose(0, 2, 1, 3).reshape(4 * (P + 1), 4 * P)  # acting on d_D stacked by stage
         self._Vx = np.einsum("ab,ibk->iak", Cd, Mx)  # (P+1, 2, 2m): C_D x_D(i)
         Vs = np.zeros_like(self._Vx)
         Vs[1:] = self._Vx[:P]
         self._Vs = Vs
+        As = np.zeros((P + 1, Vs.shape[2]))  # heading error per move: Ts sum_{k<i} C_omega x_D(k-1)
+        As[1:] = c.Ts * np.cumsum(Vs[:P, 1], axis=0)
+        self._As = As
 
     def _set_condensed(self, st: Stages, ref: ReferencePoint) -> None:
         c = self.config
+        P, m = c.P, c.m
         Gy, hy, Gv, hv = self.prediction(st)
-        w = self._w_y
-        Fs, fs = [w[:, None] * Gy, self._w_u[:, None] * self._Hflat], [w * hy, np.zeros(2 * c.P)]
+        # the cost ||F u + f||^2 of eq. 27 (plus the options), F stacked from blocks: H = F'F and q = 2 F'f
+        Fy = self._w_y[:, None] * Gy
+        fy = self._w_y * hy
+        H = Fy.T @ Fy + self._H_const  # the moves' weights (and the increments' weights): constant
+        g = Fy.T @ fy
+        u_ref = st.u_ref.reshape(-1, order="F")
+        delta0 = None
         if any(c.du_weight) or c.du_max > 0:
-            delta0 = self._diff @ st.u_ref.reshape(-1, order="F")
+            delta0 = self._diff @ u_ref
             delta0[:2] -= self._last_u
             if any(c.du_weight):
-                Fs.append(self._w_du[:, None] * self._Dflat)
-                fs.append(self._w_du * delta0)
-            if c.du_max > 0:
-                self._values[self.p_delta0] = delta0
+                g += self._F_du.T @ (self._w_du * delta0)
         if c.terminal == "lqr":
-            Lf = self.terminal_factor(float(ref.v[c.P]), float(ref.alpha[c.P]))
+            Lf = self.terminal_factor(float(ref.v[P]), float(ref.alpha[P]))
             if Lf is not None:
                 GzP, hzP = self._zP
-                Fs.append(Lf @ GzP)
-                fs.append(Lf @ hzP)
-        F, f = np.vstack(Fs), np.concatenate(fs)
-        self._values[self.p_R] = np.linalg.cholesky(F.T @ F).T
-        self._values[self.p_q] = 2.0 * F.T @ f
-        self._values[self.p_Gv] = Gv
-        self._values[self.p_hv] = hv + st.v_ref.reshape(-1, order="F")
-        self._values[self.p_uref_flat] = st.u_ref.reshape(-1, order="F")
+                Ft = Lf @ GzP
+                H += Ft.T @ Ft
+                g += Ft.T @ (Lf @ hzP)
+        R, info = dpotrf(H, lower=0, clean=1)  # upper triangular, R'R = H
+        if info != 0:
+            raise np.linalg.LinAlgError(f"the QP Hessian is not positive definite (dpotrf info {info})")
+        Rinv, info = dtrtri(R, lower=0)
+        self.R, self.q = R, 2.0 * g
+        self._Rinv = Rinv
+        # the duty bounds per move: the held last move takes the tightest of its stages'
+        hi = np.empty((2, m))
+        lo = np.empty((2, m))
+        hi[:, : m - 1] = st.u_ref[:, : m - 1]
+        lo[:, : m - 1] = st.u_ref[:, : m - 1]
+        hi[:, m - 1] = st.u_ref[:, m - 1 :].max(axis=1)
+        lo[:, m - 1] = st.u_ref[:, m - 1 :].min(axis=1)
+        v = self._values
+        v[self._shared.p_qw] = Rinv.T @ self.q
+        v[self._shared.p_Rinv] = Rinv
+        v[self._shared.p_Gw] = Gv @ Rinv
+        v[self._shared.p_hv] = hv + st.v_ref.reshape(-1, order="F")
+        v[self._shared.p_uhi] = c.u_max - hi.reshape(-1, order="F")
+        v[self._shared.p_ulo] = -c.u_max - lo.reshape(-1, order="F")
+        if c.du_max > 0:
+            v[self._shared.p_Dw] = self._Dflat @ Rinv
+            v[self._shared.p_delta0] = delta0
 
     def _solve_qp(self) -> str:
         try:
@@ -466,13 +550,16 @@ class LTVMPC:
                         if shared.compiled is None:
                             shared.compiled = CompiledQP(self.problem)
                         self._compiled = shared.compiled.fork()
-                return self._compiled.solve(self._values)
+                return self._compiled.solve(self._values, assign=False)
             for param, value in self._values.items():
                 param.value = value
-            self.problem.solve(solver=cp.CLARABEL)
+            self.problem.solve(solver=cp.CLARABEL, **SETTINGS)
         except (cp.error.SolverError, ValueError) as exc:
             return f"solver_error ({str(exc).splitlines()[0][:80]})"
         return str(self.problem.status)
+
+    def _value(self, var: cp.Variable) -> np.ndarray:
+        return var.value if self._compiled is None else self._compiled.value(var)
 
     def _fallback(self, u_ref: np.ndarray) -> np.ndarray:
         """The previous plan shifted by one step (its last move repeated); at rest if there is none."""
@@ -504,10 +591,6 @@ def _hold_matrix(m: int, P: int) -> np.ndarray:
     hold = np.zeros((m, P))
     hold[np.minimum(np.arange(P), m - 1), np.arange(P)] = 1.0
     return hold
-
-
-def _at(ref: ReferencePoint, i: int) -> ReferencePoint:
-    return ReferencePoint(*(np.asarray(getattr(ref, f))[i] for f in ("x", "y", "alpha", "v", "omega")))
 
 
 __all__ = ["LTVMPC", "Plan", "SolverError"]

@@ -4,6 +4,12 @@ Raw FMPy calls below, a Pythonic plant above: a status worse than Warning
 raises :class:`~cosim.errors.FMUError` naming the function and carrying the
 FMU's own logged message. One :class:`FMUPlant` loads the binary once and can
 be re-initialised with ``fmi2Reset`` for many runs.
+
+The three calls of every communication step (set the inputs, step, get the
+outputs) go to the FMU's C functions directly, with their value references
+and value arrays allocated once: FMPy's wrappers build new ctypes arrays and
+lists on every call, which cost more than the FMU's own step. Their status is
+checked as FMPy would.
 """
 
 from __future__ import annotations
@@ -38,6 +44,18 @@ _libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
 _libc.free.argtypes = [ctypes.c_void_p]
 
 
+_DESCRIPTIONS: dict[tuple, object] = {}
+
+
+def _model_description(path: Path):
+    """FMPy's reading of the FMU's modelDescription.xml, once per file version and process (it is only read)."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _DESCRIPTIONS:
+        _DESCRIPTIONS[key] = read_model_description(str(path))
+    return _DESCRIPTIONS[key]
+
+
 class FMUPlant:
     """SprayerRobot.fmu driven through FMPy.
 
@@ -53,10 +71,10 @@ class FMUPlant:
 
     def __init__(self, path: str | Path | None = None, instance_name: str = "plant", fmi_version: int = 2):
         self.path = Path(path) if path else fmu_path(fmi_version)
-        self.md = read_model_description(str(self.path))
+        self.md = _model_description(self.path)
         self.fmi_version = int(self.md.fmiVersion[0])
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self._unzip = extract(str(self.path))
+        self._unzip = extract(str(self.path), include=lambda name: not name.startswith(("sources/", "documentation/")))
         atexit.register(shutil.rmtree, self._unzip, ignore_errors=True)
         self.messages: list[tuple[int, str, str]] = []
         self._callbacks = self._make_callbacks()
@@ -72,7 +90,46 @@ class FMUPlant:
         self._out_vr = [self.vr[n] for n in OUTPUT_NAMES]
         self._in_vr = [self.vr[n] for n in INPUT_NAMES]
         self._instantiated = False
+        self._fast: tuple | None = None  # the raw calls of a communication step, bound after instantiation
         self.time = 0.0
+
+    def _bind_step_calls(self) -> None:
+        """The raw C functions of set-inputs, do-step and get-outputs, with arrays allocated once."""
+        f = self._slave._functions
+        v3 = self.fmi_version == 3
+        prefix = "fmi3" if v3 else "fmi2"
+        vr_type = ctypes.c_uint32
+        out_vr = (vr_type * len(self._out_vr))(*self._out_vr)
+        in_vr = (vr_type * len(self._in_vr))(*self._in_vr)
+        self._out_buf = np.zeros(len(self._out_vr))
+        self._in_buf = np.zeros(len(self._in_vr))
+        dbl = ctypes.POINTER(ctypes.c_double)
+        out_ptr, in_ptr = self._out_buf.ctypes.data_as(dbl), self._in_buf.ctypes.data_as(dbl)
+        comp = self._slave.component
+        self._fast_names = tuple(prefix + n for n in (("GetFloat64", "SetFloat64") if v3 else ("GetReal", "SetReal")))
+        self._fast_names += (prefix + "DoStep",)
+        get, set_, step = (f[n] for n in self._fast_names)
+        n_out, n_in = len(self._out_vr), len(self._in_vr)
+        if v3:
+            flags = [ctypes.c_bool() for _ in range(3)]
+            self._last_time = ctypes.c_double()
+            refs = [ctypes.byref(b) for b in flags] + [ctypes.byref(self._last_time)]
+            self._fast = (
+                lambda: get(comp, out_vr, n_out, out_ptr, n_out),
+                lambda: set_(comp, in_vr, n_in, in_ptr, n_in),
+                lambda t, h: step(comp, t, h, True, *refs),
+            )
+        else:
+            self._fast = (
+                lambda: get(comp, out_vr, n_out, out_ptr),
+                lambda: set_(comp, in_vr, n_in, in_ptr),
+                lambda t, h: step(comp, t, h, 1),
+            )
+
+    def _failed(self, function: str, status: int, n_before: int) -> FMUError:
+        logged = "; ".join(m for s, _, m in self.messages[n_before:] if s >= 2)  # Discard, Error, Fatal
+        exc = FMICallException(function=function, status=status)
+        return FMUError(f"{exc}" + (f" FMU says: {logged}" if logged else ""))
 
     def _log(self, status, category, message) -> None:
         self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
@@ -108,6 +165,7 @@ class FMUPlant:
                 self.call("instantiate", False, self._callbacks, True)
             self.call("setDebugLogging", False, ["logEvents"])  # keep warnings, discards and errors only
             self._instantiated = True
+            self._bind_step_calls()
         else:
             self.call("reset")
         unknown = sorted(set(parameters) - set(self.vr))
@@ -125,17 +183,38 @@ class FMUPlant:
 
     def set_inputs(self, values: Sequence[float]) -> None:
         """Set u_L, u_R, F_d, T_d, spray (in that order)."""
-        self.call(self._set, self._in_vr, [float(v) for v in values])
+        if self._fast is None:
+            self.call(self._set, self._in_vr, [float(v) for v in values])
+            return
+        n_before = len(self.messages)
+        self._in_buf[:] = values
+        status = self._fast[1]()
+        if status > 1:  # worse than Warning
+            raise self._failed(self._fast_names[1], status, n_before)
 
     def outputs(self) -> np.ndarray:
         """The 10 outputs in :data:`OUTPUT_NAMES` order."""
-        return np.asarray(self.call(self._get, self._out_vr))
+        if self._fast is None:
+            return np.asarray(self.call(self._get, self._out_vr))
+        n_before = len(self.messages)
+        status = self._fast[0]()
+        if status > 1:
+            raise self._failed(self._fast_names[0], status, n_before)
+        return self._out_buf.copy()
 
     def do_step(self, t: float, h: float) -> None:
-        result = self.call("doStep", t, h)
+        if self._fast is None:
+            result = self.call("doStep", t, h)
+            if self.fmi_version == 3:  # (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
+                self.last_successful_time = float(result[3])
+        else:
+            n_before = len(self.messages)
+            status = self._fast[2](t, h)
+            if status > 1:
+                raise self._failed(self._fast_names[2], status, n_before)
+            if self.fmi_version == 3:
+                self.last_successful_time = self._last_time.value
         self.time = t + h
-        if self.fmi_version == 3:  # (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
-            self.last_successful_time = float(result[3])
 
     # -- rollback (both FMI versions) ----------------------------------------------------
     def _state_call(self, fmi2_name: str, *args):
@@ -184,6 +263,7 @@ class FMUPlant:
                 pass
             self._slave.freeInstance()
             self._instantiated = False
+            self._fast = None
         shutil.rmtree(self._unzip, ignore_errors=True)
 
     def __enter__(self) -> FMUPlant:

@@ -45,6 +45,18 @@ STATUS = {
     "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
 }
 
+#: Clarabel's settings on every solve (both paths): its defaults except
+#:
+#: - ``iterative_refinement_enable = False``: each of the ~13 interior-point
+#:   iterations refines its KKT solve up to 10 times against the 1e-8 static
+#:   regularisation; on this QP (30 variables, 80 rows) that is a third of the
+#:   solve time, and the solution moves within the solver's tolerance (the
+#:   applied duties by at most 1e-5 over whole closed loops of the built-in
+#:   scenarios, measured by ``python benchmarks/qp_settings.py``);
+#: - ``max_threads = 1``: a QP this small gains nothing from threads, and a
+#:   batch already runs one controller per core.
+SETTINGS = {"iterative_refinement_enable": False, "max_threads": 1}
+
 
 class CompiledQP:
     """``problem`` (DPP, every parameter set) solved by Clarabel without cvxpy's per-call overhead.
@@ -87,9 +99,15 @@ class CompiledQP:
         if missing:  # e.g. a variable with attributes, which cvxpy replaces by a new one
             raise ValueError(f"CompiledQP cannot map variable(s) {', '.join(missing)}; declare bounds as constraints")
         self._vars = [(v, fpp.var_id_to_col[v.id], v.size, v.shape) for v in problem.variables()]
+        self._columns = {v.id: (col, size, shape) for v, col, size, shape in self._vars}
+        self._x: np.ndarray | None = None
+        self._vec = np.zeros(self._n_param + 1)
         self._settings = clarabel.DefaultSettings()
         self._settings.verbose = False
+        for key, value in SETTINGS.items():
+            setattr(self._settings, key, value)
         self._checked = False
+        self._verified = [False]  # shared by forks: the compiled data matched cvxpy's once (the map is the same)
 
     def fork(self) -> CompiledQP:
         """A solver of its own over the same compiled data (cheap: the canonicalisation is shared).
@@ -101,6 +119,8 @@ class CompiledQP:
         """
         twin = copy.copy(self)
         twin._solver = None
+        twin._x = None
+        twin._vec = np.zeros_like(self._vec)
         return twin
 
     def _constant(self, tensor) -> bool:
@@ -109,25 +129,30 @@ class CompiledQP:
         return t[:, [c for c in range(t.shape[1]) if c != self._const_col]].nnz == 0
 
     def _param_vec(self, values: Mapping[cp.Parameter, np.ndarray] | None) -> np.ndarray:
-        vec = np.zeros(self._n_param + 1)
+        vec = self._vec
         for p, col, size in self._params:
             value = p.value if values is None or p not in values else values[p]
-            vec[col : col + size] = np.asarray(value, float).reshape(-1, order="F")
+            vec[col : col + size] = np.ravel(value, order="F")
         vec[self._const_col] = 1.0
         return vec
+
+    def _raw(self, values) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, the values of A on its fixed pattern, and b: what ``clarabel.DefaultSolver.update`` takes."""
+        vec = self._param_vec(values)
+        q = self._q_tensor @ vec
+        flat = self._A_tensor @ vec
+        A_data = np.negative(flat[: self._A_end])
+        b = np.zeros(self._m)
+        b[self._b_rows] = flat[self._A_end :]
+        return q[: self._n], A_data, b
 
     def data(self, values=None) -> tuple[np.ndarray, sp.csc_array, np.ndarray]:
         """(q, A, b) of Clarabel's ``min x'Px/2 + q'x  s.t.  A x + s = b, s in cones``.
 
         ``values`` maps parameters to values; parameters not in it use their ``.value``.
         """
-        vec = self._param_vec(values)
-        q = (self._q_tensor @ vec)[: self._n]
-        flat = self._A_tensor @ vec
-        A = sp.csc_array((-flat[: self._A_end], self._A_indices, self._A_indptr), shape=self._A_shape)
-        b = np.zeros(self._m)
-        b[self._b_rows] = flat[self._A_end :]
-        return q, A, b
+        q, A_data, b = self._raw(values)
+        return q, sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape), b
 
     def _check(self, q, A, b) -> bool:
         data, _, _ = self.problem.get_problem_data(cp.CLARABEL)
@@ -140,35 +165,50 @@ class CompiledQP:
             log.warning("compiled QP data differ from cvxpy's; falling back to problem.solve")
         return ok
 
-    def solve(self, values: Mapping[cp.Parameter, np.ndarray] | None = None) -> str:
+    def solve(self, values: Mapping[cp.Parameter, np.ndarray] | None = None, assign: bool = True) -> str:
         """Solve at ``values`` (else the parameters' own values); return the status in cvxpy's words.
 
         Passing the values here skips cvxpy's per-assignment validation, which
         costs more than the arithmetic; they are checked for finiteness instead.
+        With ``assign=False`` the variables' ``.value`` are left alone (cvxpy
+        validates each assignment); read the solution with :meth:`value`.
         """
         if not self.fast or not self._checked:
             for p, value in (values or {}).items():
                 p.value = value  # validated by cvxpy; needed by problem.solve and the first check
+        self._x = None
         if not self.fast:
-            self.problem.solve(solver=cp.CLARABEL)
+            self.problem.solve(solver=cp.CLARABEL, **SETTINGS)
             return str(self.problem.status)
-        q, A, b = self.data(values)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(A.data)) and np.all(np.isfinite(b))):
+        q, A_data, b = self._raw(values)
+        if not (np.isfinite(q).all() and np.isfinite(A_data).all() and np.isfinite(b).all()):
             raise ValueError("non-finite parameter value in the QP data")
         if not self._checked:
             self._checked = True
-            self.fast = self._check(q, A, b)
-            if not self.fast:
-                return self.solve(values)
+            if not self._verified[0]:
+                A = sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape)
+                self.fast = self._check(q, A, b)
+                if not self.fast:
+                    return self.solve(values, assign)
+                self._verified[0] = True
         if self._solver is None or not self._solver.is_data_update_allowed():
+            A = sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape)
             self._solver = clarabel.DefaultSolver(self._P, q, A, b, self._cones, self._settings)
         else:
-            self._solver.update(q=q, A=A.data, b=b)
+            self._solver.update(q=q, A=A_data, b=b)
         sol = self._solver.solve()
         status = STATUS.get(str(sol.status), f"solver_error ({sol.status})")
         self.iterations = sol.iterations
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            x = np.asarray(sol.x)
-            for v, col, size, shape in self._vars:
-                v.value = x[col : col + size].reshape(shape, order="F")
+            self._x = np.asarray(sol.x)
+            if assign:
+                for v, col, size, shape in self._vars:
+                    v.value = self._x[col : col + size].reshape(shape, order="F")
         return status
+
+    def value(self, var: cp.Variable) -> np.ndarray | None:
+        """``var``'s value in the last solution (its ``.value`` when the last solve went through cvxpy)."""
+        if self._x is None:
+            return var.value
+        col, size, shape = self._columns[var.id]
+        return self._x[col : col + size].reshape(shape, order="F")

@@ -81,7 +81,7 @@ def unconstrained_gain(ctl: LTVMPC, ref_point) -> np.ndarray:
         if j >= 0:
             z0[j] = 1.0
         ctl._set_condensed(_stages_at(ctl, ref_point, z0), frozen)
-        R, q = ctl._values[ctl.p_R], ctl._values[ctl.p_q]
+        R, q = ctl.R, ctl.q
         u = -0.5 * np.linalg.solve(R.T @ R, q)[:2]
         if j < 0:
             base = u
@@ -124,7 +124,7 @@ def review(sc: Scenario) -> list[Check]:
     # 2. the first QP: Hessian and feasibility at the start
     meas = _start_measurement(sc)
     plan = ctl.solve(meas, reference(sc.reference, np.arange(c.P + 1) * c.Ts))
-    R = ctl._values[ctl.p_R]
+    R = ctl.R
     eig = np.linalg.eigvalsh(R.T @ R)
     cond = float(eig.max() / eig.min()) if eig.min() > 0 else np.inf
     if eig.min() <= 0:

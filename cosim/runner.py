@@ -28,7 +28,7 @@ from sprayer_cosim.cosim.mpc import LTVMPC
 from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
 from sprayer_cosim.cosim.scenario import Scenario, load_scenario
 from sprayer_cosim.models.parameters import SPECS
-from sprayer_cosim.models.trajectories import reference, wrap_angle
+from sprayer_cosim.models.trajectories import ReferencePoint, reference, wrap_angle
 
 ERROR_COLUMNS = ("e_x", "e_y", "e_alpha", "e_v", "e_omega")
 #: how far beyond what the motors can reach (stall current, no-load shaft speed) a state counts as diverged
@@ -166,6 +166,10 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         plant.initialize(sc.fmu_parameters())
         y = plant.outputs()
         horizon = np.arange(P + 1) * Ts
+        # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
+        grid = (np.arange(N) * Ts)[:, None] + horizon
+        ref_all = reference(traj, grid.ravel())
+        ref_rows = [np.asarray(getattr(ref_all, f)).reshape(grid.shape) for f in ("x", "y", "alpha", "v", "omega")]
         for k in range(N):
             t_k = k * Ts
             row = k * n_sub
@@ -189,7 +193,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                     e = np.array([y[out_index[n]] - meas[n] for n in est.names[:7]])
                     e[6] = wrap_angle(e[6])
                     nees[row] = float(e @ np.linalg.solve(est.P[:7, :7], e))
-            plan = ctrl.solve(meas, reference(traj, t_k + horizon))
+            plan = ctrl.solve(meas, ReferencePoint(*(a[k] for a in ref_rows)))
             u_prev = np.asarray(plan.u, float)
             solve_time[row] = plan.solve_time
             status[row] = plan.status

@@ -252,3 +252,9 @@ def wrap_angle(a):
     a = np.asarray(a, dtype=float)
     w = np.mod(a + np.pi, 2 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
+
+
+def wrap_scalar(a: float) -> float:
+    """:func:`wrap_angle` of one float, without numpy's per-call cost (the controller's and filter's hot path)."""
+    w = (float(a) + math.pi) % (2 * math.pi) - math.pi
+    return math.pi if w == -math.pi else w

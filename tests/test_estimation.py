@@ -194,3 +194,43 @@ def test_a_delay_of_two_steps_shows_the_controller_the_outputs_of_two_steps_befo
         assert df.loc[row, "meas_x"] == df.loc[row - 2 * n_sub, "x"]
         assert df.loc[row, "meas_omega_L"] == df.loc[row - 2 * n_sub, "omega_L"]
     assert df.loc[control[0], "meas_x"] == df.loc[0, "x"] == df.loc[control[1], "meas_x"]  # the first output, held
+
+
+def _estimator(disturbance: bool):
+    from sprayer_cosim.cosim.runner import make_estimator
+
+    sc = load_scenario("circle-feasible", {"estimator.type": "ekf", "estimator.disturbance": disturbance})
+    est = make_estimator(sc)
+    est._relinearise(9.3)
+    return est
+
+
+def _substep_loop(est, s, u):
+    """The estimator's model written out sub-step by sub-step (the form the module's docstring states)."""
+    xD = s[:4].copy()
+    x, y, a = s[4], s[5], s[6]
+    d = s[7:9] if est.nd else np.zeros(2)
+    v0, w0 = est.Cd @ xD
+    drive = est.Bd @ np.clip(u, -1.0, 1.0) + est.Ed @ d
+    h = est.Ts / est.cfg.n_sub
+    for _ in range(est.cfg.n_sub):
+        xD = est.Ad @ xD + drive
+        v1, w1 = est.Cd @ xD
+        a1 = a + 0.5 * h * (w0 + w1)
+        x += 0.5 * h * (v0 + v1) * np.cos(0.5 * (a + a1))
+        y += 0.5 * h * (v0 + v1) * np.sin(0.5 * (a + a1))
+        a, v0, w0 = a1, v1, w1
+    return np.concatenate([xD, [x, y, a], s[7:]])
+
+
+@pytest.mark.parametrize("disturbance", [True, False])
+def test_the_estimators_model_equals_the_substep_loop_and_its_jacobian_the_finite_differences(disturbance):
+    est = _estimator(disturbance)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        s = np.concatenate([rng.normal(0, 3, 4) * [1, 1, 20, 20], rng.normal(0, 2, 3), rng.normal(0, 20, est.nd)])
+        u = rng.uniform(-0.9, 0.9, 2)  # inside the saturation, where f is smooth
+        np.testing.assert_allclose(est.f(s, u), _substep_loop(est, s, u), rtol=1e-12, atol=1e-12)
+        J, J_fd = est.jacobian(s, u), est.jacobian_fd(s, u)
+        assert J.shape == (est.n, est.n)
+        np.testing.assert_allclose(J, J_fd, rtol=1e-6, atol=1e-8)

@@ -11,6 +11,7 @@ from sprayer_cosim.models.trajectories import (
     straight_line,
     velocity_arc,
     wrap_angle,
+    wrap_scalar,
 )
 
 TRAJECTORIES = {
@@ -75,3 +76,8 @@ def test_bad_reference_specs():
 def test_wrap_angle_range():
     a = wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi, 0.1, -4.0]))
     np.testing.assert_allclose(a, [np.pi, np.pi, np.pi, 0.1, -4.0 + 2 * np.pi])
+
+
+def test_the_scalar_wrap_equals_the_array_one_bit_for_bit():
+    a = np.concatenate([[np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0], np.random.default_rng(1).uniform(-50, 50, 2000)])
+    assert [wrap_scalar(x) for x in a] == wrap_angle(a).tolist()
