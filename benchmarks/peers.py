@@ -27,7 +27,7 @@ from sprayer_cosim.cosim.scenario import load_scenario
 
 SCENARIOS = ["velocity-step", "circle-feasible", "circle"]
 CONTROLLERS = {"ours": LTVMPC, "do-mpc": DoMPC, "python-control": PythonControlMPC}
-TARGETS = {"median_ms": 1.0, "p95_ms": 2.0, "wall_10s_s": 0.25, "speedup_vs_do_mpc": 10.0, "iae_margin": 0.10}
+TARGETS = {"median_ms": 0.3, "p95_ms": 0.5, "wall_10s_s": 0.06, "speedup_vs_do_mpc": 40.0, "iae_margin": 0.10}
 
 
 def measure(controller: str, scenario: str, duration: float | None = None) -> dict:
@@ -62,12 +62,32 @@ def targets(rows: list[dict]) -> list[tuple[str, bool, str]]:
         if ours is None:
             continue
         wall10 = ours["wall_s"] * 10.0 / ours["duration_s"]
-        out.append((f"{sc}: median <= 1 ms", ours["median_ms"] <= TARGETS["median_ms"], f"{ours['median_ms']:.2f} ms"))
-        out.append((f"{sc}: p95 <= 2 ms", ours["p95_ms"] <= TARGETS["p95_ms"], f"{ours['p95_ms']:.2f} ms"))
-        out.append((f"{sc}: 10 s closed loop < 0.25 s", wall10 < TARGETS["wall_10s_s"], f"{wall10:.3f} s"))
+        out.append(
+            (
+                f"{sc}: median <= {TARGETS['median_ms']:g} ms",
+                ours["median_ms"] <= TARGETS["median_ms"],
+                f"{ours['median_ms']:.2f} ms",
+            )
+        )
+        out.append(
+            (f"{sc}: p95 <= {TARGETS['p95_ms']:g} ms", ours["p95_ms"] <= TARGETS["p95_ms"], f"{ours['p95_ms']:.2f} ms")
+        )
+        out.append(
+            (
+                f"{sc}: 10 s closed loop <= {TARGETS['wall_10s_s']:g} s",
+                wall10 <= TARGETS["wall_10s_s"],
+                f"{wall10:.3f} s",
+            )
+        )
         if dm is not None:
             ratio = dm["median_ms"] / ours["median_ms"]
-            out.append((f"{sc}: >= 10x faster than do-mpc", ratio >= TARGETS["speedup_vs_do_mpc"], f"{ratio:.1f}x"))
+            out.append(
+                (
+                    f"{sc}: >= {TARGETS['speedup_vs_do_mpc']:g}x faster than do-mpc",
+                    ratio >= TARGETS["speedup_vs_do_mpc"],
+                    f"{ratio:.1f}x",
+                )
+            )
             if sc != "circle":  # the paper's circle is infeasible: no quality target there
                 for k in ("iae_position", "iae_v") if sc != "velocity-step" else ("iae_v", "iae_omega"):
                     rel = ours[k] / dm[k] - 1.0
@@ -118,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['iae_omega']:>7.3f} {r['v_excess']:>6.3f} {r['omega_excess']:>6.3f} {r['failures']:>4}"
         )
     checks = targets(rows)
-    print("\ntargets (issue 7):")
+    print("\ntargets (issue 17; the IAE margins from issue 7):")
     for what, ok, value in checks:
         print(f"  {'PASS' if ok else 'FAIL'}  {what}: {value}")
     if args.json:

@@ -24,8 +24,11 @@ def test_compiled_clarabel_path_equals_cvxpy_solve_and_the_sparse_form(name):
         for form, fast in (("condensed", True), ("condensed", False), ("sparse", False))
     }
     fast, cvx, sparse = (_duties(r) for r in runs.values())
-    assert np.abs(fast - cvx).max() < 1e-6  # the same QP data, the same solver: only rounding differs
-    assert np.abs(fast - sparse).max() < 1e-3  # the same QP in another form, within solver tolerance
+    # the same QP data, the same solver and settings: only rounding differs (measured: at most 2.3e-9)
+    assert np.abs(fast - cvx).max() < 1e-6
+    # the same QP in another form (states as variables, a bound per stage), within the solver's tolerance
+    # (measured: at most 3.1e-6 over 3 s)
+    assert np.abs(fast - sparse).max() < 1e-4
     assert all(r.meta["solver_failures"] == 0 for r in runs.values())
 
 
