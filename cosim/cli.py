@@ -168,7 +168,10 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.scenario import load_scenario
 
     sc = load_scenario(args.scenario)  # validated before anything is written
-    print(export_ssp(sc, Path(args.out), fmi_version=args.fmi))
+    path, notes = export_ssp(sc, Path(args.out), fmi_version=args.fmi)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(path)
     return 0
 
 

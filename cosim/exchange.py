@@ -1,10 +1,22 @@
 """Handing the plant to other tools: an SSP package per scenario, and the FMI Cross-Check layout.
 
 - :func:`export_ssp` writes ``<scenario>.ssp``: ``SystemStructure.ssd`` (one
-  component, the FMU, its inputs and outputs exposed on the system), the
-  FMU under ``resources/`` and the scenario's parameter set as an SSV file
-  bound to the component. Any SSP tool (FMPy's ``fmpy.ssp`` among them)
-  can then simulate the scenario's plant without our code.
+  component, the FMU, with its outputs as connectors), the FMU under
+  ``resources/`` and the scenario's parameter set as an SSV file bound to
+  the component: the parameters, the start pose, h_int, and the constant
+  input signals as start values. libcosim, Ecos and FMPy load and run it
+  (``docs/fmu.md`` says what each applies and how to call it).
+
+  What the engines accept shapes the file. The SSP standard allows
+  connectors on the system and connections from them to a component;
+  libcosim refuses a connection without a ``startElement``, so the system
+  has none. It allows a component input with no connection; FMPy's
+  ``simulate_ssp`` fails on one, so the component lists only its outputs
+  (its inputs keep the start values of the SSV). A parameter binding on a
+  component holds names relative to that component (``alpha0``, not
+  ``robot.alpha0``): libcosim and Ecos apply them so, as the standard
+  says; FMPy applies no binding and takes a ``parameter_set`` whose names
+  carry the component's name.
 - :func:`export_crosscheck` writes the FMI Cross-Check layout
   ``fmus/<fmi version>/cs/<platform>/<tool>/<version>/SprayerRobot/`` for FMI
   2.0 and 3.0: the FMU, ``SprayerRobot_in.csv`` (input signals),
@@ -49,7 +61,8 @@ def _ns() -> str:
     return " ".join(f'xmlns:{k}="{v}"' for k, v in NS.items())
 
 
-def ssv_text(name: str, parameters: dict[str, float], prefix: str = f"{COMPONENT}.") -> str:
+def ssv_text(name: str, parameters: dict[str, float], prefix: str = "") -> str:
+    """An SSV parameter set; the names are relative to the element it is bound to unless ``prefix`` says otherwise."""
     rows = "\n".join(
         f'    <ssv:Parameter name="{prefix}{k}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
         for k, v in parameters.items()
@@ -64,51 +77,63 @@ def ssv_text(name: str, parameters: dict[str, float], prefix: str = f"{COMPONENT
 
 
 def ssd_text(sc: Scenario, ssv: str) -> str:
-    def connectors(indent: str) -> str:
-        kinds = [(n, "input") for n in INPUT_NAMES] + [(n, "output") for n in OUTPUT_NAMES]
-        return "\n".join(f'{indent}<ssd:Connector name="{n}" kind="{k}"><ssc:Real/></ssd:Connector>' for n, k in kinds)
-
-    links = [
-        f'      <ssd:Connection startConnector="{n}" endElement="{COMPONENT}" endConnector="{n}"/>' for n in INPUT_NAMES
-    ]
-    links += [
-        f'      <ssd:Connection startElement="{COMPONENT}" startConnector="{n}" endConnector="{n}"/>'
-        for n in OUTPUT_NAMES
-    ]
+    connectors = "\n".join(
+        f'          <ssd:Connector name="{n}" kind="output"><ssc:Real/></ssd:Connector>' for n in OUTPUT_NAMES
+    )
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription {_ns()} version="1.0" name={quoteattr(sc.name)}
     generationTool="{TOOL} {__version__}">
   <ssd:System name="SprayerRobotSystem" description={quoteattr(sc.description)}>
-    <ssd:Connectors>
-{connectors("      ")}
-    </ssd:Connectors>
     <ssd:Elements>
       <ssd:Component name="{COMPONENT}" source="resources/{MODEL_IDENTIFIER}.fmu"
           type="application/x-fmu-sharedlibrary">
         <ssd:Connectors>
-{connectors("          ")}
+{connectors}
         </ssd:Connectors>
         <ssd:ParameterBindings>
           <ssd:ParameterBinding source="resources/{ssv}"/>
         </ssd:ParameterBindings>
       </ssd:Component>
     </ssd:Elements>
-    <ssd:Connections>
-{chr(10).join(links)}
-    </ssd:Connections>
   </ssd:System>
   <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.duration!r}"/>
 </ssd:SystemStructureDescription>
 """
 
 
-def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) -> Path:
-    """Write ``out/<scenario>.ssp`` holding the FMU and the scenario's parameters; return its path."""
+def ssp_parameters(sc: Scenario) -> tuple[dict[str, float], list[str]]:
+    """The start values the SSP binds to the plant, and a note per input signal that SSP 1.0 cannot carry.
+
+    The scenario's FMU parameters, and each constant input signal (F_d, T_d,
+    spray) as the input's start value; a step, ramp or noise signal has no
+    form in an SSV (SSP 1.0 has no signal sources), so its input keeps its
+    value at t = 0, and the note says so. The duties stay at 0: the plant
+    alone has no controller.
+    """
+    values = dict(sc.fmu_parameters())
+    notes = []
+    for name in ("F_d", "T_d", "spray"):
+        sig = sc.inputs[name]
+        values[name] = sig(0.0)
+        if sig.kind != "constant":
+            notes.append(
+                f"inputs.{name} is a {sig.kind} signal; the SSP holds its value at t = 0 ({sig(0.0):g}): "
+                "SSP 1.0 has no signal sources"
+            )
+    return values, notes
+
+
+def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) -> tuple[Path, list[str]]:
+    """Write ``out/<scenario>.ssp`` holding the FMU and the scenario's parameters; return its path and notes.
+
+    The notes name what the SSP could not carry (:func:`ssp_parameters`).
+    """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ssv = f"{sc.name}.ssv"
     target = out / f"{sc.name}.ssp"
+    values, notes = ssp_parameters(sc)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=out)
     os.fchmod(fd, umask_mode(0o666))
     os.close(fd)
@@ -116,12 +141,29 @@ def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) 
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv))
             zf.write(fmu_path(fmi_version), f"resources/{MODEL_IDENTIFIER}.fmu")
-            zf.writestr(f"resources/{ssv}", ssv_text(sc.name, sc.fmu_parameters()))
+            zf.writestr(f"resources/{ssv}", ssv_text(sc.name, values))
         os.replace(tmp, target)
     except BaseException:
         os.unlink(tmp)
         raise
-    return target
+    return target, notes
+
+
+def fmpy_parameter_set(ssp: str | Path):
+    """The SSP's bound parameter set as FMPy's ``simulate_ssp(parameter_set=...)`` wants it.
+
+    FMPy applies no parameter binding of the SSD; given a parameter set, it
+    matches names that start with the component's name. Ours are relative to
+    the component (as the standard says), so the component's name is put in
+    front.
+    """
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    component = read_ssd(str(ssp)).system.elements[0]
+    params = read_ssv(str(ssp), resource=component.parameterBindings[0].source)
+    for p in params.parameters:
+        p.name = f"{component.name}.{p.name}"
+    return params
 
 
 # -- FMI Cross-Check ---------------------------------------------------------------------------------

@@ -1,7 +1,10 @@
-"""SprayerRobot.fmu in independent co-simulation engines: libcosim (OSP) and Ecos, against FMPy's results.
+"""SprayerRobot.fmu and our SSP in independent co-simulation engines: libcosim (OSP) and Ecos, against FMPy.
 
-Each engine runs in its own process (they log to stdout and load native libraries of their own). The same
-inputs, the same start heading (a parameter, so the parameter path is tested too), 20 steps of 0.1 s.
+Each engine runs in its own process (they log to stdout and load native libraries of their own). The FMU:
+the same inputs, the same start heading (a parameter, so the parameter path is tested too), 20 steps of
+0.1 s. The SSP that ``cosim export-ssp`` writes: each engine loads it from the file alone and applies its
+parameter set, which changes the outputs (mass, heading, a constant force); 20 steps against the FMU driven
+directly with the same values.
 """
 
 import importlib.util
@@ -54,28 +57,37 @@ sim = EcosSimulation(structure=structure, step_size=0.1)
 sim.init(parameter_set="start")  # Ecos applies a named parameter set only when init names it
 for name, value in inputs.items():
     sim.set_real(f"robot::{name}", value)
-sim.step_until(2.0)
-print("RESULT", json.dumps([sim.get_real(f"robot::{n}") for n in sys.argv[4].split(",")]))
+sim.step_until(2.0)  # Ecos's clock adds 0.1 per step: it stops at 1.9000000000000006, after 19 steps
+t_until = sim.get_time()
+sim.step(1)
+print("RESULT", json.dumps([sim.get_real(f"robot::{n}") for n in sys.argv[4].split(",")] + [t_until]))
 sim.terminate()
 sim.free()
 """
 
 
-def _engine(code: str, module: str, version: int) -> list[float]:
+def _need(module: str) -> None:
     if importlib.util.find_spec(module) is None:  # not imported here: Ecos needs LD_LIBRARY_PATH before it loads
         if os.environ.get("CI") == "true":
             pytest.fail(f"{module} is not installed; the test extra installs it")
         pytest.skip(f"{module} is not installed (pip install '.[test]')")
-    path = fmu_path(version)
-    with FMUPlant(path) as p:
-        vr = p.vr
+
+
+def _run(cmd: list[str]) -> list[float]:
     env = {**os.environ, "LD_LIBRARY_PATH": str(Path(sys.prefix) / "lib")}  # Ecos needs libtbb.so.12 (pip's tbb)
-    values = {**INPUTS, "alpha0": ALPHA0}
-    cmd = [sys.executable, "-c", code, str(path), json.dumps(vr), json.dumps(values), ",".join(OUT)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", *cmd], capture_output=True, text=True, env=env, timeout=120)
     lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     assert proc.returncode == 0 and lines, proc.stdout[-2000:] + proc.stderr[-2000:]
     return json.loads(lines[-1][7:])
+
+
+def _engine(code: str, module: str, version: int) -> list[float]:
+    _need(module)
+    path = fmu_path(version)
+    with FMUPlant(path) as p:
+        vr = p.vr
+    values = {**INPUTS, "alpha0": ALPHA0}
+    return _run([code, str(path), json.dumps(vr), json.dumps(values), ",".join(OUT)])
 
 
 def _fmpy(version: int, inputs_from_step: int = 0) -> list[float]:
@@ -96,7 +108,89 @@ def test_libcosim_runs_the_fmi2_fmu_with_fmpys_results():
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
 def test_ecos_runs_the_fmu_with_fmpys_results(version):
-    got = _engine(ECOS, "ecospy", version)
-    # Ecos takes its first step at init: inputs set after init act from the second step on
-    assert got == _fmpy(version, inputs_from_step=1)
-    assert got != _fmpy(version, inputs_from_step=0)
+    *got, t_until = _engine(ECOS, "ecospy", version)
+    # inputs set after init act from the first step; step_until(2.0) stops one step short (float clock)
+    assert t_until == pytest.approx(1.9, abs=1e-12)
+    assert got == _fmpy(version)
+
+
+SSP_LIBCOSIM = """
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+log_output_level(CosimLogLevel.ERROR)
+ex = CosimExecution.from_ssp_file(ssp_path=sys.argv[1], step_size=100_000_000)  # ns
+obs = CosimObserver.create_last_value()
+ex.add_observer(observer=obs)
+idx = ex.slave_index_from_instance_name("robot")
+vr = {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=idx)}
+ex.simulate_until(target_time=2_000_000_000)
+print("RESULT", json.dumps(obs.last_real_values(slave_index=idx, variable_references=[vr[n] for n in sys.argv[3].split(",")])))
+"""
+
+SSP_ECOS = """
+import json, sys
+from ecospy.EcosSimulation import EcosSimulation
+sim = EcosSimulation(ssp_path=sys.argv[1], step_size=0.1)
+sim.init(parameter_set=sys.argv[2])  # the SSV's name: Ecos applies a parameter set only when init names it
+sim.step(20)
+print("RESULT", json.dumps([sim.get_real(f"robot::{n}") for n in sys.argv[3].split(",")]))
+sim.terminate()
+sim.free()
+"""
+
+SSP_FMPY = """
+import json, sys
+from fmpy.ssp.simulation import simulate_ssp
+from sprayer_cosim.cosim.exchange import fmpy_parameter_set
+res = simulate_ssp(sys.argv[1], stop_time=2.0, step_size=0.1, parameter_set=fmpy_parameter_set(sys.argv[1]))
+print("RESULT", json.dumps([float(res[f"robot.{n}"][-1]) for n in sys.argv[3].split(",")]))
+"""
+
+CONSTANT_FORCE = {"inputs.F_d.type": "constant", "inputs.F_d.value": 20.0}
+SSP_OVERRIDES = {"parameters.m_b": 25.0, "start.alpha": 0.7, "start.x": 0.5, **CONSTANT_FORCE}
+
+
+def _plant_alone(sc, version: int) -> list[float]:
+    """The FMU driven directly: the scenario's parameters, its constant inputs, zero duties, 20 steps."""
+    with FMUPlant(fmi_version=version) as p:
+        p.initialize(sc.fmu_parameters())
+        p.set_inputs([0.0, 0.0, sc.inputs["F_d"](0), sc.inputs["T_d"](0), sc.inputs["spray"](0)])
+        for k in range(20):
+            p.do_step(0.1 * k, 0.1)
+        return p.get_real(list(OUT))
+
+
+@pytest.mark.parametrize(
+    "engine, module, version",
+    [("libcosim", "libcosimpy", 2), ("ecos", "ecospy", 2), ("ecos", "ecospy", 3), ("fmpy", "fmpy", 2)],
+    ids=["libcosim-fmi2", "ecos-fmi2", "ecos-fmi3", "fmpy-fmi2"],
+)
+def test_every_engine_runs_our_ssp_and_applies_its_parameters(tmp_path, engine, module, version):
+    from sprayer_cosim.cosim.exchange import export_ssp
+    from sprayer_cosim.cosim.scenario import load_scenario
+
+    _need(module)
+    sc = load_scenario("circle-disturbed", SSP_OVERRIDES)  # spray on (a constant), F_d a constant 20 N
+    ssp, notes = export_ssp(sc, tmp_path, fmi_version=version)
+    assert notes == []  # every input of this scenario is constant: the SSP holds the whole plant's setting
+    code = {"libcosim": SSP_LIBCOSIM, "ecos": SSP_ECOS, "fmpy": SSP_FMPY}[engine]
+    got = _run([code, str(ssp), sc.name, ",".join(OUT)])
+    want = _plant_alone(sc, version)
+    assert got == pytest.approx(want, rel=1e-13, abs=1e-15)  # libcosim's clock is integer nanoseconds
+    unset = _plant_alone(load_scenario("circle-disturbed", CONSTANT_FORCE), version)
+    moved = {n: abs(g - u) for n, g, u in zip(OUT, got, unset, strict=True)}
+    assert moved["x"] > 0.1 and moved["alpha"] > 0.5  # x0 and alpha0 were applied
+    # and m_b: 25 kg instead of 40 changes v after 2 s by 2.0e-3 m/s only (the rotors' inertia dominates)
+    assert moved["v"] > 1e-3
+
+
+def test_export_ssp_notes_an_input_signal_that_ssp_cannot_carry(tmp_path, capsys):
+    from sprayer_cosim.cosim.cli import main
+
+    assert main(["export-ssp", "circle-disturbed", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "note: inputs.F_d is a step signal; the SSP holds its value at t = 0 (0): SSP 1.0 has no signal sources"
+    ]

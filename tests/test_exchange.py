@@ -59,31 +59,28 @@ def test_fmpy_simulate_fmu_with_an_input_table_matches_our_master_loop(version):
         np.testing.assert_allclose(res[n], ours[n].to_numpy(), rtol=1e-10, atol=1e-12, err_msg=n)
 
 
-def test_ssp_package_simulates_the_scenario_in_fmpy(tmp_path):
-    from fmpy.ssp.simulation import simulate_ssp
+def test_ssp_package_is_valid_ssp_with_component_relative_parameters(tmp_path):
+    """The schema holds; the bound names are the component's own; nothing libcosim or FMPy refuses is written.
+
+    That engines run it and apply the parameters is tests/test_engines.py's.
+    """
     from fmpy.ssp.ssd import read_ssd, read_ssv
 
-    ssp = export_ssp("circle-disturbed", tmp_path)
+    ssp, _ = export_ssp("circle-disturbed", tmp_path)
     ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
-    binding = ssd.system.elements[0].parameterBindings[0]
+    assert ssd.system.connectors == [] and ssd.system.connections == []  # libcosim: component-to-component only
+    (robot,) = ssd.system.elements
+    assert {c.kind for c in robot.connectors} == {"output"}  # FMPy's simulate_ssp fails on an unconnected input
+    assert [c.name for c in robot.connectors] == list(OUTPUT_NAMES)
+    binding = robot.parameterBindings[0]
     assert binding.source == "resources/circle-disturbed.ssv"
     params = read_ssv(str(ssp), resource=binding.source)  # validated too
+    assert params.name == "circle-disturbed"  # the name Ecos's init(parameter_set=...) takes
     values = {p.name: float(p.value) for p in params.parameters}
     sc = load_scenario("circle-disturbed")
-    assert values["robot.m_b"] == sc.parameters.m_b and values["robot.alpha0"] == sc.start[2]
-    run = simulate(sc).timeseries.iloc[::10].reset_index(drop=True)  # the control instants
-
-    def held(name):
-        values = run[name].to_numpy()
-        return lambda t: float(values[min(int(np.floor(t / 0.1 + 1e-6)), len(values) - 1)])
-
-    res = simulate_ssp(
-        str(ssp), stop_time=10.0, step_size=0.1, parameter_set=params, input={n: held(n) for n in INPUT_NAMES}
-    )
-    # FMPy's SSP loop passes a system input to the component one step late and records the component's
-    # outputs one step early; the two cancel, so row k holds the plant at t_k under the inputs of our run.
-    for n in OUTPUT_NAMES:
-        np.testing.assert_allclose(res[f"robot.{n}"][:100], run[n].to_numpy()[:100], rtol=1e-12, atol=1e-12)
+    assert values["m_b"] == sc.parameters.m_b and values["alpha0"] == sc.start[2]  # relative to the component
+    assert values["spray"] == 1.0 and values["F_d"] == 0.0  # constant spray; the step's value at t = 0
+    assert set(values) == set(sc.fmu_parameters()) | {"F_d", "T_d", "spray"}
 
 
 def test_ssp_of_an_unknown_scenario_is_refused(tmp_path):
