@@ -126,7 +126,8 @@ ex.add_observer(observer=obs)
 idx = ex.slave_index_from_instance_name("robot")
 vr = {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=idx)}
 ex.simulate_until(target_time=2_000_000_000)
-print("RESULT", json.dumps(obs.last_real_values(slave_index=idx, variable_references=[vr[n] for n in sys.argv[3].split(",")])))
+refs = [vr[n] for n in sys.argv[3].split(",")]
+print("RESULT", json.dumps(obs.last_real_values(slave_index=idx, variable_references=refs)))
 """
 
 SSP_ECOS = """
