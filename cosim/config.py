@@ -36,8 +36,14 @@ TOP_KEYS = {
     "controller",
     "measurement",
     "estimator",
+    "plant",
 }
 DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
+#: the plant's interface, as SprayerRobot.fmu names it: what the master reads, sets and parameterises
+PLANT_OUTPUTS = ("x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h")
+PLANT_INPUTS = ("u_L", "u_R", "F_d", "T_d", "spray")
+PLANT_PARAMETERS = (*Parameters.__dataclass_fields__, "x0", "y0", "alpha0", "h_int")
+PLANT_NAMES = (*PLANT_INPUTS, *PLANT_OUTPUTS, *PLANT_PARAMETERS)
 MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 2m, P x P) stop being small
 CONTROLLERS = ("ltv-mpc", "kanayama-pi")
 MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
@@ -147,6 +153,22 @@ class MeasurementConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class PlantConfig:
+    """``[plant]``: the co-simulation FMU the master drives, if not the package's own SprayerRobot.fmu.
+
+    ``names`` maps our variable names (the plant's inputs, outputs and
+    parameters, as SprayerRobot.fmu names them) to the FMU's, for those that
+    differ.
+    """
+
+    fmu: str = ""  # a path; relative to the scenario file's folder; "" is the package's SprayerRobot.fmu
+    names: tuple[tuple[str, str], ...] = ()
+
+    def as_dict(self) -> dict:
+        return {"fmu": self.fmu, "names": dict(self.names)}
+
+
+@dataclasses.dataclass(frozen=True)
 class Signal:
     """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``), ramp, or noise.
 
@@ -201,6 +223,7 @@ class Scenario:
     controller: str = "ltv-mpc"
     measurement: MeasurementConfig = MeasurementConfig()
     estimator: EstimatorConfig = EstimatorConfig()
+    plant: PlantConfig = PlantConfig()
     #: the dotted keys that the scenario's files or overrides set (the rest are defaults; reports mark the
     #: defaults that the paper does not give as assumed, and only those)
     set_keys: frozenset[str] = frozenset()
@@ -237,6 +260,7 @@ class Scenario:
             "sim": dataclasses.asdict(self.sim),
             "inputs": {k: s.as_dict() for k, s in self.inputs.items()},
             "parameters": self.parameters.as_dict(),
+            "plant": self.plant.as_dict(),
             "set_keys": sorted(self.set_keys),
         }
 

@@ -24,6 +24,10 @@ class ScenarioError(ValueError):
     """A scenario (built-in or the user's TOML) is malformed or out of range."""
 
 
+class PlantInterfaceError(ScenarioError):
+    """The plant FMU does not have the interface the master drives (a variable missing, or of the wrong kind)."""
+
+
 class OutputExistsError(ValueError):
     """The output folder already holds a different run (pass ``force`` / ``--force`` to replace it)."""
 

@@ -22,8 +22,19 @@ def content_hash(data: Any, length: int = 16) -> str:
 
 
 def scenario_content(scenario_dict: dict) -> dict:
-    """The parts of ``Scenario.as_dict()`` that change results (not where the file was, nor what was explicit)."""
-    return {k: v for k, v in scenario_dict.items() if k not in ("source", "set_keys")}
+    """The parts of ``Scenario.as_dict()`` that change results (not where the file was, nor what was explicit).
+
+    A scenario's own plant FMU (``[plant] fmu``) counts by its bytes, not only its path: another FMU at the
+    same path makes another run.
+    """
+    content = {k: v for k, v in scenario_dict.items() if k not in ("source", "set_keys")}
+    fmu = (scenario_dict.get("plant") or {}).get("fmu")
+    if fmu:
+        import hashlib
+        from pathlib import Path
+
+        content["plant_fmu_sha256"] = hashlib.sha256(Path(fmu).read_bytes()).hexdigest()
+    return content
 
 
 def run_identity(scenario_dict: dict, fmu_token: str) -> str:

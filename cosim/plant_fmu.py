@@ -32,11 +32,12 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Slave
 
-from sprayer_cosim.cosim.errors import FMUError
-from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
+from sprayer_cosim.cosim.config import PLANT_INPUTS, PLANT_OUTPUTS
+from sprayer_cosim.cosim.errors import FMUError, PlantInterfaceError, did_you_mean
+from sprayer_cosim.fmu import fmu_path
 
-OUTPUT_NAMES = ("x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h")
-INPUT_NAMES = ("u_L", "u_R", "F_d", "T_d", "spray")
+OUTPUT_NAMES = PLANT_OUTPUTS
+INPUT_NAMES = PLANT_INPUTS
 
 _libc = ctypes.CDLL(None)
 _libc.calloc.restype = ctypes.c_void_p
@@ -67,13 +68,28 @@ class FMUPlant:
     fmi_version : {2, 3}
         Which of the package's FMUs to load when ``path`` is not given; with a
         path, the FMU's own model description decides.
+    names : mapping, optional
+        Our variable names (SprayerRobot.fmu's) to the FMU's, for an FMU that
+        names them otherwise. Any co-simulation FMU with the plant's inputs
+        and outputs (as real variables of those causalities) can be driven;
+        the interface is checked here, on load.
     """
 
-    def __init__(self, path: str | Path | None = None, instance_name: str = "plant", fmi_version: int = 2):
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        instance_name: str = "plant",
+        fmi_version: int = 2,
+        names: Mapping[str, str] | None = None,
+    ):
         self.path = Path(path) if path else fmu_path(fmi_version)
         self.md = _model_description(self.path)
+        if self.md.coSimulation is None:
+            raise PlantInterfaceError(f"the plant FMU {self.path.name} does not support co-simulation")
         self.fmi_version = int(self.md.fmiVersion[0])
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.names = dict(names or {})
+        self._check_interface()
         self._unzip = extract(str(self.path), include=lambda name: not name.startswith(("sources/", "documentation/")))
         atexit.register(shutil.rmtree, self._unzip, ignore_errors=True)
         self.messages: list[tuple[int, str, str]] = []
@@ -82,16 +98,47 @@ class FMUPlant:
         self._slave = slave_class(
             guid=self.md.guid,
             unzipDirectory=self._unzip,
-            modelIdentifier=MODEL_IDENTIFIER,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=instance_name,
         )
         # the same calls under each version's names
         self._get, self._set = ("getFloat64", "setFloat64") if self.fmi_version == 3 else ("getReal", "setReal")
-        self._out_vr = [self.vr[n] for n in OUTPUT_NAMES]
-        self._in_vr = [self.vr[n] for n in INPUT_NAMES]
+        self._out_vr = [self.vr[self.name_of(n)] for n in OUTPUT_NAMES]
+        self._in_vr = [self.vr[self.name_of(n)] for n in INPUT_NAMES]
         self._instantiated = False
         self._fast: tuple | None = None  # the raw calls of a communication step, bound after instantiation
         self.time = 0.0
+
+    def name_of(self, name: str) -> str:
+        """The FMU's name for our variable ``name``."""
+        return self.names.get(name, name)
+
+    def has(self, name: str) -> bool:
+        """Whether the FMU has our variable ``name`` (under its own name)."""
+        return self.name_of(name) in self.vr
+
+    def _check_interface(self) -> None:
+        """Every input and output the master uses exists, as a real variable of that causality."""
+        variables = {v.name: v for v in self.md.modelVariables}
+        for kind, names in (("output", OUTPUT_NAMES), ("input", INPUT_NAMES)):
+            for ours in names:
+                theirs = self.name_of(ours)
+                ref = f"{theirs!r}" + (f" (our {ours!r})" if theirs != ours else "")
+                var = variables.get(theirs)
+                if var is None:
+                    same_kind = [n for n, v in variables.items() if v.causality == kind]
+                    hint = "" if ours in self.names else f'; map it in [plant.names] ({ours} = "<its name>")'
+                    raise PlantInterfaceError(
+                        f"the plant FMU {self.path.name} has no {kind} {ref}{did_you_mean(theirs, same_kind)}{hint}"
+                    )
+                if var.causality != kind:
+                    raise PlantInterfaceError(
+                        f"the plant FMU {self.path.name}: {ref} is {var.causality or 'local'}, not an {kind}"
+                    )
+                if var.type not in ("Real", "Float64"):
+                    raise PlantInterfaceError(
+                        f"the plant FMU {self.path.name}: {ref} is of type {var.type}, not a real number"
+                    )
 
     def _bind_step_calls(self) -> None:
         """The raw C functions of set-inputs, do-step and get-outputs, with arrays allocated once."""
@@ -168,16 +215,17 @@ class FMUPlant:
             self._bind_step_calls()
         else:
             self.call("reset")
-        unknown = sorted(set(parameters) - set(self.vr))
+        unknown = sorted(n for n in parameters if not self.has(n))
         if unknown:
-            raise FMUError(f"the FMU has no variable {unknown[0]!r}")
+            raise FMUError(f"the FMU has no variable {self.name_of(unknown[0])!r}")
         if self.fmi_version == 3:
             self.call("enterInitializationMode", None, start_time)
         else:
             self.call("setupExperiment", None, start_time)
             self.call("enterInitializationMode")
         if parameters:
-            self.call(self._set, [self.vr[k] for k in parameters], [float(v) for v in parameters.values()])
+            vrs = [self.vr[self.name_of(k)] for k in parameters]
+            self.call(self._set, vrs, [float(v) for v in parameters.values()])
         self.call("exitInitializationMode")
         self.time = start_time
 
@@ -245,14 +293,14 @@ class FMUPlant:
 
     def set_real(self, names_or_vrs: Sequence, values: Sequence[float]) -> None:
         """Set variables by name or value reference (the FMU refuses what it must)."""
-        vrs = [self.vr[n] if isinstance(n, str) else int(n) for n in names_or_vrs]
+        vrs = [self.vr[self.name_of(n)] if isinstance(n, str) else int(n) for n in names_or_vrs]
         self.call(self._set, vrs, [float(v) for v in values])
 
     def get_real_vr(self, vrs: Sequence[int]) -> list[float]:
         return self.call(self._get, [int(v) for v in vrs])
 
     def get_real(self, names: Sequence[str]) -> list[float]:
-        return self.call(self._get, [self.vr[n] for n in names])
+        return self.call(self._get, [self.vr[self.name_of(n)] for n in names])
 
     def close(self) -> None:
         """Terminate (if possible) and free the instance."""

@@ -22,7 +22,7 @@ import pandas as pd
 
 from sprayer_cosim.analysis.metrics import run_metrics
 from sprayer_cosim.cosim import __version__
-from sprayer_cosim.cosim.errors import RunDiverged, ScenarioError
+from sprayer_cosim.cosim.errors import PlantInterfaceError, RunDiverged, ScenarioError
 from sprayer_cosim.cosim.identity import run_identity
 from sprayer_cosim.cosim.mpc import LTVMPC
 from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
@@ -56,6 +56,36 @@ def make_estimator(sc: Scenario):
 
     m = sc.measurement
     return KalmanEstimator(sc.estimator, sc.parameters, sc.mpc.Ts, m.outputs, m.noise_std, sc.start, m.delay)
+
+
+def make_plant(sc: Scenario) -> FMUPlant:
+    """The plant FMU that scenario ``sc`` names (``[plant] fmu``), else the package's SprayerRobot.fmu."""
+    if sc.plant.fmu:
+        return FMUPlant(sc.plant.fmu, names=dict(sc.plant.names))
+    return FMUPlant(fmi_version=sc.sim.fmi_version)
+
+
+#: the scenario keys that set each FMU parameter that is not one of the physical parameters
+_PARAMETER_KEYS = {"x0": "start.x", "y0": "start.y", "alpha0": "start.alpha", "h_int": "sim.h_int"}
+
+
+def plant_parameters(sc: Scenario, plant: FMUPlant) -> tuple[dict[str, float], list[str]]:
+    """The scenario's FMU parameters that ``plant`` has, and the names of those it lacks.
+
+    SprayerRobot.fmu has them all. Another plant FMU may lack some: those
+    keep the FMU's own values (run.json lists them), unless the scenario sets
+    one, which is refused, since the run would not be the scenario.
+    """
+    values = sc.fmu_parameters()
+    missing = [n for n in values if not plant.has(n)]
+    for name in missing:
+        key = _PARAMETER_KEYS.get(name, f"parameters.{name}")
+        if key in sc.set_keys:
+            raise PlantInterfaceError(
+                f"the plant FMU {plant.path.name} has no parameter {plant.name_of(name)!r}, which {key} sets; "
+                f'map it in [plant.names] ({name} = "<its name>")'
+            )
+    return {k: v for k, v in values.items() if k not in missing}, missing
 
 
 def make_controller(sc: Scenario):
@@ -140,9 +170,10 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
     u_prev = None
     own_plant = plant is None
-    plant = plant or FMUPlant(fmi_version=sc.sim.fmi_version)
-    if plant.fmi_version != sc.sim.fmi_version:
+    plant = plant or make_plant(sc)
+    if plant.fmi_version != sc.sim.fmi_version and (not sc.plant.fmu or "sim.fmi_version" in sc.set_keys):
         raise ScenarioError(f"sim.fmi_version = {sc.sim.fmi_version} but the plant given is FMI {plant.fmi_version}.0")
+    fmu_parameters, unset = plant_parameters(sc, plant)
     n_rows = N * n_sub + 1
     outs = np.empty((n_rows, len(OUTPUT_NAMES)))
     ins = np.empty((n_rows, 5))
@@ -163,7 +194,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
     guard = DivergenceGuard(sc)
     try:
-        plant.initialize(sc.fmu_parameters())
+        plant.initialize(fmu_parameters)
         y = plant.outputs()
         horizon = np.arange(P + 1) * Ts
         # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
@@ -246,6 +277,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         "max_slack": float(np.nanmax(slack)) if np.any(np.isfinite(slack)) else None,
         "fmu": str(plant.path),
         "fmu_guid": plant.md.guid,
+        "fmu_parameters_not_set": unset,
         "seed": sc.seed,
         "parameter_table": [
             {

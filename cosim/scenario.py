@@ -54,12 +54,14 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     DEFAULT_MEASURED,
     MAX_HORIZON,
     MEASURABLE,
+    PLANT_NAMES,
     SIGNAL_KEYS,
     SIGNAL_NAMES,
     TOP_KEYS,
     MeasurementConfig,
     Mode,
     MPCConfig,
+    PlantConfig,
     Scenario,
     Signal,
     SignalKind,
@@ -96,6 +98,31 @@ def _measurement(table: dict) -> MeasurementConfig:
         raise ScenarioError(f"measurement.delay must be a whole number of control steps >= 0, got {delay!r}")
     noise_t = tuple((k, float(noise[k])) for k in MEASURABLE if k in noise)
     return MeasurementConfig(noise_t, delay, tuple(o for o in MEASURABLE if o in outputs))
+
+
+def _plant(table: dict, source: str) -> PlantConfig:
+    bad = sorted(set(table) - {"fmu", "names"})
+    if bad:
+        raise ScenarioError(unknown_key(f"plant.{bad[0]}", bad[0], ("fmu", "names")))
+    fmu = table.get("fmu", "")
+    if not isinstance(fmu, str):
+        raise ScenarioError(f"plant.fmu must be a path to an FMU, got {fmu!r}")
+    if fmu:
+        path = Path(fmu).expanduser()
+        if not path.is_absolute() and source != "built-in":
+            path = Path(source).resolve().parent / path  # relative to the scenario file
+        if not path.is_file():
+            raise ScenarioError(f"plant.fmu: no such file {str(path)!r}")
+        fmu = str(path.resolve())
+    names = table.get("names", {})
+    if not isinstance(names, dict):
+        raise ScenarioError(f"plant.names must be a table of our name = the FMU's name, got {names!r}")
+    for k, v in names.items():
+        if k not in PLANT_NAMES:
+            raise ScenarioError(unknown_key(f"plant.names.{k}", k, PLANT_NAMES))
+        if not isinstance(v, str) or not v:
+            raise ScenarioError(f"plant.names.{k} must be the FMU's variable name, got {v!r}")
+    return PlantConfig(fmu, tuple(sorted(names.items())))
 
 
 def _estimator(table: dict) -> EstimatorConfig:
@@ -191,6 +218,7 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "measurement": {"delay": None, "outputs": None, "noise": set(MEASURABLE)},
         "estimator": {f.name for f in dataclasses.fields(EstimatorConfig)},
         "reference": set((base or {}).get("reference", {})) | {"type"},
+        "plant": {"fmu": None, "names": set(PLANT_NAMES)},
     }
     if head not in TOP_KEYS or head == "base":
         raise ScenarioError(f"unknown setting {key!r}; top-level keys are {', '.join(sorted(TOP_KEYS - {'base'}))}")
@@ -354,6 +382,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         controller=controller,
         measurement=_measurement(_table(raw, "measurement")),
         estimator=_estimator(_table(raw, "estimator")),
+        plant=_plant(_table(raw, "plant"), source),
         set_keys=frozenset(_dotted_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )
 

@@ -77,6 +77,23 @@ MEASUREMENT: list[Row] = [
     ("measurement.delay", "int", "control steps", ">= 0", "the controller sees the outputs this many steps late"),
 ]
 
+PLANT: list[Row] = [
+    (
+        "plant.fmu",
+        "string",
+        "",
+        "a co-simulation FMU with the plant's inputs and outputs",
+        "the FMU the master drives; a path relative to the scenario file; default: the package's SprayerRobot.fmu",
+    ),
+    (
+        "plant.names.<our name>",
+        "string",
+        "",
+        "the FMU's variable",
+        "the FMU's name of one of our inputs, outputs or parameters, where it names it otherwise",
+    ),
+]
+
 ESTIMATOR: dict[str, tuple[str, str, str, str]] = {
     "type": ("string", "", "none, kf, ekf", "none: the paper's full state; kf along the reference; ekf"),
     "disturbance": ("bool", "", "", "integrating disturbance states on the chassis force and torque (offset-free)"),
@@ -147,6 +164,7 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     out.append(("[measurement]", [(k, t, u, "", r, m) for k, t, u, r, m in MEASUREMENT]))
     est = [(f"estimator.{k}", t, u, _default(EstimatorConfig, k), r, m) for k, (t, u, r, m) in ESTIMATOR.items()]
     out.append(("[estimator]", est))
+    out.append(("[plant]", [(k, t, u, "", r, m) for k, t, u, r, m in PLANT]))
     params = [
         (f"parameters.{s.name}", "float", s.unit, s.value, s.rule, f"{s.description} ({s.source})") for s in SPECS
     ]
@@ -230,6 +248,9 @@ def show(scenario) -> str:
     d = scenario_content(scenario.as_dict())  # what makes the run: not where the file was, nor what was explicit
     from sprayer_cosim.cosim.config import SIGNAL_KEYS
 
+    d.pop("plant_fmu_sha256", None)  # the identity's, not a key
+    if d["plant"] == {"fmu": "", "names": {}}:
+        del d["plant"]  # the package's own plant
     d["inputs"] = {  # only the keys of each input's kind
         name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
         for name, sig in d["inputs"].items()

@@ -67,13 +67,15 @@ def init_worker(parent_pid: int) -> None:
     watch_parent(parent_pid)
 
 
-def _worker_plant(fmu: str):
+def _worker_plant(fmu: str, names: dict[str, str] | None = None):
     """This worker's FMU instance: loaded once, re-initialised for every run."""
     from sprayer_cosim.cosim.plant_fmu import FMUPlant
 
     plant = getattr(_local, "plant", None)
-    if plant is None or str(plant.path) != fmu:
-        plant = _local.plant = FMUPlant(fmu)
+    if plant is None or str(plant.path) != fmu or plant.names != (names or {}):
+        if plant is not None:
+            plant.close()
+        plant = _local.plant = FMUPlant(fmu, names=names)
     return plant
 
 
@@ -107,8 +109,10 @@ def run_one(task: dict) -> dict:
         overrides = {"seed": task["seed"], **task["fixed"], **task["settings"]}
         sc = load_scenario(task["base"], overrides)
         sc = dataclasses.replace(sc, name=f"{task['sweep']}-{task['index']}")
-        fmu = task["fmu"] if sc.sim.fmi_version == 2 else str(fmu_path(3))
-        plant = _worker_plant(fmu)
+        if sc.plant.fmu:  # the scenario's own plant FMU
+            plant = _worker_plant(sc.plant.fmu, dict(sc.plant.names))
+        else:
+            plant = _worker_plant(task["fmu"] if sc.sim.fmi_version == 2 else str(fmu_path(3)))
         try:
             result = simulate(sc, plant=plant)
         except CosimError:
