@@ -195,6 +195,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     guard = DivergenceGuard(sc)
     try:
         plant.initialize(fmu_parameters)
+        u_set = None
         y = plant.outputs()
         horizon = np.arange(P + 1) * Ts
         # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
@@ -230,10 +231,13 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             status[row] = plan.status
             slack[row] = getattr(plan, "slack_max", np.nan)
             failures += not getattr(plan, "ok", True)
+            u_L, u_R = float(plan.u[0]), float(plan.u[1])
             for j in range(n_sub):
                 t = t_k + j * h
-                u = [plan.u[0], plan.u[1], *(s(t) for s in signals)]
-                plant.set_inputs(u)
+                u = [u_L, u_R, signals[0](t), signals[1](t), signals[2](t)]
+                if u != u_set:  # an FMU's inputs hold their values: set them only when they change
+                    plant.set_inputs(u)
+                    u_set = u
                 outs[row + j] = y
                 ins[row + j] = u
                 plant.do_step(t, h)
