@@ -107,6 +107,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"controller median {1e3 * result.meta['solve_time_median_s']:.2f} ms/step, "
         f"IAE(e_x, e_y) = {m['e_x']['IAE']:.4g}, {m['e_y']['IAE']:.4g} -> {out}"
     )
+    stop = result.meta["safe_stop_time_s"]
+    if stop is not None:
+        n = scenario.mpc.safe_stop_after
+        print(f"{scenario.name}: safe stop at t = {stop:g} s after {n} failed solves in a row", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -151,7 +156,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if res.failed:
         for _, row in res.table[res.table.status != "ok"].head(5).iterrows():
             print(f"  run {row['index']} failed: {row['error']}", file=sys.stderr)
-    return 1 if res.failed else 0
+    stops = res.table["safe_stop_time_s"].notna() if "safe_stop_time_s" in res.table else []
+    if any(stops):
+        first = ", ".join(str(i) for i in res.table.loc[stops, "index"].head(5))
+        print(f"  {int(sum(stops))} run(s) ended in a safe stop (runs {first}...)", file=sys.stderr)
+    return 1 if res.failed or any(stops) else 0
 
 
 def _cmd_review(args: argparse.Namespace) -> int:

@@ -75,6 +75,8 @@ class MPCConfig:
     du_max: float = 0.0  # |delta u| per control step; 0 means no bound
     du_bound: str = "hard"  # or "soft" (a slack with slack_weight)
     terminal: str = "lqr"  # "lqr": the LQR cost-to-go of the linearised model; "none": the paper's eq. 27
+    # after this many failed solves in a row the robot stops (duties 0, held to the end); 0: never (assumed)
+    safe_stop_after: int = 5
 
     def validate(self) -> None:
         if not isinstance(self.P, int) or self.P < 1:
@@ -103,6 +105,9 @@ class MPCConfig:
             raise ScenarioError(f"mpc.du_max must be >= 0 (0: no bound), got {self.du_max!r}")
         if self.du_bound not in ("hard", "soft"):
             raise ScenarioError(f"mpc.du_bound must be 'hard' or 'soft', got {self.du_bound!r}")
+        n = self.safe_stop_after
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ScenarioError(f"mpc.safe_stop_after must be an integer >= 0 (0: never), got {n!r}")
         if self.terminal not in ("lqr", "none"):
             raise ScenarioError(f"mpc.terminal must be 'lqr' or 'none', got {self.terminal!r}")
 

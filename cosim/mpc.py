@@ -153,6 +153,7 @@ class Plan:
     solve_time: float  # wall time of the controller call [s]
     slack_max: float
     ok: bool = True  # False when the solve failed and a fallback was applied
+    safe_stop: bool = False  # True once the controller has stopped the robot (mpc.safe_stop_after failures)
 
 
 class LTVMPC:
@@ -195,6 +196,8 @@ class LTVMPC:
         self._compiled: CompiledQP | None = None
         self._values: dict[cp.Parameter, np.ndarray] = {}  # parameter values of the next solve
         self._last_u = np.zeros(2)  # the duty applied last (the robot starts at rest)
+        self._failures_in_row = 0
+        self.stopped = False  # latched by a safe stop: the robot stays stopped for the rest of the run
         self._terminal_cache: dict[tuple, np.ndarray | None] = {}
         self.n_z = 9 if mode == "tracking" else 4
         self._Cd = velocity_output_matrix(params)
@@ -311,6 +314,8 @@ class LTVMPC:
         t0 = time.perf_counter()
         c = self.config
         P, Ts = c.P, c.Ts
+        if self.stopped:
+            return self._stop_plan(t0, "safe stop (held)")
         self.set_mass(meas.get("m_h", self.params.m_h0))
         d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
         r = np.empty((2, P + 1))  # (v_r, omega_r) over the horizon
@@ -342,6 +347,10 @@ class LTVMPC:
             mpc_sparse.set_values(self, stages)
         status = self._solve_qp()
         ok = status in OK_STATUSES
+        self._failures_in_row = 0 if ok else self._failures_in_row + 1
+        if not ok and c.safe_stop_after and self._failures_in_row >= c.safe_stop_after:
+            self.stopped = True
+            return self._stop_plan(t0, f"{status}: safe stop after {self._failures_in_row} failed solves in a row")
         if ok:
             if self.formulation == "condensed":
                 U = (self._Rinv @ self._value(self._shared.w)).reshape(2, c.m, order="F")
@@ -558,6 +567,12 @@ class LTVMPC:
             return f"solver_error ({str(exc).splitlines()[0][:80]})"
         return str(self.problem.status)
 
+    def _stop_plan(self, t0: float, status: str) -> Plan:
+        """Duties 0 from now on: the DC motors brake on their back-EMF and the robot comes to rest."""
+        seq = np.zeros((2, self.config.P))
+        self._last_u = seq[:, 0]
+        return Plan(seq[:, 0], seq, status, time.perf_counter() - t0, float("nan"), ok=False, safe_stop=True)
+
     def _value(self, var: cp.Variable) -> np.ndarray:
         return var.value if self._compiled is None else self._compiled.value(var)
 
@@ -571,6 +586,8 @@ class LTVMPC:
 
     def reset(self) -> None:
         self._previous = None
+        self._failures_in_row = 0
+        self.stopped = False
 
 
 @dataclasses.dataclass(frozen=True)

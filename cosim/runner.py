@@ -181,6 +181,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     status = np.full(n_rows, "", dtype=object)
     slack = np.full(n_rows, np.nan)
     failures = 0
+    safe_stop = None  # when the controller stopped the robot, if it did
     est_times: list[float] = []
     if est is not None:  # the estimate, its variances, the innovations and the NEES, at the control instants
         est_names = (*est.names, "v", "omega", "m_h")
@@ -231,6 +232,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             status[row] = plan.status
             slack[row] = getattr(plan, "slack_max", np.nan)
             failures += not getattr(plan, "ok", True)
+            if safe_stop is None and getattr(plan, "safe_stop", False):
+                safe_stop = t_k
             u_L, u_R = float(plan.u[0]), float(plan.u[1])
             for j in range(n_sub):
                 t = t_k + j * h
@@ -274,6 +277,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         "solve_time_median_s": float(np.median(st)),
         "solve_time_p95_s": float(np.percentile(st, 95)),
         "solver_failures": int(failures),
+        "safe_stop_time_s": safe_stop,
         "estimator_time_median_s": float(np.median(est_times)) if est_times else None,
         "max_abs_v": float(np.max(np.abs(df["v"]))),
         "max_abs_omega": float(np.max(np.abs(df["omega"]))),
@@ -352,5 +356,11 @@ def run_scenario(
     """
     merged = dict(overrides or {})
     merged.update({k.replace("__", "."): v for k, v in kw.items()})
-    sc = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, merged)
-    return simulate(sc)
+    if isinstance(name_or_path, Scenario):
+        if merged:
+            raise TypeError(
+                "run_scenario takes overrides with a scenario name or file, not with a Scenario (already resolved): "
+                "load_scenario(name, overrides) resolves them"
+            )
+        return simulate(name_or_path)
+    return simulate(load_scenario(name_or_path, merged))

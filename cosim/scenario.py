@@ -265,6 +265,9 @@ def _table(raw: dict, key: str) -> dict:
     return value
 
 
+INTEGER_KEYS = ("P", "m", "fmi_version", "safe_stop_after")  # the fields that take whole numbers only
+
+
 def _fields(cls, table: dict, prefix: str) -> dict:
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - set(names))
@@ -277,7 +280,7 @@ def _fields(cls, table: dict, prefix: str) -> dict:
             if not isinstance(v, list | tuple) or not all(_finite(x) for x in v):
                 raise ScenarioError(f"{prefix}.{k} must be a list of numbers, got {v!r}")
             out[k] = tuple(float(x) for x in v)
-        elif isinstance(default, int) and not isinstance(default, bool) and k in ("P", "m", "fmi_version"):
+        elif isinstance(default, int) and not isinstance(default, bool) and k in INTEGER_KEYS:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise ScenarioError(f"{prefix}.{k} must be an integer, got {v!r}")
             out[k] = v

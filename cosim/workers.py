@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import math
 import os
 import signal
 import sys
@@ -162,6 +163,7 @@ def metric_row(result) -> dict[str, float]:
             "solve_time_median_s": m["solve_time_median_s"],
             "solve_time_p95_s": m["solve_time_p95_s"],
             "solver_failures": float(m["solver_failures"]),
+            "safe_stop_time_s": math.nan if m["safe_stop_time_s"] is None else float(m["safe_stop_time_s"]),
         }
     )
     return out

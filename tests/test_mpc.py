@@ -250,3 +250,73 @@ def test_the_fast_path_is_in_use_and_nothing_is_recompiled(monkeypatch):
     for k in range(1, 20):
         assert mpc.solve(meas, reference(sc.reference, k * 0.1 + np.arange(11) * 0.1)).ok
     assert calls == {"get_problem_data": 0, "solve": 0}
+
+
+def _failing_from(monkeypatch, mpc, k0: int):
+    """From the controller's k0-th call on, every QP solve fails (as Clarabel reports a failure)."""
+    calls = {"n": 0}
+    real = mpc._solve_qp
+
+    def solve_qp():
+        calls["n"] += 1
+        return real() if calls["n"] <= k0 else "solver_error (injected)"
+
+    monkeypatch.setattr(mpc, "_solve_qp", solve_qp)
+
+
+def test_a_safe_stop_after_n_failed_solves_in_a_row(monkeypatch):
+    from sprayer_cosim.cosim.runner import simulate
+
+    sc = load_scenario("circle-feasible", {"duration": 3.0, "mpc.safe_stop_after": 4})
+    mpc = LTVMPC(sc.mpc, sc.parameters)
+    _failing_from(monkeypatch, mpc, 10)  # solves 1-10 succeed, 11 on fail
+    r = simulate(sc, controller=mpc)
+    df = r.timeseries
+    assert r.meta["safe_stop_time_s"] == pytest.approx(1.3)  # the 14th call, at t = 1.3 s, is the 4th failure
+    status = df["solver_status"].dropna()
+    status = status[status != ""]
+    assert status.iloc[13].endswith("safe stop after 4 failed solves in a row")
+    after = df["time"] >= 1.3 - 1e-9
+    assert (df.loc[after, ["u_L", "u_R"]].to_numpy() == 0.0).all()  # held at 0 to the end
+    assert (df.loc[~after & (df["time"] >= 1.0 + 1e-9), ["u_L", "u_R"]].abs().to_numpy() > 0).all()  # fallback
+    assert abs(df["v"].iloc[-1]) < 0.5 * df.loc[df["time"] <= 1.3, "v"].abs().max()  # and the robot slows down
+
+
+def test_with_safe_stop_off_the_fallback_goes_on(monkeypatch):
+    from sprayer_cosim.cosim.runner import simulate
+
+    sc = load_scenario("circle-feasible", {"duration": 2.0, "mpc.safe_stop_after": 0})
+    mpc = LTVMPC(sc.mpc, sc.parameters)
+    _failing_from(monkeypatch, mpc, 5)
+    r = simulate(sc, controller=mpc)
+    assert r.meta["safe_stop_time_s"] is None and r.meta["solver_failures"] == 15
+
+
+def test_cosim_run_says_a_safe_stop_and_exits_1(monkeypatch, tmp_path, capsys):
+    from sprayer_cosim.cosim import mpc as mpc_module
+    from sprayer_cosim.cosim.cli import main
+
+    real = mpc_module.LTVMPC._solve_qp
+    count = {"n": 0}
+
+    def failing(self):
+        count["n"] += 1
+        return real(self) if count["n"] <= 3 else "solver_error (injected)"
+
+    monkeypatch.setattr(mpc_module.LTVMPC, "_solve_qp", failing)
+    sets = ["--set", "duration=2", "--set", "mpc.safe_stop_after=2"]
+    assert main(["run", "circle-feasible", *sets, "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["circle-feasible: safe stop at t = 0.4 s after 2 failed solves in a row"]
+    assert (tmp_path / "circle-feasible" / "run.json").exists()  # the run's data are kept: they show the stop
+
+
+def test_run_scenario_refuses_overrides_it_could_not_apply():
+    from sprayer_cosim.cosim.runner import run_scenario
+
+    sc = load_scenario("circle-feasible", {"duration": 0.5})
+    with pytest.raises(TypeError, match="not with a Scenario"):
+        run_scenario(sc, {"mpc.P": 12})
+    with pytest.raises(TypeError, match="not with a Scenario"):
+        run_scenario(sc, mpc__P=12)
+    assert len(run_scenario(sc).timeseries) == 51

@@ -77,6 +77,8 @@ OUTSIDE = [
     ("mpc.du_max", -1e-9, 0.0),
     ("mpc.du_bound", "medium", "soft"),
     ("mpc.terminal", "dare", "none"),
+    ("mpc.safe_stop_after", -1, 0),
+    ("mpc.safe_stop_after", 2.5, 3),
     ("sim.record_step", 0.0, 0.05),
     ("sim.record_step", 0.03, 0.02),  # must divide Ts
     ("sim.h_int", 0.0, 0.005),
