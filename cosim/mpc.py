@@ -367,63 +367,167 @@ class LTVMPC:
         self._last_u = u
         return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
 
-    def terminal_weight(self, v_r: float, alpha_r: float) -> np.ndarray | None:
-        """The LQR cost-to-go beyond the horizon, z' (P_dare - Q) z, at the reference point (v_r, alpha_r).
+    def terminal_weight(self, v_r: float, alpha_r: float, omega_r: float = 0.0) -> np.ndarray | None:
+        """The LQR cost-to-go beyond the horizon, z' (P_lqr - Q) z, for the reference continued at (v_r, omega_r).
 
-        P_dare solves the discrete Riccati equation of the linearised model (the
-        augmented model of eq. 21 in tracking mode, eq. 9 discretised in velocity
-        mode) with the stage weights Q = C'WC and L. The stage-P output cost is
-        already in the sum, hence P_dare - Q. The tracking model depends on the
-        heading only through a rotation of the pose errors, so P_dare is solved
-        once per speed (in the reference's own frame) and rotated. None when no
-        stabilising solution exists (e.g. v_r = 0, where e_y cannot be steered).
+        The tail beyond stage P follows the reference at its stage-P speeds
+        (v_r, omega_r), from its stage-P heading alpha_r, with eq. 27's stage
+        weights Q = C'WC and L (and ``du_weight`` on the increments: the
+        state is then [z; u~ of the stage before] and the weight is 11 x 11).
+        The stage-P output cost is already in the sum, hence P_lqr - Q.
+
+        In the reference's own frame (the position errors rotated by
+        -alpha_r(k)) the tail's model is time-invariant. So is the cost when
+        W_x = W_y: P_lqr solves one discrete Riccati equation per (v_r,
+        omega_r), and is rotated into the world at alpha_r. When W_x != W_y
+        the cost in that frame turns with the heading: for omega_r = 0 the
+        Riccati equation is solved at alpha_r itself; otherwise the periodic
+        Riccati recursion is run backward over the tail from far enough out
+        (a few hundred steps) that its start no longer matters. None when no
+        stabilising solution exists (e.g. v_r = 0, where e_y cannot be
+        steered).
         """
-        key = (round(v_r, 6), self.mode)
-        if key not in self._terminal_cache:
-            self._terminal_cache[key] = self._solve_dare(v_r)
-        P0 = self._terminal_cache[key]
-        if P0 is None or self.mode == "velocity":
-            return P0
-        ca, sa = np.cos(alpha_r), np.sin(alpha_r)
-        T = np.eye(9)
-        T[6:8, 6:8] = [[ca, sa], [-sa, ca]]  # world-frame position errors -> the reference's frame
-        return T.T @ P0 @ T
+        W = self._tail_weight(v_r, alpha_r, omega_r)
+        if W is None or self.mode == "velocity":
+            return W
+        T = self._frame_rotation(alpha_r)
+        return T.T @ W @ T
 
-    def _solve_dare(self, v_r: float) -> np.ndarray | None:
+    def _frame_rotation(self, alpha_r: float) -> np.ndarray:
+        """World-frame error state -> the reference frame at heading alpha_r (the position errors rotated)."""
+        n = self._n_tail
+        ca, sa = math.cos(alpha_r), math.sin(alpha_r)
+        T = np.eye(n)
+        T[6:8, 6:8] = [[ca, sa], [-sa, ca]]
+        return T
+
+    @property
+    def _n_tail(self) -> int:
+        return self.n_z + (2 if any(self.config.du_weight) else 0)
+
+    def _isotropic(self) -> bool:
+        w = self._output_weights()
+        return self.mode == "velocity" or w[0] == w[1]
+
+    def _periodic(self, omega_r: float) -> bool:
+        """Whether the tail's cost turns with the heading (W_x != W_y on a turning reference)."""
+        return not self._isotropic() and abs(omega_r) > 1e-12
+
+    def _tail_key(self, v_r: float, alpha_r: float, omega_r: float) -> tuple:
+        """What the tail's weight depends on (in the reference frame): the speeds, and the heading if W_x != W_y."""
+        return (round(v_r, 6), round(omega_r, 6)) + (() if self._isotropic() else (round(alpha_r, 9),))
+
+    def _tail_model(self, v_r: float, omega_r: float):
+        """(A, B, S, R) of the tail in the reference frame, and the stage weight Q(alpha) as a function.
+
+        S is the cross weight of state and move (from ``du_weight``); Q(alpha)
+        the stage weight of the frame's state when the reference heads at alpha.
+        """
+        c = self.config
+        Ts = c.Ts
+        w_y = np.diag(self._output_weights())
+        if self.mode == "tracking":
+            A, B, C = augmented(self.dyn, v_r, 0.0)  # the model at heading 0 is the frame's, but for the turn
+            turn = np.array([[math.cos(omega_r * Ts), math.sin(omega_r * Ts)],
+                             [-math.sin(omega_r * Ts), math.cos(omega_r * Ts)]])  # fmt: skip
+            A[6:8] = turn @ A[6:8]  # the frame turns by omega_r Ts per step: e~(k+1) = Rot(-omega_r Ts) (...)
+        else:
+            A, B, C = self.dyn.Ad, self.dyn.Bd, self._Cd
+        n = A.shape[0]
+        L = np.diag(np.asarray(c.L, float))
+        du = np.diag(np.asarray(c.du_weight, float))
+        if np.any(du):  # the previous move becomes a state: [z; u_p], u_p+ = u; stage cost adds (u - u_p)' du (u - u_p)
+            A = np.block([[A, np.zeros((n, 2))], [np.zeros((2, n + 2))]])
+            B = np.vstack([B, np.eye(2)])
+            S = np.vstack([np.zeros((n, 2)), -du])
+            R = L + du
+        else:
+            S, R = np.zeros((n, 2)), L
+
+        def Q(alpha: float) -> np.ndarray:
+            Cw = C.copy()
+            if self.mode == "tracking" and not self._isotropic():
+                ca, sa = math.cos(alpha), math.sin(alpha)
+                Cw[0:2, 6:8] = [[ca, -sa], [sa, ca]]  # world position errors from the frame's
+            q = Cw.T @ w_y @ Cw
+            out = np.zeros((A.shape[0], A.shape[0]))
+            out[:n, :n] = q
+            if out.shape[0] > n:
+                out[n:, n:] = du
+            return out
+
+        return A, B, S, R, Q, n
+
+    def _tail_weight(self, v_r: float, alpha_r: float, omega_r: float) -> np.ndarray | None:
+        """The terminal weight in the reference frame at alpha_r (the world's in velocity mode)."""
+        from scipy.linalg import solve_discrete_are
+
+        periodic = self._periodic(omega_r)
+        key = self._tail_key(v_r, alpha_r, omega_r)
+        if not periodic and key in self._terminal_cache:
+            return self._terminal_cache[key]
+        A, B, S, R, Q, n = self._tail_model(v_r, omega_r)
+        Q0 = Q(alpha_r)
+        try:
+            if not periodic:
+                Pd = solve_discrete_are(A, B, Q0, R, s=S)
+            else:  # the periodic Riccati recursion, backward from far out in the tail
+                Pd = self._periodic_riccati(A, B, S, R, Q, alpha_r, omega_r)
+        except (np.linalg.LinAlgError, ValueError):
+            Pd = None
+        if Pd is None or not np.all(np.isfinite(Pd)):
+            W = None
+        else:
+            W = Pd - np.pad(Q0[:n, :n], ((0, Pd.shape[0] - n), (0, Pd.shape[0] - n)))
+            W = 0.5 * (W + W.T)
+        if not periodic:
+            self._terminal_cache[key] = W
+        return W
+
+    def _periodic_riccati(self, A, B, S, R, Q, alpha_r: float, omega_r: float) -> np.ndarray:
+        """P at the tail's first stage of P_k = Q_k + A'P_k+1 A - (A'P_k+1 B + S) (R + B'P_k+1 B)^-1 (...)'.
+
+        Started from the Riccati solution with the weights' mean (isotropic)
+        at N steps out, N from that solution's closed-loop decay so that the
+        start weighs less than 1e-12; at most 3000 steps.
+        """
         from scipy.linalg import solve_discrete_are
 
         c = self.config
-        if self.mode == "tracking":
-            A, B, C = augmented(self.dyn, v_r, 0.0)
-        else:
-            A, B, C = self.dyn.Ad, self.dyn.Bd, self._Cd
-        Q = C.T @ np.diag(self._output_weights()) @ C
-        try:
-            Pd = solve_discrete_are(A, B, Q, np.diag(np.asarray(c.L, float)))
-        except (np.linalg.LinAlgError, ValueError):
-            return None
-        if not np.all(np.isfinite(Pd)):
-            return None
-        W = Pd - Q
-        return 0.5 * (W + W.T)
+        w = self._output_weights()
+        mean = 0.5 * (w[0] + w[1])
+        iso_Q = Q(0.0).copy()
+        iso_Q[6:8, 6:8] = np.eye(2) * mean
+        P = solve_discrete_are(A, B, iso_Q, R, s=S)
+        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A + S.T)
+        rho = max(float(np.max(np.abs(np.linalg.eigvals(A - B @ K)))), 1e-3)
+        N = 3000 if rho >= 1.0 else min(3000, int(math.ceil(math.log(1e-12) / (2 * math.log(rho)))) + 1)
+        for k in range(N, -1, -1):  # in Joseph's form, which keeps P symmetric and positive semi-definite
+            K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A + S.T)
+            Acl = A - B @ K
+            P = Q(alpha_r + k * omega_r * c.Ts) + Acl.T @ P @ Acl + K.T @ R @ K - S @ K - K.T @ S.T
+            P = 0.5 * (P + P.T)
+        return P
 
-    def terminal_factor(self, v_r: float, alpha_r: float) -> np.ndarray | None:
+    def terminal_factor(self, v_r: float, alpha_r: float, omega_r: float = 0.0) -> np.ndarray | None:
         """A matrix L_f with L_f' L_f = the terminal weight (an eigen-factor: the weight may be singular).
 
-        The weight is T' W0 T with T the rotation of the position errors
-        (:meth:`terminal_weight`), so its factor is W0's factor times T:
-        the eigen-decomposition is done once per speed.
+        The weight is T' W0 T with T the rotation of the position errors into
+        the reference's frame (:meth:`terminal_weight`), so its factor is W0's
+        factor times T; with W_x = W_y, W0 and its eigen-decomposition are
+        computed once per (v_r, omega_r).
         """
-        key = (round(v_r, 6), self.mode, "factor")
-        if key not in self._terminal_cache:
-            W0 = self.terminal_weight(v_r, 0.0)
+        key = ("factor", *self._tail_key(v_r, alpha_r, omega_r))
+        L0 = self._terminal_cache.get(key)
+        if L0 is None:
+            W0 = self._tail_weight(v_r, alpha_r, omega_r)
             if W0 is None:
-                self._terminal_cache[key] = None
-            else:
-                vals, vecs = np.linalg.eigh(W0)
-                self._terminal_cache[key] = (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
-        L0 = self._terminal_cache[key]
-        if L0 is None or self.mode == "velocity":
+                return None
+            vals, vecs = np.linalg.eigh(W0)
+            L0 = (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
+            if not self._periodic(omega_r):
+                self._terminal_cache[key] = L0
+        if self.mode == "velocity":
             return L0
         ca, sa = math.cos(alpha_r), math.sin(alpha_r)
         Lf = L0.copy()
@@ -518,9 +622,12 @@ class LTVMPC:
             if any(c.du_weight):
                 g += self._F_du.T @ (self._w_du * delta0)
         if c.terminal == "lqr":
-            Lf = self.terminal_factor(float(ref.v[P]), float(ref.alpha[P]))
+            Lf = self.terminal_factor(float(ref.v[P]), float(ref.alpha[P]), float(ref.omega[P]))
             if Lf is not None:
                 GzP, hzP = self._zP
+                if any(c.du_weight):  # the tail's state carries the last move: u~(P-1)
+                    GzP = np.vstack([GzP, self._Hflat[2 * P - 2 :]])
+                    hzP = np.concatenate([hzP, np.zeros(2)])
                 Ft = Lf @ GzP
                 H += Ft.T @ Ft
                 g += Ft.T @ (Lf @ hzP)

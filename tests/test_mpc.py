@@ -320,3 +320,102 @@ def test_run_scenario_refuses_overrides_it_could_not_apply():
     with pytest.raises(TypeError, match="not with a Scenario"):
         run_scenario(sc, mpc__P=12)
     assert len(run_scenario(sc).timeseries) == 51
+
+
+def _world_tail_riccati(mpc, v_r, alpha_r, omega_r, steps=1500):
+    """The oracle of the terminal weight: the Riccati recursion backward over the tail in the world frame.
+
+    The tail's model at each stage is eq. 21 at that stage's heading alpha_r + k omega_r Ts (no frame, no
+    rotation); with du_weight the previous move is a state. From zero far out, backward to the tail's
+    first stage; minus the stage cost that the horizon already counts.
+    """
+    c = mpc.config
+    L, du = np.diag(c.L), np.diag(c.du_weight)
+    A0, B0, C = augmented(mpc.dyn, v_r, alpha_r)
+    Q9 = C.T @ np.diag(c.W) @ C
+    aug = bool(np.any(du))
+    n = 11 if aug else 9
+
+    def model(k):
+        A, B, _ = augmented(mpc.dyn, v_r, alpha_r + k * omega_r * c.Ts)
+        if aug:
+            A = np.block([[A, np.zeros((9, 2))], [np.zeros((2, 11))]])
+            B = np.vstack([B, np.eye(2)])
+        return A, B
+
+    Q = np.zeros((n, n))
+    Q[:9, :9] = Q9
+    S = np.zeros((n, 2))
+    R = L
+    if aug:
+        Q[9:, 9:] = du
+        S[9:] = -du
+        R = L + du
+    Pm = np.zeros((n, n))
+    for k in range(steps, -1, -1):  # in Joseph's form, which keeps P symmetric and positive semi-definite
+        A, B = model(k)
+        K = np.linalg.solve(R + B.T @ Pm @ B, B.T @ Pm @ A + S.T)
+        Acl = A - B @ K
+        Pm = Q + Acl.T @ Pm @ Acl + K.T @ R @ K - S @ K - K.T @ S.T
+        Pm = 0.5 * (Pm + Pm.T)
+    Pm[:9, :9] -= Q9
+    return 0.5 * (Pm + Pm.T)
+
+
+@pytest.mark.parametrize(
+    "W, omega_r, du_weight",
+    [
+        ((10.0, 10.0, 10.0), 0.7, (0.0, 0.0)),  # a turning reference: the frame turns
+        ((10.0, 1.0, 10.0), 0.0, (0.0, 0.0)),  # W_x != W_y on a line
+        ((10.0, 1.0, 10.0), 0.7, (0.0, 0.0)),  # W_x != W_y on a turn: the periodic recursion
+        ((10.0, 10.0, 10.0), 0.5, (0.2, 0.3)),  # weights on the increments: the previous move is a state
+    ],
+    ids=["turn", "unequal-line", "unequal-turn", "du-weight"],
+)
+def test_the_terminal_weight_is_the_tails_exact_lqr_cost_to_go(W, omega_r, du_weight):
+    cfg = MPCConfig(W=W, du_weight=du_weight, terminal="lqr")
+    mpc = LTVMPC(cfg, P, "tracking")
+    for alpha_r in (0.3, 2.2):
+        got = mpc.terminal_weight(0.8, alpha_r, omega_r)
+        want = _world_tail_riccati(mpc, 0.8, alpha_r, omega_r)
+        assert got.shape == want.shape
+        assert np.linalg.norm(got - want) <= 1e-8 * np.linalg.norm(want)
+        Lf = mpc.terminal_factor(0.8, alpha_r, omega_r)
+        np.testing.assert_allclose(Lf.T @ Lf, want, rtol=0, atol=1e-8 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("terminal", ["none", "lqr"])
+def test_a_random_full_state_on_a_circle_gets_the_time_varying_lqr_first_move(terminal):
+    """The condensed QP against the Riccati recursion over each stage's own A_i, B_i (bounds far away).
+
+    On a circle (v_r, omega_r) are constant, so the drifts vanish and the optimal first move is -K_0 z0 for
+    every z0: all nine columns of K_0, not only the pose ones. With the LQR terminal weight the recursion
+    starts from Q + that weight at stage P.
+    """
+    cfg = MPCConfig(P=10, m=10, v_max=50, omega_max=50, u_max=1.0, W=(10.0, 4.0, 6.0), terminal=terminal)
+    mpc = LTVMPC(cfg, P, "tracking")
+    traj = load_scenario("circle-feasible").reference
+    t0 = 1.7
+    ref = reference(traj, t0 + np.arange(cfg.P + 1) * cfg.Ts)
+    v_r, w_r = float(ref.v[0]), float(ref.omega[0])
+    x_ref, u_ref = mpc.steady_states(np.array([v_r]), np.array([w_r]))
+    Q = augmented(mpc.dyn, v_r, 0.0)[2]
+    Q = Q.T @ np.diag(cfg.W) @ Q
+    R = np.diag(cfg.L)
+    Pm = Q.copy()
+    if terminal == "lqr":
+        Pm = Pm + mpc.terminal_weight(float(ref.v[cfg.P]), float(ref.alpha[cfg.P]), float(ref.omega[cfg.P]))
+    for i in range(cfg.P - 1, -1, -1):
+        A, B, _ = augmented(mpc.dyn, float(ref.v[i]), float(ref.alpha[i]))
+        K = np.linalg.solve(R + B.T @ Pm @ B, B.T @ Pm @ A)
+        Pm = (Q if i else 0 * Q) + A.T @ Pm @ (A - B @ K)
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        z0 = rng.normal(0, 1, 9) * [0.02, 0.02, 0.3, 0.3, 0.005, 0.005, 0.002, 0.002, 0.002]
+        x_D = x_ref[:, 0] + z0[:4]
+        meas = dict(i_L=x_D[0], i_R=x_D[1], omega_L=x_D[2], omega_R=x_D[3], m_h=P.m_h0)
+        meas.update(v=v_r + z0[4], omega=w_r + z0[5], x=float(ref.x[0]) + z0[6], y=float(ref.y[0]) + z0[7])
+        meas["alpha"] = float(ref.alpha[0]) + z0[8]
+        plan = mpc.solve(meas, ref)
+        assert plan.ok
+        np.testing.assert_allclose(plan.u - u_ref[:, 0], -K @ z0, rtol=1e-5, atol=1e-7)
