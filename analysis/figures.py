@@ -197,6 +197,8 @@ def paper_figure(number: int, runs: Mapping[str, pd.DataFrame], caption: str) ->
             b = a.twinx()
             b.plot(df["time"], df["F_d"], "C3", lw=1)
             b.set_ylabel("F_d [N]", color="C3")
+            b.tick_params(axis="y", colors="C3")
+            fig.subplots_adjust(right=0.88)  # room for the force's axis
     elif number == 9:
         df = runs[names[0]]
         a = ax[0, 0]

@@ -20,7 +20,7 @@ PAPER_FIGURES: dict[int, tuple[str, tuple[str, ...]]] = {
     10: ("Position and orientation tracking error for MPC controller", ("circle",)),
     11: ("Circular trajectory tracking using MPC", ("circle",)),
     12: ("8-shape trajectory tracking using MPC controller", ("eight",)),
-    13: ("Linear & angular velocity with disturbance", ("circle-disturbed",)),
+    13: ("Linear & angular velocity with disturbance", ("velocity-disturbed",)),
     14: ("Disturbance rejection using MPC controller", ("circle-disturbed", "eight-disturbed")),
 }
 
@@ -81,19 +81,7 @@ def differs(number: int, runs: Mapping[str, pd.DataFrame], pv: pd.DataFrame, bou
             f"(mean {pos['tail_mean']:.2f} m over the last {pos['tail_s']:g} s): {why}."
         )
     if number == 13:
-        df = runs["circle-disturbed"]
-        step = df["F_d"].abs().max()
-        text = (
-            "The paper's text ties this figure's numbers to the velocity set-point with the disturbance at 2 s, "
-            "a run the paper's Table 2 modified; this project has no such scenario yet, so the figure shows the "
-            f"disturbed circle's velocities (a {step:g} N force step at 2 s and 0.5 kg drained)."
-        )
-        if "circle" in runs:
-            ref = runs["circle"]
-            n = min(len(ref), len(df))
-            dv = np.abs(df["v"].to_numpy()[:n] - ref["v"].to_numpy()[:n]).max()
-            text += f" Against the undisturbed circle, v differs by {dv:.3f} m/s at most."
-        return text
+        return _fig13(runs, pv)
     if number == 14:
         parts = []
         for name in PAPER_FIGURES[14][1]:
@@ -107,6 +95,52 @@ def differs(number: int, runs: Mapping[str, pd.DataFrame], pv: pd.DataFrame, bou
             f"not by the 1 N force."
         )
     raise ValueError(f"the paper's result figures are Figs. 8-14, got {number}")
+
+
+def _averages(df: pd.DataFrame) -> dict[str, float]:
+    t = df["time"].to_numpy()
+    idx = [integral_indices(t, df[c].to_numpy()) for c in ("e_v", "e_omega")]
+    return {m: 0.5 * (idx[0][m] + idx[1][m]) for m in ("IAE", "ISE", "ITSE", "ITAE")}
+
+
+def _fig13(runs: Mapping[str, pd.DataFrame], pv: pd.DataFrame) -> str:
+    """Fig. 13's numbers: the disturbed velocity run's averages against Table 2's, the paper's and ours.
+
+    An index's increment from a disturbance that starts at t0 and adds a
+    roughly constant error afterwards has ITAE/IAE (and ITSE/ISE) increments
+    in the ratio of about t0 plus a little: the paper's ratios sit at its 2 s.
+    """
+    paper_d = {m: _paper(pv, "velocity_disturbance", "velocity-disturbed", "mean(e_v;e_omega)", m) for m in _M}
+    paper_t2 = {
+        m: 0.5 * (_paper(pv, "table2", "velocity-step", "e_v", m) + _paper(pv, "table2", "velocity-step", "e_omega", m))
+        for m in _M
+    }
+    inc = {m: paper_d[m] - paper_t2[m] for m in _M}
+    text = (
+        f"The paper's averages over (e_v, e_omega) with the disturbance exceed its Table 2's by {inc['IAE']:.3g} "
+        f"(IAE) and {inc['ITAE']:.3g} (ITAE): in the ratios ITAE/IAE = {inc['ITAE'] / inc['IAE']:.2f} s and "
+        f"ITSE/ISE = {inc['ITSE'] / inc['ISE']:.2f} s, the increments sit at the force step's 2 s."
+    )
+    df = runs["velocity-disturbed"]
+    ours_d = _averages(df)
+    if "velocity-step" in runs:
+        ours_t2 = _averages(runs["velocity-step"])
+        oi = {m: ours_d[m] - ours_t2[m] for m in _M}
+        if oi["IAE"] > 0:
+            change = f"exceed our velocity-step's by {oi['IAE']:.3g} (IAE), ITAE/IAE = {oi['ITAE'] / oi['IAE']:.2f} s"
+        else:  # our robot is still rising at 2 s: a push along the motion helps it
+            change = (
+                f"are {-oi['IAE']:.3g} below our velocity-step's (IAE): at 2 s our robot is still accelerating "
+                "(Fig. 8), and the force pushes along its motion"
+            )
+        text += (
+            f" Ours {change}; our averages themselves are {ours_d['IAE'] / paper_d['IAE']:.0f}x the paper's IAE, "
+            "as in Table 2, from the slow rise of Fig. 8."
+        )
+    return text
+
+
+_M = ("IAE", "ISE", "ITSE", "ITAE")
 
 
 def available(runs: Mapping[str, pd.DataFrame]) -> list[int]:

@@ -42,12 +42,13 @@ from sprayer_cosim.analysis.tables import (
     paper_values,
 )
 
-PAPER_SCENARIOS = ("velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed")
+PAPER_SCENARIOS = ("velocity-step", "circle", "eight", "velocity-disturbed", "circle-disturbed", "eight-disturbed")
 #: the runs each of the paper's tables needs
 TABLE_SCENARIOS = {
     "table2": ("velocity-step",),
     "table3": ("circle",),
     "disturbance": ("circle-disturbed",),
+    "velocity_disturbance": ("velocity-disturbed",),
     "timedomain": ("velocity-step", "circle"),
 }
 NA_NOTE = (
@@ -257,11 +258,19 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     )
     sections.append(("Settings of each run", 2, [("p", weights_note(metas)), ("table", settings)]))
     if present:
+        from sprayer_cosim.analysis.consistency import paper_inconsistencies
         from sprayer_cosim.analysis.gaps import gaps
 
         sections.append(
             ("Where and why our figures differ from the paper's", 2, [("ul", gaps(facts, runs)), ("p", NA_NOTE)])
         )
+        contradictions = paper_inconsistencies(pv)
+        if contradictions:
+            intro = (
+                "Some of the paper's figures cannot all hold, by its own numbers (each with the arithmetic). The "
+                "tables below keep every value as printed."
+            )
+            sections.append(("The paper's numbers against each other", 2, [("p", intro), ("ul", contradictions)]))
         sections += [(TABLE_TITLES[key], 2, [("table", t[TABLE_COLUMNS])]) for key, t in tables.items()]
     if paper_blocks:
         sections.append(("The paper's figures, one for one", 2, paper_blocks))

@@ -20,6 +20,10 @@ TABLE_TITLES = {
     "table2": "Table 2: velocity tracking (velocity-step), integral indices of the velocity errors",
     "table3": "Table 3: circle tracking (circle), integral indices of the pose errors",
     "disturbance": "Section 5.1 / Fig. 14: circle with spraying and a 1 N force step at t = 2 s",
+    "velocity_disturbance": (
+        "Section 5.1 / Fig. 13: the velocity set-point with spraying and a 1 N force step at t = 2 s, "
+        "the averages over e_v and e_omega"
+    ),
     "timedomain": "Time-domain figures: rise (10-90 %), settling (2 %), peak time, overshoot",
 }
 SET_POINTS = {"v": 1.0, "omega": 1.0}  # velocity-step set-point (paper section 5)

@@ -9,7 +9,15 @@ from pathlib import Path
 from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 
 #: the paper's scenarios in the order of docs/design.md section 4; any other shipped file follows, sorted
-ORDER = ("velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible")
+ORDER = (
+    "velocity-step",
+    "circle",
+    "eight",
+    "velocity-disturbed",
+    "circle-disturbed",
+    "eight-disturbed",
+    "circle-feasible",
+)
 
 
 def builtin_scenarios() -> list[str]:

@@ -41,19 +41,21 @@ DESIGN_COLUMNS = [
 ]
 
 
-def test_scenarios_lists_the_six(capsys):
+def test_scenarios_lists_the_built_ins_in_the_papers_order(capsys):
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out
-    for name in ["velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible"]:
-        assert name in out
-    assert builtin_scenarios()[:6] == [
+    order = [
         "velocity-step",
         "circle",
         "eight",
+        "velocity-disturbed",
         "circle-disturbed",
         "eight-disturbed",
         "circle-feasible",
     ]
+    for name in order:
+        assert name in out
+    assert builtin_scenarios()[:7] == order
 
 
 def test_run_writes_design_outputs(tmp_path, capsys):

@@ -20,7 +20,15 @@ from sprayer_cosim.analysis.tables import comparison, paper_values
 from sprayer_cosim.cosim.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = ["velocity-step", "circle", "eight", "circle-disturbed", "eight-disturbed", "circle-feasible"]
+SCENARIOS = [
+    "velocity-step",
+    "circle",
+    "eight",
+    "velocity-disturbed",
+    "circle-disturbed",
+    "eight-disturbed",
+    "circle-feasible",
+]
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +42,7 @@ def test_reproduce_writes_every_scenario_tables_and_report(results):
     for name in SCENARIOS:
         for f in ("timeseries.parquet", "timeseries.csv", "metrics.json", "run.json"):
             assert (results / name / f).exists(), f"{name}/{f}"
-    for key in ("table2", "table3", "disturbance", "timedomain"):
+    for key in ("table2", "table3", "disturbance", "velocity_disturbance", "timedomain"):
         assert (results / "tables" / f"{key}.csv").exists() and (results / "tables" / f"{key}.md").exists()
     md = (results / "report.md").read_text()
     assert md.startswith("# Reproduction of Mekonen, Salau et al.")
@@ -66,6 +74,20 @@ def test_tables_put_paper_beside_ours(results):
     ise = sum(0.5 * (e[k] ** 2 + e[k + 1] ** 2) * (t[k + 1] - t[k]) for k in range(len(t) - 1))
     assert t2[(t2.signal == "e_v") & (t2.metric == "ISE")].ours.iloc[0] == pytest.approx(ise, rel=1e-12)
     assert all(s for s in pv.source)  # every published value cites where it is in the paper
+
+
+def test_fig13s_values_are_compared_on_the_disturbed_velocity_run(results):
+    """The paper's four averages of Fig. 13 belong to the velocity set-point with the disturbance, not the circle."""
+    table = pd.read_csv(results / "tables" / "velocity_disturbance.csv")
+    assert list(table.metric) == ["IAE", "ISE", "ITSE", "ITAE"] and set(table.signal) == {"mean(e_v;e_omega)"}
+    df = pd.read_parquet(results / "velocity-disturbed" / "timeseries.parquet")
+    assert df["F_d"].iloc[0] == 0.0 and df["F_d"].iloc[-1] == 1.0 and df["m_h"].iloc[-1] < df["m_h"].iloc[0]
+    t = df["time"].to_numpy()
+    iae = [sum(0.5 * (e[k] + e[k + 1]) * (t[k + 1] - t[k]) for k in range(len(t) - 1)) for e in
+           (df["e_v"].abs().to_numpy(), df["e_omega"].abs().to_numpy())]  # fmt: skip
+    assert table[table.metric == "IAE"].ours.iloc[0] == pytest.approx(0.5 * sum(iae), rel=1e-12)
+    html = (results / "report.html").read_text()
+    assert "ITAE/IAE = 2.09 s" in html  # the paper's increments over Table 2, at the disturbance's 2 s
 
 
 def test_report_rebuilds_from_saved_results(results, capsys):
@@ -202,7 +224,9 @@ def test_baseline_summary_wording_follows_the_numbers(results):
         scenario = re.match(r"\*\*([^*]+)\*\*", sentence).group(1)
         rows = table[table.scenario == scenario]
         labels = (
-            ["IAE(e_v)", "IAE(e_omega)"] if scenario == "velocity-step" else ["IAE(position)", "IAE(e_alpha)", "effort"]
+            ["IAE(e_v)", "IAE(e_omega)"]
+            if scenario.startswith("velocity-")
+            else ["IAE(position)", "IAE(e_alpha)", "effort"]
         )
         mpc_better, other_better = [], []
         for label in labels:  # every tracked signal is compared, not one
@@ -235,7 +259,8 @@ def test_baseline_summary_wording_follows_the_numbers(results):
             assert "kanayama-pi is better on" in sentence
         else:
             assert "neither is better on every signal" in sentence
-    assert checked == 2 + 3 * (len(SCENARIOS) - 1)
+    velocity = sum(s.startswith("velocity-") for s in SCENARIOS)
+    assert checked == 2 * velocity + 3 * (len(SCENARIOS) - velocity)
     ve = table[table.scenario == "velocity-step"]
     assert "IAE(e_omega)" in next(s for s in sentences if s.startswith("**velocity-step**"))
     assert ve["IAE e_omega [rad]"].iloc[0] < ve["IAE e_omega [rad]"].iloc[1]  # the signal the old summary left out
@@ -261,3 +286,24 @@ def test_report_of_a_users_own_run_fits_that_run(tmp_path):
     assert "| assumed |" in r_w  # nobody set it
     summary = md.split("## Summary", 1)[1].split("##", 1)[0]
     assert "**circle-feasible** (LTVMPC)" in summary and "within its bound 1.2" in summary
+
+
+def test_the_papers_contradictions_are_flagged_with_their_arithmetic_and_vanish_when_corrected(results):
+    from sprayer_cosim.analysis.consistency import paper_inconsistencies
+
+    pv = paper_values()
+    found = paper_inconsistencies(pv)
+    assert len(found) == 4
+    md = (results / "report.md").read_text()
+    assert all(sentence in md for sentence in found)
+    assert "0.90 s for e_y" in md and "0.1 x 0.0723 = 0.00723" in md
+
+    def corrected(table, signal, metric, value):
+        fixed = pv.copy()
+        fixed.loc[(fixed.table == table) & (fixed.signal == signal) & (fixed.metric == metric), "value"] = value
+        return paper_inconsistencies(fixed)
+
+    assert len(corrected("table3", "e_y", "ITSE", 0.001516)) == 3  # the decimal point moved: that check is silent
+    assert len(corrected("disturbance", "e_alpha", "IAE", 0.0282)) == 3
+    assert len(corrected("text", "e_y", "ITAE", 0.008602)) == 3
+    assert len(corrected("table2", "e_v", "IAE", 0.0080)) == 3
