@@ -179,6 +179,28 @@ def controllers_figure(runs: Mapping[str, pd.DataFrame], scenario: str, mode: st
     return fig
 
 
+def path_following_figure(timed: pd.DataFrame, followed: pd.DataFrame, scenario: str) -> plt.Figure:
+    """One reference tracked in time and followed as a path: the paths, the distance from the path, the speed."""
+    fig, ax = plt.subplots(1, 3, figsize=(14, 4.6))
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.13, top=0.84, wspace=0.28)
+    _path(ax[0], timed, label="in time", color="C0")
+    _path(ax[0], followed, label="as a path", color="C1", reference=False)
+    ax[0].legend(loc="best", fontsize=7)
+    ax[1].plot(timed["time"], np.hypot(timed["e_x"], timed["e_y"]), "C0", label="in time: from the reference point")
+    ax[1].plot(followed["time"], followed["e_lat"].abs(), "C1", label="as a path: from the path (lateral)")
+    ax[1].set_yscale("log")
+    ax[1].set(xlabel="time [s]", ylabel="[m]", title="Distance from the reference")
+    ax[2].plot(timed["time"], timed["v"], "C0", label="in time")
+    ax[2].plot(followed["time"], followed["v"], "C1", label="as a path")
+    ax[2].plot(followed["time"], followed["v_ref"], "C1--", lw=1, label="governed reference")
+    _bounds(ax[2], BOUND)
+    ax[2].set(xlabel="time [s]", ylabel="v [m/s]", title="Ground speed")
+    for a in ax[1:]:
+        a.legend(loc="best", fontsize=7)
+    fig.suptitle(f"{scenario}: tracked in time against followed as a path")
+    return fig
+
+
 def paper_figure(number: int, runs: Mapping[str, pd.DataFrame], caption: str) -> plt.Figure:
     """The paper's Fig. ``number`` (8-14) drawn from ``runs``, the runs it shows in order (name -> time series)."""
     names = list(runs)
@@ -256,7 +278,7 @@ def png_title(path: Path | bytes) -> str | None:
         return im.text.get("Title")
 
 
-_KINDS = {"run": run_figure, "controllers": controllers_figure, "paper": paper_figure}
+_KINDS = {"run": run_figure, "controllers": controllers_figure, "paper": paper_figure, "path": path_following_figure}
 
 
 def render(job: tuple) -> Path:
@@ -266,7 +288,7 @@ def render(job: tuple) -> Path:
 
 
 #: rough relative cost of drawing each kind, for sharing the jobs out
-_COST = {"run": 3.0, "controllers": 2.0, "paper": 1.0}
+_COST = {"run": 3.0, "controllers": 2.0, "paper": 1.0, "path": 1.5}
 #: what starting a helper process costs (interpreter and imports), in the same units
 _START_COST = 6.0
 

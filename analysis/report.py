@@ -22,6 +22,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from sprayer_cosim.analysis import findings, paper_figures
@@ -57,6 +58,30 @@ NA_NOTE = (
 )
 TABLE_COLUMNS = ["signal", "metric", "paper", "ours", "difference", "ratio"]
 TITLE = "Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot"
+
+
+PATH_TITLE = "Beyond the paper: the paper's circle and figure-eight followed as paths"
+PATH_NOTE = (
+    "In time, these references demand more than the bounds allow and run away from the robot. Followed as a path "
+    "(`[path] follow = true`), the reference point moves along the same path at the rate its own demand allows "
+    "(within 0.9 of the speed, turn-rate and duty bounds, its ground speed changing by at most 0.5 m/s^2, both "
+    "**assumed**), and waits while the robot is far from it; the MPC is unchanged (cosim/governor.py says why "
+    "this and not a contouring MPC). Same start; in time over the paper's 10 s, as a path over 20 s, to show it "
+    "after it has come onto the path."
+)
+
+
+def path_finding(scenario: str, timed: pd.DataFrame, followed: pd.DataFrame) -> str:
+    """One sentence on time tracking against path following, from the two runs' last 4 s."""
+    tail_t = timed["time"] >= timed["time"].iloc[-1] - 4.0
+    tail_p = followed["time"] >= followed["time"].iloc[-1] - 4.0
+    lat = followed.loc[tail_p, "e_lat"].abs()
+    dist = np.hypot(timed["e_x"], timed["e_y"])[tail_t]
+    return (
+        f"**{scenario}**: over the last 4 s, followed as a path the robot stays within {lat.max():.2g} m of the "
+        f"path (mean {lat.mean():.2g} m) at a mean ground speed of {followed.loc[tail_p, 'v'].mean():.2f} m/s; "
+        f"tracked in time it is {dist.mean():.2f} m from its reference point on average ({dist.max():.2f} m at most)."
+    )
 
 
 class ReportError(ValueError):
@@ -277,6 +302,14 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     if len(baseline):
         blocks = [("p", BASELINE_NOTE), ("ul", findings.controller_findings(baseline)), ("table", baseline)]
         sections.append((BASELINE_TITLE, 2, blocks + comparison_blocks))
+    path_blocks: list[Block] = []
+    for scenario in ("circle", "eight"):
+        if scenario in runs and f"{scenario}.path" in runs and "e_lat" in runs[f"{scenario}.path"]:
+            timed, followed = runs[scenario], runs[f"{scenario}.path"]
+            stem = f"{scenario}.time-vs-path"
+            jobs.append(("path", (timed, followed, scenario), figure_path(fig_dir, stem), stem, stem))
+            path_blocks.append(("p", path_finding(scenario, timed, followed)))
+            path_blocks.append(("img", stem, figure_path(fig_dir, stem), f"{scenario}: in time and as a path"))
     if estimation is not None:
         r = estimation["ratio"].dropna()
         finding = (
@@ -286,6 +319,8 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
             f"disturbance states pay off under a persistent load (`python benchmarks/estimation.py` measures it)."
         )
         sections.append((ESTIMATION_TITLE, 2, [("p", ESTIMATION_NOTE), ("p", finding), ("table", estimation)]))
+    if path_blocks:
+        sections.append((PATH_TITLE, 2, [("p", PATH_NOTE), *path_blocks]))
     sections.append(("Assumptions", 2, [("table", assumptions_table(metas))]))
     sections.append(("Figures of every run", 2, []))
     sections += [(name, 3, [("img", name, figure_path(fig_dir, name))]) for name in runs]

@@ -37,6 +37,7 @@ TOP_KEYS = {
     "measurement",
     "estimator",
     "plant",
+    "path",
 }
 DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
 #: the plant's interface, as SprayerRobot.fmu names it: what the master reads, sets and parameterises
@@ -158,6 +159,25 @@ class MeasurementConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class PathConfig:
+    """``[path]``: follow the reference as a path, its progress governed (:mod:`cosim.governor`)."""
+
+    follow: bool = False  # false: track the reference in time (the paper)
+    speed: float = 0.0  # target ground speed [m/s]; 0: as fast as the bounds allow
+    margin: float = 0.9  # the fraction of v_max, omega_max and u_max the governed reference may demand (assumed)
+    wait: float = 1.0  # [m]: the progress halves at this position error (assumed)
+    accel: float = 0.5  # [m/s^2]: how fast the governed ground speed may change (assumed)
+
+    def validate(self) -> None:
+        if not _finite(self.margin) or not 0 < self.margin <= 1:
+            raise ScenarioError(f"path.margin must be in (0, 1], got {self.margin!r}")
+        if not _finite(self.speed) or self.speed < 0:
+            raise ScenarioError(f"path.speed must be >= 0 (0: as fast as feasible), got {self.speed!r}")
+        _positive("path.wait", self.wait)
+        _positive("path.accel", self.accel)
+
+
+@dataclasses.dataclass(frozen=True)
 class PlantConfig:
     """``[plant]``: the co-simulation FMU the master drives, if not the package's own SprayerRobot.fmu.
 
@@ -229,6 +249,7 @@ class Scenario:
     measurement: MeasurementConfig = MeasurementConfig()
     estimator: EstimatorConfig = EstimatorConfig()
     plant: PlantConfig = PlantConfig()
+    path: PathConfig = PathConfig()
     #: the dotted keys that the scenario's files or overrides set (the rest are defaults; reports mark the
     #: defaults that the paper does not give as assumed, and only those)
     set_keys: frozenset[str] = frozenset()
@@ -266,6 +287,7 @@ class Scenario:
             "inputs": {k: s.as_dict() for k, s in self.inputs.items()},
             "parameters": self.parameters.as_dict(),
             "plant": self.plant.as_dict(),
+            "path": dataclasses.asdict(self.path),
             "set_keys": sorted(self.set_keys),
         }
 

@@ -23,6 +23,7 @@ from sprayer_cosim.models.trajectories import figure_eight, paper_circle, refere
 
 BASELINE = "kanayama-pi"
 ESTIMATED = "estimated"
+PATH = "path"  # the paper's circle and figure-eight followed as paths (their progress governed)
 #: measurement noise of the estimated run (assumed: 1 cm and 0.01 rad on the pose, 0.2 rad/s on the encoders)
 ESTIMATED_SETTINGS = {
     "estimator.type": "ekf",
@@ -75,6 +76,8 @@ def reproduce(out: Path, progress: bool = True, force: bool = False) -> dict[str
     # beyond the paper: the same disturbed circle with a noisy pose-plus-encoder measurement, an EKF with
     # disturbance states, and the offset-free target (the report compares it with the full-state MPC)
     runs.append((f"circle-disturbed.{ESTIMATED}", load_scenario("circle-disturbed", ESTIMATED_SETTINGS)))
+    # over 20 s: the time it takes to come onto the path from the paper's start, and then some
+    runs += [(f"{n}.{PATH}", load_scenario(n, {"path.follow": True, "duration": 20.0})) for n in ("circle", "eight")]
     t0 = time.perf_counter()
     bar = Progress(len(runs) + 1, "reproduce", enabled=progress)
     try:

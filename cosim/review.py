@@ -97,6 +97,10 @@ def review(sc: Scenario) -> list[Check]:
     checks: list[Check] = [integration_step(sc)]
     t = np.arange(sc.n_steps + 1) * c.Ts
     ref = reference(sc.reference, t)
+    if sc.path.follow:  # the reference the MPC gets: the path at its governed progress (s <= t)
+        from sprayer_cosim.cosim.governor import ProgressGovernor
+
+        ref = ProgressGovernor(sc.reference, sc.path, c, sc.parameters, s_max=sc.duration).at(t)
 
     # 1. the reference against the bounds
     v_peak, w_peak = float(np.max(np.abs(ref.v))), float(np.max(np.abs(ref.omega)))
@@ -110,13 +114,17 @@ def review(sc: Scenario) -> list[Check]:
     if u_peak > c.u_max:
         over.append(f"holding it needs a duty of {u_peak:.2f} > u_max = {c.u_max:g}")
     if over:
-        checks.append(Check("reference within the bounds", FAIL, "; ".join(over) + ": the robot cannot follow it"))
+        hint = "" if sc.path.follow else "; follow it as a path instead ([path] follow = true) to keep its shape"
+        checks.append(
+            Check("reference within the bounds", FAIL, "; ".join(over) + ": the robot cannot follow it in time" + hint)
+        )
     else:
         checks.append(
             Check(
                 "reference within the bounds",
                 PASS,
-                f"peak |v_ref| {v_peak:.2f} <= {c.v_max:g} m/s, |omega_ref| {w_peak:.2f} <= {c.omega_max:g} rad/s, "
+                ("followed as a path: the governed reference's " if sc.path.follow else "")
+                + f"peak |v_ref| {v_peak:.2f} <= {c.v_max:g} m/s, |omega_ref| {w_peak:.2f} <= {c.omega_max:g} rad/s, "
                 f"steady duty {u_peak:.2f} <= {c.u_max:g}",
             )
         )

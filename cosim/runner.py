@@ -9,6 +9,7 @@ each sub-step), so the results are recorded on a grid finer than Ts.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import platform
 import sys
@@ -23,6 +24,7 @@ import pandas as pd
 from sprayer_cosim.analysis.metrics import run_metrics
 from sprayer_cosim.cosim import __version__
 from sprayer_cosim.cosim.errors import PlantInterfaceError, RunDiverged, ScenarioError
+from sprayer_cosim.cosim.governor import ProgressGovernor, lateral_error
 from sprayer_cosim.cosim.identity import run_identity
 from sprayer_cosim.cosim.mpc import LTVMPC
 from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
@@ -192,6 +194,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         }
         nees = np.full(n_rows, np.nan)
     measured = np.full((n_rows, len(OUTPUT_NAMES)), np.nan)
+    s_rec = np.zeros(n_rows)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
     guard = DivergenceGuard(sc)
     try:
@@ -203,6 +206,11 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         grid = (np.arange(N) * Ts)[:, None] + horizon
         ref_all = reference(traj, grid.ravel())
         ref_rows = [np.asarray(getattr(ref_all, f)).reshape(grid.shape) for f in ("x", "y", "alpha", "v", "omega")]
+        governor = None
+        if sc.path.follow:
+            governor = ProgressGovernor(traj, sc.path, sc.mpc, sc.parameters, s_max=sc.duration + (P + 1) * Ts)
+        s_path = 0.0  # the governed reference's progress along the path (path following)
+        s_ctrl = np.zeros(N + 1)
         for k in range(N):
             t_k = k * Ts
             row = k * n_sub
@@ -215,7 +223,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                 t_est = time.perf_counter()
                 s_ref = None
                 if k and not est.ekf:  # the KF linearises along the reference, where its predicted step began
-                    r0 = reference(traj, max((k - sc.measurement.delay - 1) * Ts, 0.0))
+                    k0 = max(k - sc.measurement.delay - 1, 0)
+                    r0 = reference(traj, k0 * Ts) if governor is None else governor.at(s_ctrl[k0])
                     s_ref = est.reference_state(r0.x, r0.y, r0.alpha, r0.v, r0.omega)
                 meas = est.step(y_meas, u_prev, s_ref, spray=signals[2](max(t_k - Ts, 0.0)))
                 est_times.append(time.perf_counter() - t_est)
@@ -226,7 +235,14 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                     e = np.array([y[out_index[n]] - meas[n] for n in est.names[:7]])
                     e[6] = wrap_angle(e[6])
                     nees[row] = float(e @ np.linalg.solve(est.P[:7, :7], e))
-            plan = ctrl.solve(meas, ReferencePoint(*(a[k] for a in ref_rows)))
+            if governor is None:
+                plan = ctrl.solve(meas, ReferencePoint(*(a[k] for a in ref_rows)))
+            else:
+                s_ctrl[k] = s_path
+                here = governor.at(s_path)
+                error = math.hypot(meas["x"] - float(here.x), meas["y"] - float(here.y))
+                ref_k, _ = governor.horizon(s_path, P)  # the plan assumes the robot keeps up
+                plan = ctrl.solve(meas, ref_k)
             u_prev = np.asarray(plan.u, float)
             solve_time[row] = plan.solve_time
             status[row] = plan.status
@@ -243,9 +259,13 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                     u_set = u
                 outs[row + j] = y
                 ins[row + j] = u
+                if governor is not None:
+                    s_rec[row + j] = s_path
+                    s_path = governor.advance(s_path, error, h)
                 plant.do_step(t, h)
                 y = plant.outputs()
         guard.check(N * Ts, y)
+        s_rec[-1] = s_path
         outs[-1] = y
         ins[-1] = ins[-2]
     finally:
@@ -262,7 +282,12 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         for k, name in enumerate(OUTPUT_NAMES):
             if sensor.std[k] or sensor.delay:
                 extra[f"meas_{name}"] = measured[:, k]
-    df = _frame(t, outs, ins, traj, solve_time, status, slack, extra)
+    ref_rec = None
+    if governor is not None:
+        ref_rec = governor.at(s_rec)  # as the MPC was given it
+        extra["path_s"] = s_rec
+        extra["e_lat"] = lateral_error(ref_rec, outs[:, 0], outs[:, 1])
+    df = _frame(t, outs, ins, traj, solve_time, status, slack, extra, ref_rec)
     metrics = run_metrics(df["time"].to_numpy(), {c: df[c].to_numpy() for c in ERROR_COLUMNS})
     st = solve_time[np.isfinite(solve_time)]
     wall = time.perf_counter() - wall0
@@ -304,12 +329,13 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     return RunResult(sc, df, metrics, meta)
 
 
-def _frame(t, outs, ins, traj, solve_time, status, slack, extra: dict | None = None) -> pd.DataFrame:
+def _frame(t, outs, ins, traj, solve_time, status, slack, extra: dict | None = None, ref=None) -> pd.DataFrame:
     """The time series in the column order of docs/design.md section 6, built in one go.
 
-    (Column by column, pandas would copy the frame at every insertion.)
+    (Column by column, pandas would copy the frame at every insertion.) ``ref``: the reference at the
+    rows, if not ``traj`` at ``t`` (path following governs it).
     """
-    ref = reference(traj, t)
+    ref = reference(traj, t) if ref is None else ref
     cols: dict[str, np.ndarray] = {"time": t}
     cols.update({name: outs[:, k] for k, name in enumerate(OUTPUT_NAMES)})
     cols.update({name: ins[:, k] for k, name in enumerate(("u_L", "u_R", "F_d", "T_d", "spray"))})

@@ -61,6 +61,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     MeasurementConfig,
     Mode,
     MPCConfig,
+    PathConfig,
     PlantConfig,
     Scenario,
     Signal,
@@ -219,6 +220,7 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "estimator": {f.name for f in dataclasses.fields(EstimatorConfig)},
         "reference": set((base or {}).get("reference", {})) | {"type"},
         "plant": {"fmu": None, "names": set(PLANT_NAMES)},
+        "path": {f.name for f in dataclasses.fields(PathConfig)},
     }
     if head not in TOP_KEYS or head == "base":
         raise ScenarioError(f"unknown setting {key!r}; top-level keys are {', '.join(sorted(TOP_KEYS - {'base'}))}")
@@ -366,6 +368,8 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
+    path = PathConfig(**_fields(PathConfig, _table(raw, "path"), "path"))
+    path.validate()
     controller = raw.get("controller", "ltv-mpc")
     if controller not in CONTROLLERS:
         raise ScenarioError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
@@ -386,6 +390,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         measurement=_measurement(_table(raw, "measurement")),
         estimator=_estimator(_table(raw, "estimator")),
         plant=_plant(_table(raw, "plant"), source),
+        path=path,
         set_keys=frozenset(_dotted_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )
 

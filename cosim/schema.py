@@ -83,6 +83,14 @@ MEASUREMENT: list[Row] = [
     ("measurement.delay", "int", "control steps", ">= 0", "the controller sees the outputs this many steps late"),
 ]
 
+PATH: dict[str, tuple[str, str, str, str]] = {
+    "follow": ("bool", "", "", "follow the reference as a path, its progress governed (false: in time, the paper)"),
+    "speed": ("float", "m/s", ">= 0", "target ground speed of the governed reference; 0: as fast as the bounds allow"),
+    "margin": ("float", "", "(0, 1]", "the fraction of v_max, omega_max, u_max the reference may demand (assumed)"),
+    "wait": ("float", "m", "> 0", "the progress halves at this position error: the reference waits (assumed)"),
+    "accel": ("float", "m/s^2", "> 0", "how fast the governed ground speed may change (assumed)"),
+}
+
 PLANT: list[Row] = [
     (
         "plant.fmu",
@@ -141,7 +149,7 @@ def _default(cls, name: str) -> Any:
 
 def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     """Every key, by table: (key, type, unit, default, range, meaning)."""
-    from sprayer_cosim.cosim.config import MPCConfig, SimConfig
+    from sprayer_cosim.cosim.config import MPCConfig, PathConfig, SimConfig
     from sprayer_cosim.cosim.estimation import EstimatorConfig
     from sprayer_cosim.models.parameters import SPECS
     from sprayer_cosim.models.trajectories import REFERENCE_KEYS
@@ -170,6 +178,7 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     out.append(("[measurement]", [(k, t, u, "", r, m) for k, t, u, r, m in MEASUREMENT]))
     est = [(f"estimator.{k}", t, u, _default(EstimatorConfig, k), r, m) for k, (t, u, r, m) in ESTIMATOR.items()]
     out.append(("[estimator]", est))
+    out.append(("[path]", [(f"path.{k}", t, u, _default(PathConfig, k), r, m) for k, (t, u, r, m) in PATH.items()]))
     out.append(("[plant]", [(k, t, u, "", r, m) for k, t, u, r, m in PLANT]))
     params = [
         (f"parameters.{s.name}", "float", s.unit, s.value, s.rule, f"{s.description} ({s.source})") for s in SPECS
@@ -257,6 +266,8 @@ def show(scenario) -> str:
     d.pop("plant_fmu_sha256", None)  # the identity's, not a key
     if d["plant"] == {"fmu": "", "names": {}}:
         del d["plant"]  # the package's own plant
+    if not d["path"]["follow"]:
+        del d["path"]  # time tracking, the paper's
     d["inputs"] = {  # only the keys of each input's kind
         name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
         for name, sig in d["inputs"].items()

@@ -52,9 +52,10 @@ def test_reproduce_writes_every_scenario_tables_and_report(results):
             results / "figures" / f"{name}.kanayama-pi.png"
         ).exists()
     html = (results / "report.html").read_text()
-    # every run (the MPC and the baseline on every scenario, plus the estimated run of circle-disturbed), the paper's
-    # Figs. 8-14, and one MPC-against-baseline figure per scenario
-    assert html.count('src="data:image/png;base64,') == (2 * len(SCENARIOS) + 1) + 7 + len(SCENARIOS)
+    # every run (the MPC and the baseline on every scenario, the estimated run of circle-disturbed, the circle and
+    # eight followed as paths), the paper's Figs. 8-14, one MPC-against-baseline figure per scenario, and one
+    # time-against-path figure for each of the circle and the eight
+    assert html.count('src="data:image/png;base64,') == (2 * len(SCENARIOS) + 1 + 2) + 7 + len(SCENARIOS) + 2
     assert "<img" in html and 'src="figures/' not in html  # self-contained
 
 
@@ -143,9 +144,10 @@ def test_report_opens_in_headless_chromium(results):
         n_tables = page.eval_on_selector_all("table", "ts => ts.length")
         page.screenshot(path=str(results / "report-screenshot.png"), full_page=False)
         browser.close()
-    assert len(images) == 3 * len(SCENARIOS) + 1 + 7 and all(w > 0 for _, w, _, _ in images)  # every figure loads
+    n_path = 2 + 2  # the two path runs and their time-against-path figures
+    assert len(images) == 3 * len(SCENARIOS) + 1 + 7 + n_path and all(w > 0 for _, w, _, _ in images)  # all load
     runs = [(alt, size, tail) for alt, _, size, tail in images if (results / alt).is_dir()]
-    assert len(runs) == 2 * len(SCENARIOS) + 1
+    assert len(runs) == 2 * len(SCENARIOS) + 1 + 2
     assert len({(size, tail) for _, size, tail in runs}) == len(runs)  # different runs show different pictures
     assert n_tables >= 6
     assert (results / "report-screenshot.png").stat().st_size > 10000
@@ -307,3 +309,15 @@ def test_the_papers_contradictions_are_flagged_with_their_arithmetic_and_vanish_
     assert len(corrected("disturbance", "e_alpha", "IAE", 0.0282)) == 3
     assert len(corrected("text", "e_y", "ITAE", 0.008602)) == 3
     assert len(corrected("table2", "e_v", "IAE", 0.0080)) == 3
+
+
+def test_the_report_sets_time_tracking_against_path_following(results):
+    md = (results / "report.md").read_text()
+    title = "## Beyond the paper: the paper's circle and figure-eight followed as paths"
+    section = md.split(title)[1].split("\n## ")[0]
+    for scenario in ("circle", "eight"):
+        followed = pd.read_parquet(results / f"{scenario}.path" / "timeseries.parquet")
+        tail = followed["time"] >= followed["time"].iloc[-1] - 4.0
+        assert f"**{scenario}**: over the last 4 s, followed as a path the robot stays within " in section
+        assert f"{followed.loc[tail, 'e_lat'].abs().max():.2g} m of the path" in section
+        assert (results / "figures" / f"{scenario}.time-vs-path.png").exists()

@@ -24,7 +24,7 @@ def test_every_key_of_the_code_has_one_row_and_no_row_is_stale():
     assert set(schema.MPC) == _fields(MPCConfig)
     assert set(schema.SIM) == _fields(SimConfig)
     assert set(schema.ESTIMATOR) == _fields(EstimatorConfig)
-    tables = {"reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant"}
+    tables = {"reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant", "path"}
     assert {row[0] for row in schema.TOP} == TOP_KEYS - tables
     signal_keys = {row[0].rsplit(".", 1)[1] for row in schema.INPUTS}
     assert (
@@ -78,6 +78,10 @@ OUTSIDE = [
     ("mpc.du_bound", "medium", "soft"),
     ("mpc.terminal", "dare", "none"),
     ("mpc.safe_stop_after", -1, 0),
+    ("path.margin", 0.0, 1.0),
+    ("path.margin", 1.01, 0.5),
+    ("path.speed", -0.1, 0.0),
+    ("path.wait", 0.0, 0.1),
     ("mpc.safe_stop_after", 2.5, 3),
     ("sim.record_step", 0.0, 0.05),
     ("sim.record_step", 0.03, 0.02),  # must divide Ts
