@@ -111,6 +111,7 @@ class KalmanEstimator:
         self._eye = np.eye(self.n)
         self._alpha_row = filtered.index("alpha") if "alpha" in filtered else None
         self.innovation = np.zeros(len(filtered))
+        self.nis = float("nan")
 
     # -- model ---------------------------------------------------------------------------------
     def _relinearise(self, m_h: float) -> None:
@@ -249,6 +250,7 @@ class KalmanEstimator:
         I_KH = self._eye - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
         self.innovation = r
+        self.nis = float(r @ np.linalg.solve(S, r))  # normalised innovation squared: chi-square, len(y) dof
 
     def reference_state(self, x, y, alpha, v, omega) -> np.ndarray:
         """The state on the reference (steady currents and shaft speeds at the model's mass, reference pose, d)."""

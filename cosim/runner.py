@@ -193,6 +193,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             "innov": np.full((n_rows, len(est.filtered)), np.nan),
         }
         nees = np.full(n_rows, np.nan)
+        nis = np.full(n_rows, np.nan)
     measured = np.full((n_rows, len(OUTPUT_NAMES)), np.nan)
     s_rec = np.zeros(n_rows)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
@@ -231,6 +232,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                 est_cols["est"][row] = [meas[n] for n in est_names]
                 est_cols["var"][row] = np.diag(est.P)
                 est_cols["innov"][row] = est.innovation
+                nis[row] = est.nis
                 if not sc.measurement.delay:  # NEES of the 7 physical states against the FMU's true state
                     e = np.array([y[out_index[n]] - meas[n] for n in est.names[:7]])
                     e[6] = wrap_angle(e[6])
@@ -278,6 +280,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
             for j, name in enumerate(names):
                 extra[f"{prefix}_{name}"] = est_cols[prefix][:, j]
         extra["est_nees"] = nees
+        extra["est_nis"] = nis
     if sensor.std.any() or sensor.delay:  # what the controller saw, at the control instants
         for k, name in enumerate(OUTPUT_NAMES):
             if sensor.std[k] or sensor.delay:

@@ -234,3 +234,44 @@ def test_the_estimators_model_equals_the_substep_loop_and_its_jacobian_the_finit
         J, J_fd = est.jacobian(s, u), est.jacobian_fd(s, u)
         assert J.shape == (est.n, est.n)
         np.testing.assert_allclose(J, J_fd, rtol=1e-6, atol=1e-8)
+
+
+def _nis_tail(df, skip: int = 10) -> np.ndarray:
+    return df["est_nis"].dropna().to_numpy()[skip:]
+
+
+def test_the_ekf_with_disturbance_states_has_consistent_innovations():
+    """NIS, the innovations normalised by their predicted covariance, is chi-square with len(y) = 5 dof."""
+    means = []
+    for seed in range(3):
+        sc = load_scenario("circle-feasible", {**NOISY, "estimator.type": "ekf", "seed": seed, "duration": 20.0})
+        means.append(_nis_tail(run_scenario(sc).timeseries).mean())
+    # measured 4.27-4.64 over seeds 0-2 (190 steps each; the 95 % band of the mean for a consistent filter is
+    # 5 +- 0.45): a shade conservative, from the assumed process noise
+    assert all(3.5 < m < 6.0 for m in means), means
+
+
+def test_disturbance_states_absorb_a_plant_that_differs_from_the_model(monkeypatch):
+    """The model (MPC and EKF) with m_b = 40 kg and K_v = 30 N s/m, the FMU with 30 kg and 20 N s/m."""
+    from sprayer_cosim.cosim import runner
+
+    over = {**NOISY, "estimator.type": "ekf", "duration": 20.0}
+    real = runner.make_estimator
+    results = {}
+    for disturbance in (True, False):
+        truth = load_scenario("circle-feasible", {**over, "estimator.disturbance": disturbance})
+        model = load_scenario(
+            "circle-feasible",
+            {**over, "estimator.disturbance": disturbance, "parameters.m_b": 40.0, "parameters.K_v": 30.0},
+        )
+        monkeypatch.setattr(runner, "make_estimator", lambda sc, model=model: real(model))
+        results[disturbance] = simulate(truth, controller=LTVMPC(model.mpc, model.parameters, model.mode)).timeseries
+    on, off = results[True], results[False]
+    late = on["time"] >= 10.0
+    assert 3.5 < _nis_tail(on).mean() < 6.0  # measured 4.48: still consistent
+    assert _nis_tail(off).mean() > 50.0  # measured 373: without them the filter is wrong, and its innovations say so
+    # the force disturbance takes up the resistance the model has too much of: (30 - 20) N s/m x 1 m/s = 10 N
+    assert on.loc[late, "est_d_F"].mean() == pytest.approx(10.0, rel=0.05)
+    assert abs(on.loc[late, "e_v"].mean()) < 0.005 < abs(off.loc[late, "e_v"].mean())  # offset-free, and not
+    pos = {k: np.hypot(df["e_x"], df["e_y"])[late].mean() for k, df in results.items()}
+    assert pos[True] < 0.005 and pos[False] > 3 * pos[True]  # measured 2.1 mm against 34 mm
