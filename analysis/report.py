@@ -28,17 +28,21 @@ import pandas as pd
 from sprayer_cosim.analysis import findings, paper_figures
 from sprayer_cosim.analysis.document import Block, Section, write_document, write_table
 from sprayer_cosim.analysis.figures import figure_path, render_figures
-from sprayer_cosim.analysis.metrics import position_summary
+from sprayer_cosim.analysis.metrics import position_summary, step_info
 from sprayer_cosim.analysis.settings import assumptions_table, settings_table, weights_note
 from sprayer_cosim.analysis.sweep import build_batch_report
 from sprayer_cosim.analysis.tables import (
     BASELINE_NOTE,
     BASELINE_TITLE,
+    COUNTERFACTUAL_NOTE,
+    COUNTERFACTUAL_TITLE,
+    COUNTERFACTUALS,
     ESTIMATION_NOTE,
     ESTIMATION_TITLE,
     TABLE_TITLES,
     comparison,
     controller_comparison,
+    counterfactual_comparison,
     estimation_comparison,
     paper_values,
 )
@@ -69,6 +73,22 @@ PATH_NOTE = (
     "this and not a contouring MPC). Same start; in time over the paper's 10 s, as a path over 20 s, to show it "
     "after it has come onto the path."
 )
+
+
+def counterfactual_demands(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> list[str]:
+    """What each counterfactual demands of the robot, from its run: the voltage it applies, the inertia it assumes."""
+    out = []
+    for name in COUNTERFACTUALS:
+        df, params = runs[name], metas.get(name, {}).get("scenario", {}).get("parameters", {})
+        u0 = params.get("U_0", math.nan)
+        peak = float(df[["u_L", "u_R"]].abs().max().max()) * u0
+        rise = step_info(df["time"].to_numpy(), df["v"].to_numpy(), final=1.0, initial=0.0).rise_time
+        out.append(
+            f"**{name}**: v rises (10-90 %) in {rise:.3f} s, applying up to {peak:.0f} V to the motors "
+            f"(U_0 = {u0:g} V), with J_m = {params.get('J_m', math.nan):g} kg m^2 and a "
+            f"{params.get('m_b', math.nan) + params.get('m_h0', math.nan):g} kg robot."
+        )
+    return out
 
 
 def path_finding(scenario: str, timed: pd.DataFrame, followed: pd.DataFrame) -> str:
@@ -235,6 +255,10 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     if "circle-disturbed" in runs and "circle-disturbed.estimated" in runs:
         estimation = estimation_comparison(runs, "circle-disturbed", "circle-disturbed.estimated")
         write_table(tables_dir, "estimation", estimation, ESTIMATION_TITLE)
+    counterfactual = None
+    if all(n in runs for n in COUNTERFACTUALS):
+        counterfactual = counterfactual_comparison(runs)
+        write_table(tables_dir, "counterfactuals", counterfactual, COUNTERFACTUAL_TITLE)
 
     pv = paper_values()
     paper_blocks: list[Block] = []
@@ -299,6 +323,11 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
         sections += [(TABLE_TITLES[key], 2, [("table", t[TABLE_COLUMNS])]) for key, t in tables.items()]
     if paper_blocks:
         sections.append(("The paper's figures, one for one", 2, paper_blocks))
+    if counterfactual is not None:
+        demand = counterfactual_demands(runs, metas)
+        sections.append(
+            (COUNTERFACTUAL_TITLE, 2, [("p", COUNTERFACTUAL_NOTE), ("table", counterfactual), ("ul", demand)])
+        )
     if len(baseline):
         blocks = [("p", BASELINE_NOTE), ("ul", findings.controller_findings(baseline)), ("table", baseline)]
         sections.append((BASELINE_TITLE, 2, blocks + comparison_blocks))

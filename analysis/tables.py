@@ -78,6 +78,33 @@ def comparison(runs: Mapping[str, pd.DataFrame], table: str | None = None) -> pd
     return pd.DataFrame(rows)
 
 
+COUNTERFACTUALS = ("paper-unbounded", "paper-jm-kgcm2")
+COUNTERFACTUAL_TITLE = "Counterfactuals: which reading of the paper reproduces its velocity step"
+COUNTERFACTUAL_NOTE = (
+    "**Counterfactuals, not the robot.** Table 1's motors cannot give the paper's sub-0.1 s rise times at 24 V "
+    "(see 'Rise times' above). Two readings of the paper do: paper-unbounded drops the duty bound (the paper lists "
+    "only the speed bounds); since the FMU saturates the duty at 1, its supply U_0 is raised to 320 V, about 13 "
+    "times Table 1's 24 V, with L = 1e-4 (**assumed**: a duty nearly free). paper-jm-kgcm2 reads Table 1's rotor "
+    "inertia 0.0025 as kg cm^2 (2.5e-7 kg m^2) on a 5 kg robot (our assumed chassis scaled to 5 kg, **assumed**). "
+    "Table 2's and the time-domain rows of the velocity step, the paper's beside ours and each counterfactual's:"
+)
+
+
+def counterfactual_comparison(runs: Mapping[str, pd.DataFrame], names=COUNTERFACTUALS) -> pd.DataFrame:
+    """Table 2's and the velocity step's time-domain rows: the paper, our velocity-step, and each counterfactual run."""
+    pv = paper_values()
+    rows = pv[(pv.scenario == "velocity-step") & pv.table.isin(("table2", "timedomain"))]
+    out = []
+    for r in rows.itertuples(index=False):
+        row = {"signal": r.signal, "metric": r.metric, "paper": r.value}
+        for name in ("velocity-step", *names):
+            if name in runs:
+                label = "ours" if name == "velocity-step" else name
+                row[label] = our_value({"velocity-step": runs[name]}, "velocity-step", r.signal, r.metric)
+        out.append(row)
+    return pd.DataFrame(out)
+
+
 BASELINE_TITLE = "Beyond the paper: the MPC against a classical baseline (Kanayama tracking law over wheel-speed PI)"
 BASELINE_NOTE = (
     "The paper says its MPC beats PID-type controllers but shows no comparison. Here both drive the same FMU "

@@ -28,6 +28,8 @@ SCENARIOS = [
     "circle-disturbed",
     "eight-disturbed",
     "circle-feasible",
+    "paper-jm-kgcm2",
+    "paper-unbounded",
 ]
 
 
@@ -227,7 +229,7 @@ def test_baseline_summary_wording_follows_the_numbers(results):
         rows = table[table.scenario == scenario]
         labels = (
             ["IAE(e_v)", "IAE(e_omega)"]
-            if scenario.startswith("velocity-")
+            if rows.iloc[0]["mode"] == "velocity"
             else ["IAE(position)", "IAE(e_alpha)", "effort"]
         )
         mpc_better, other_better = [], []
@@ -261,7 +263,7 @@ def test_baseline_summary_wording_follows_the_numbers(results):
             assert "kanayama-pi is better on" in sentence
         else:
             assert "neither is better on every signal" in sentence
-    velocity = sum(s.startswith("velocity-") for s in SCENARIOS)
+    velocity = sum(table[table.scenario == s].iloc[0]["mode"] == "velocity" for s in SCENARIOS)
     assert checked == 2 * velocity + 3 * (len(SCENARIOS) - velocity)
     ve = table[table.scenario == "velocity-step"]
     assert "IAE(e_omega)" in next(s for s in sentences if s.startswith("**velocity-step**"))
@@ -321,3 +323,18 @@ def test_the_report_sets_time_tracking_against_path_following(results):
         assert f"**{scenario}**: over the last 4 s, followed as a path the robot stays within " in section
         assert f"{followed.loc[tail, 'e_lat'].abs().max():.2g} m of the path" in section
         assert (results / "figures" / f"{scenario}.time-vs-path.png").exists()
+
+
+def test_the_counterfactuals_reach_the_papers_rise_times_and_stand_beside_it(results):
+    """Each reading of the paper that reproduces its sub-0.1 s rise, on the FMU, and what it demands."""
+    table = pd.read_csv(results / "tables" / "counterfactuals.csv")
+    rise = table[table.metric == "rise_time"].set_index("signal")
+    for name in ("paper-unbounded", "paper-jm-kgcm2"):
+        assert (rise[name] < 0.1).all()  # measured 0.069-0.077 s for v and omega
+        df = pd.read_parquet(results / name / "timeseries.parquet")
+        info = step_info(df["time"].to_numpy(), df["v"].to_numpy(), final=1.0, initial=0.0)
+        assert rise.loc["v", name] == pytest.approx(info.rise_time)
+    assert (rise["ours"] > 1.0).all()  # Table 1's motors at 24 V, as the robot is
+    md = (results / "report.md").read_text()
+    assert "**paper-unbounded**: v rises (10-90 %) in 0.077 s, applying up to 320 V" in md
+    assert "Counterfactuals, not the robot." in md
