@@ -39,11 +39,15 @@ from sprayer_cosim.analysis.tables import (
     COUNTERFACTUALS,
     ESTIMATION_NOTE,
     ESTIMATION_TITLE,
+    LAG_NOTE,
+    LAG_TITLE,
     TABLE_TITLES,
+    VELOCITY_MODELS,
     comparison,
     controller_comparison,
     counterfactual_comparison,
     estimation_comparison,
+    lag_comparison,
     paper_values,
 )
 
@@ -255,6 +259,9 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     if "circle-disturbed" in runs and "circle-disturbed.estimated" in runs:
         estimation = estimation_comparison(runs, "circle-disturbed", "circle-disturbed.estimated")
         write_table(tables_dir, "estimation", estimation, ESTIMATION_TITLE)
+    lag = lag_comparison(runs) if all(n in runs for n in VELOCITY_MODELS) else None
+    if lag is not None:
+        write_table(tables_dir, "velocity_lag", lag, LAG_TITLE)
     counterfactual = None
     if all(n in runs for n in COUNTERFACTUALS):
         counterfactual = counterfactual_comparison(runs)
@@ -350,6 +357,14 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
         sections.append((ESTIMATION_TITLE, 2, [("p", ESTIMATION_NOTE), ("p", finding), ("table", estimation)]))
     if path_blocks:
         sections.append((PATH_TITLE, 2, [("p", PATH_NOTE), *path_blocks]))
+    if lag is not None:
+        best = lag.iloc[lag["IAE position [m s]"].idxmin()]
+        finding = (
+            f"Without the lag the position IAE is {100 * -best['against eq. 21']:.1f} % lower "
+            f"({best['velocity model']}: {best['IAE position [m s]']:.3f} m s, "
+            f"eq. 21: {lag['IAE position [m s]'].iloc[0]:.3f} m s)."
+        )
+        sections.append((LAG_TITLE, 2, [("p", LAG_NOTE), ("p", finding), ("table", lag)]))
     sections.append(("Assumptions", 2, [("table", assumptions_table(metas))]))
     sections.append(("Figures of every run", 2, []))
     sections += [(name, 3, [("img", name, figure_path(fig_dir, name))]) for name in runs]

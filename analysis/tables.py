@@ -105,6 +105,38 @@ def counterfactual_comparison(runs: Mapping[str, pd.DataFrame], names=COUNTERFAC
     return pd.DataFrame(out)
 
 
+LAG_TITLE = "Beyond the paper: eq. 21's one-step velocity lag against lag-free pose predictions (circle-feasible)"
+LAG_NOTE = (
+    "Eq. 21 makes the velocity block at step k+1 the velocity at k, so the MPC's pose prediction uses each step's "
+    "velocity one step late. That is kept for the paper's scenarios. `mpc.velocity_model` offers the step's own "
+    "velocity (`current`, Euler) or the mean of its two ends (`trapezoid`); the same QP otherwise."
+)
+VELOCITY_MODELS = {"circle-feasible": "lagged (eq. 21)", "circle-feasible.current": "current",
+                   "circle-feasible.trapezoid": "trapezoid"}  # fmt: skip
+
+
+def lag_comparison(runs: Mapping[str, pd.DataFrame]) -> pd.DataFrame:
+    """The feasible circle under each velocity model: the integral indices of the position and velocity errors."""
+    rows = []
+    for name, label in VELOCITY_MODELS.items():
+        if name not in runs:
+            continue
+        df = runs[name]
+        t = df["time"].to_numpy()
+        rows.append(
+            {
+                "velocity model": label,
+                "IAE position [m s]": integral_indices(t, np.hypot(df["e_x"], df["e_y"]).to_numpy())["IAE"],
+                "IAE e_v [m]": integral_indices(t, df["e_v"].to_numpy())["IAE"],
+                "IAE e_alpha [rad s]": integral_indices(t, df["e_alpha"].to_numpy())["IAE"],
+            }
+        )
+    out = pd.DataFrame(rows)
+    if len(out):
+        out["against eq. 21"] = out["IAE position [m s]"] / out["IAE position [m s]"].iloc[0] - 1.0
+    return out
+
+
 BASELINE_TITLE = "Beyond the paper: the MPC against a classical baseline (Kanayama tracking law over wheel-speed PI)"
 BASELINE_NOTE = (
     "The paper says its MPC beats PID-type controllers but shows no comparison. Here both drive the same FMU "

@@ -78,6 +78,9 @@ class MPCConfig:
     terminal: str = "lqr"  # "lqr": the LQR cost-to-go of the linearised model; "none": the paper's eq. 27
     # after this many failed solves in a row the robot stops (duties 0, held to the end); 0: never (assumed)
     safe_stop_after: int = 5
+    # the pose prediction's velocity: "lagged" (eq. 21: the velocity of the step before), "current" (the
+    # velocity at the step, Euler) or "trapezoid" (the mean of the step's two ends); condensed form only
+    velocity_model: str = "lagged"
 
     def validate(self) -> None:
         if not isinstance(self.P, int) or self.P < 1:
@@ -111,11 +114,20 @@ class MPCConfig:
             raise ScenarioError(f"mpc.safe_stop_after must be an integer >= 0 (0: never), got {n!r}")
         if self.terminal not in ("lqr", "none"):
             raise ScenarioError(f"mpc.terminal must be 'lqr' or 'none', got {self.terminal!r}")
+        if self.velocity_model not in ("lagged", "current", "trapezoid"):
+            raise ScenarioError(
+                f"mpc.velocity_model must be 'lagged', 'current' or 'trapezoid', got {self.velocity_model!r}"
+            )
+        if self.velocity_model != "lagged" and self.terminal == "lqr":
+            raise ScenarioError(
+                "mpc.terminal = 'lqr' is the cost-to-go of eq. 21's lagged model; with "
+                f"mpc.velocity_model = {self.velocity_model!r} set mpc.terminal = 'none'"
+            )
 
     @property
     def beyond_paper(self) -> bool:
         """True when the cost or the bounds go beyond eq. 27 (then only the condensed form applies)."""
-        return self.terminal != "none" or any(self.du_weight) or self.du_max > 0
+        return self.terminal != "none" or any(self.du_weight) or self.du_max > 0 or self.velocity_model != "lagged"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -341,6 +341,7 @@ class LTVMPC:
             u_ref=u_ref[:, :P],
             v_ref=r[:, 1:],
         )
+        self._last_stages = stages
         if self.formulation == "condensed":
             self._set_condensed(stages, ref)
         else:
@@ -554,31 +555,37 @@ class LTVMPC:
             hv = (xa[1:] @ self._Cd.T).reshape(-1)
             self._zP = (self._Mx[P], xa[P])  # the state at stage P, for the terminal cost
             return Gv, hv, Gv, hv
-        # velocity errors at stages 0..P: vel(0) = measured, vel(i) = C_D x_D(i-1) + d_V(i-1)
-        Vs, As = self._Vs, self._As  # (P+1, 2, 2m), (P+1, 2m): precomputed per mass
-        va = np.empty((P + 1, 2))
-        va[0] = z0[4:6]
-        va[1:] = xa[:P] @ self._Cd.T + st.dV.T
+        Vs, As, Vuse = self._Vs, self._As, self._Vuse  # precomputed per mass
+        if c.velocity_model == "lagged":
+            # velocity errors at stages 0..P: vel(0) = measured, vel(i) = C_D x_D(i-1) + d_V(i-1) (eq. 21)
+            va = np.empty((P + 1, 2))
+            va[0] = z0[4:6]
+            va[1:] = xa[:P] @ self._Cd.T + st.dV.T
+            vuse, vb = va[:P], va[1:]
+        else:  # the velocity at the stage itself: C_D (x_D - x_D,ref) (the steady state holds the reference's)
+            va = xa @ self._Cd.T
+            vuse = va[:P] if c.velocity_model == "current" else 0.5 * (va[:P] + va[1:])
+            vb = va[1:]
         # heading error: alpha(i) = alpha(0) + Ts sum_{k<i} vel_omega(k)
         aa = np.empty(P + 1)
         aa[0] = z0[8]
-        np.cumsum(va[:P, 1], out=aa[1:])
+        np.cumsum(vuse[:, 1], out=aa[1:])
         aa[1:] = z0[8] + Ts * aa[1:]
         # position errors: e(i) = e(0) + sum_{k<i} (b_k vel_v(k) + a_k alpha(k)), as maps of the moves (Gy) ...
         Gy = np.empty((P, 3, Vs.shape[2]))
-        step = st.bk.T[:, :, None] * Vs[:P, 0][:, None, :] + st.ak.T[:, :, None] * As[:P][:, None, :]
+        step = st.bk.T[:, :, None] * Vuse[:, 0][:, None, :] + st.ak.T[:, :, None] * As[:P][:, None, :]
         np.cumsum(step, axis=0, out=Gy[:, :2])
         Gy[:, 2] = As[1:]
         # ... and their values at u = 0 (hy)
         hy = np.empty((P, 3))
-        np.cumsum(st.bk.T * va[:P, :1] + st.ak.T * aa[:P, None], axis=0, out=hy[:, :2])
+        np.cumsum(st.bk.T * vuse[:, :1] + st.ak.T * aa[:P, None], axis=0, out=hy[:, :2])
         hy[:, :2] += z0[6:8]
         hy[:, 2] = aa[1:]
-        # the whole error state at stage P, for the terminal cost
+        # the whole error state at stage P, for the terminal cost (eq. 21's lagged model only)
         GzP = np.vstack([self._Mx[P], Vs[P], Gy[P - 1]])
         hzP = np.concatenate([xa[P], va[P], hy[P - 1]])
         self._zP = (GzP, hzP)
-        return Gy.reshape(3 * P, -1), hy.reshape(-1), Vs[1:].reshape(2 * P, -1), va[1:].reshape(-1)
+        return Gy.reshape(3 * P, -1), hy.reshape(-1), self._Vbound.reshape(2 * P, -1), vb.reshape(-1)
 
     def _precompute_dynamics(self) -> None:
         """The mass-dependent part of :meth:`prediction`: powers of A_D and the move sensitivities."""
@@ -601,8 +608,13 @@ class LTVMPC:
         Vs = np.zeros_like(self._Vx)
         Vs[1:] = self._Vx[:P]
         self._Vs = Vs
-        As = np.zeros((P + 1, Vs.shape[2]))  # heading error per move: Ts sum_{k<i} C_omega x_D(k-1)
-        As[1:] = c.Ts * np.cumsum(Vs[:P, 1], axis=0)
+        # the velocity each step's pose update uses (eq. 21: the step before's), and the stages' velocities
+        Vx = self._Vx
+        Vuse = {"lagged": Vs[:P], "current": Vx[:P], "trapezoid": 0.5 * (Vx[:P] + Vx[1:])}[c.velocity_model]
+        self._Vuse = Vuse
+        self._Vbound = Vs[1:] if c.velocity_model == "lagged" else Vx[1:]
+        As = np.zeros((P + 1, Vs.shape[2]))  # heading error per move: Ts sum_{k<i} of the omega used
+        As[1:] = c.Ts * np.cumsum(Vuse[:, 1], axis=0)
         self._As = As
 
     def _set_condensed(self, st: Stages, ref: ReferencePoint) -> None:

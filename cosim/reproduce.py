@@ -76,6 +76,11 @@ def reproduce(out: Path, progress: bool = True, force: bool = False) -> dict[str
     # beyond the paper: the same disturbed circle with a noisy pose-plus-encoder measurement, an EKF with
     # disturbance states, and the offset-free target (the report compares it with the full-state MPC)
     runs.append((f"circle-disturbed.{ESTIMATED}", load_scenario("circle-disturbed", ESTIMATED_SETTINGS)))
+    # eq. 21's one-step velocity lag against the lag-free pose predictions, on the feasible circle
+    runs += [
+        (f"circle-feasible.{vm}", load_scenario("circle-feasible", {"mpc.velocity_model": vm}))
+        for vm in ("current", "trapezoid")
+    ]
     # over 20 s: the time it takes to come onto the path from the paper's start, and then some
     runs += [(f"{n}.{PATH}", load_scenario(n, {"path.follow": True, "duration": 20.0})) for n in ("circle", "eight")]
     t0 = time.perf_counter()

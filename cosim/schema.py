@@ -51,6 +51,12 @@ MPC: dict[str, tuple[str, str, str, str]] = {
     "du_max": ("float", "1 per step", ">= 0 (0: none)", "bound on |delta u| per control step (beyond eq. 27)"),
     "du_bound": ("string", "", "hard, soft", "how du_max binds"),
     "terminal": ("string", "", "lqr, none", "terminal weight: the LQR cost-to-go, or none (the paper's eq. 27)"),
+    "velocity_model": (
+        "string",
+        "",
+        "lagged, current, trapezoid",
+        "the pose prediction's velocity: eq. 21's of the step before, the step's own (Euler), or the mean of its ends",
+    ),
     "safe_stop_after": (
         "int",
         "solves",

@@ -419,3 +419,61 @@ def test_a_random_full_state_on_a_circle_gets_the_time_varying_lqr_first_move(te
         plan = mpc.solve(meas, ref)
         assert plan.ok
         np.testing.assert_allclose(plan.u - u_ref[:, 0], -K @ z0, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("velocity_model", ["lagged", "current", "trapezoid"])
+def test_the_condensed_prediction_equals_the_model_stepped_stage_by_stage(velocity_model):
+    """Y = G_y u + h_y against eq. 9 and the pose update written out as a loop, for each velocity rule."""
+    cfg = MPCConfig(velocity_model=velocity_model, terminal="none")
+    mpc = LTVMPC(cfg, P, "tracking")
+    traj = load_scenario("circle-feasible").reference
+    ref = reference(traj, 0.6 + np.arange(cfg.P + 1) * cfg.Ts)
+    rng = np.random.default_rng(3)
+    z0 = rng.normal(0, 1, 9) * [0.5, 0.5, 5.0, 5.0, 0.1, 0.1, 0.05, 0.05, 0.05]
+    x_ref, u_ref = mpc.steady_states(ref.v, ref.omega)
+    x_D = x_ref[:, 0] + z0[:4]
+    meas = dict(i_L=x_D[0], i_R=x_D[1], omega_L=x_D[2], omega_R=x_D[3], m_h=P.m_h0)
+    meas.update(v=float(ref.v[0]) + z0[4], omega=float(ref.omega[0]) + z0[5])
+    meas.update(x=float(ref.x[0]) + z0[6], y=float(ref.y[0]) + z0[7], alpha=float(ref.alpha[0]) + z0[8])
+    mpc.solve(meas, ref)  # sets the stages of this reference
+    moves = rng.normal(0, 0.05, 2 * cfg.m)
+    Gy, hy, _, _ = mpc.prediction(mpc._last_stages)
+    dyn, Cd, Ts = mpc.dyn, mpc._Cd, cfg.Ts
+    xt = z0[:4].copy()  # x_D - x_D,ref, stage by stage
+    vel_prev = z0[4:6].copy()
+    e = z0[6:9].copy()
+    want = []
+    for i in range(cfg.P):
+        u = moves[2 * min(i, cfg.m - 1) : 2 * min(i, cfg.m - 1) + 2]
+        dD = dyn.Ad @ x_ref[:, i] + dyn.Bd @ u_ref[:, i] - x_ref[:, i + 1]
+        x_next = dyn.Ad @ xt + dyn.Bd @ u + dD
+        vel_now, vel_next = Cd @ xt, Cd @ x_next
+        used = {"lagged": vel_prev, "current": vel_now, "trapezoid": 0.5 * (vel_now + vel_next)}[velocity_model]
+        a = float(ref.alpha[i])
+        e = e + np.array(
+            [Ts * np.cos(a) * used[0] - float(ref.v[i]) * np.sin(a) * Ts * e[2],
+             Ts * np.sin(a) * used[0] + float(ref.v[i]) * np.cos(a) * Ts * e[2],
+             Ts * used[1]]
+        )  # fmt: skip
+        vel_prev = Cd @ xt + np.array([ref.v[i] - ref.v[i + 1], ref.omega[i] - ref.omega[i + 1]])
+        xt = x_next
+        want.append(e)
+    np.testing.assert_allclose(Gy @ moves + hy, np.concatenate(want), rtol=1e-10, atol=1e-12)
+
+
+def test_without_the_velocity_lag_the_feasible_circle_is_tracked_better():
+    iae = {
+        vm: run_scenario("circle-feasible", {"mpc.velocity_model": vm}).metrics["position"]["IAE"]
+        for vm in ("lagged", "current", "trapezoid")
+    }
+    # measured 2.505, 2.382 and 2.324 m s
+    assert iae["trapezoid"] < iae["current"] < 0.97 * iae["lagged"]
+
+
+def test_the_lag_free_models_refuse_what_belongs_to_eq_21():
+    from sprayer_cosim.cosim.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="cost-to-go of eq. 21's lagged model"):
+        load_scenario("circle-feasible", {"mpc.velocity_model": "current", "mpc.terminal": "lqr"})
+    with pytest.raises(ValueError, match="sparse form is eq. 27"):
+        LTVMPC(MPCConfig(velocity_model="trapezoid", terminal="none"), P, formulation="sparse")

@@ -31,6 +31,9 @@ SCENARIOS = [
     "paper-jm-kgcm2",
     "paper-unbounded",
 ]
+#: the runs of `cosim reproduce` beyond the MPC and the baseline on each scenario: the estimated disturbed circle,
+#: the circle and eight followed as paths, the feasible circle under the two lag-free velocity models
+EXTRA_RUNS = 1 + 2 + 2
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +57,9 @@ def test_reproduce_writes_every_scenario_tables_and_report(results):
             results / "figures" / f"{name}.kanayama-pi.png"
         ).exists()
     html = (results / "report.html").read_text()
-    # every run (the MPC and the baseline on every scenario, the estimated run of circle-disturbed, the circle and
-    # eight followed as paths), the paper's Figs. 8-14, one MPC-against-baseline figure per scenario, and one
-    # time-against-path figure for each of the circle and the eight
-    assert html.count('src="data:image/png;base64,') == (2 * len(SCENARIOS) + 1 + 2) + 7 + len(SCENARIOS) + 2
+    # every run (the MPC and the baseline on every scenario, and the extra runs), the paper's Figs. 8-14, one
+    # MPC-against-baseline figure per scenario, and one time-against-path figure for each of the circle and the eight
+    assert html.count('src="data:image/png;base64,') == (2 * len(SCENARIOS) + EXTRA_RUNS) + 7 + len(SCENARIOS) + 2
     assert "<img" in html and 'src="figures/' not in html  # self-contained
 
 
@@ -146,10 +148,10 @@ def test_report_opens_in_headless_chromium(results):
         n_tables = page.eval_on_selector_all("table", "ts => ts.length")
         page.screenshot(path=str(results / "report-screenshot.png"), full_page=False)
         browser.close()
-    n_path = 2 + 2  # the two path runs and their time-against-path figures
-    assert len(images) == 3 * len(SCENARIOS) + 1 + 7 + n_path and all(w > 0 for _, w, _, _ in images)  # all load
+    n_images = 3 * len(SCENARIOS) + EXTRA_RUNS + 7 + 2  # runs, baselines, comparisons, extra runs, Figs. 8-14, paths
+    assert len(images) == n_images and all(w > 0 for _, w, _, _ in images)  # every figure loads
     runs = [(alt, size, tail) for alt, _, size, tail in images if (results / alt).is_dir()]
-    assert len(runs) == 2 * len(SCENARIOS) + 1 + 2
+    assert len(runs) == 2 * len(SCENARIOS) + EXTRA_RUNS
     assert len({(size, tail) for _, size, tail in runs}) == len(runs)  # different runs show different pictures
     assert n_tables >= 6
     assert (results / "report-screenshot.png").stat().st_size > 10000
@@ -338,3 +340,15 @@ def test_the_counterfactuals_reach_the_papers_rise_times_and_stand_beside_it(res
     md = (results / "report.md").read_text()
     assert "**paper-unbounded**: v rises (10-90 %) in 0.077 s, applying up to 320 V" in md
     assert "Counterfactuals, not the robot." in md
+
+
+def test_the_velocity_lag_is_reported_against_the_lag_free_models(results):
+    table = pd.read_csv(results / "tables" / "velocity_lag.csv")
+    assert list(table["velocity model"]) == ["lagged (eq. 21)", "current", "trapezoid"]
+    names = ("circle-feasible", "circle-feasible.current", "circle-feasible.trapezoid")
+    for name, row in zip(names, table.itertuples(), strict=True):
+        meta = json.loads((results / name / "run.json").read_text())
+        assert meta["scenario"]["mpc"]["velocity_model"] == row[1].split(" ")[0]
+        metrics = json.loads((results / name / "metrics.json").read_text())
+        assert row[2] == pytest.approx(metrics["position"]["IAE"], rel=1e-9)
+    assert table["IAE position [m s]"].iloc[2] < table["IAE position [m s]"].iloc[0]
