@@ -81,6 +81,12 @@ class MPCConfig:
     # the pose prediction's velocity: "lagged" (eq. 21: the velocity of the step before), "current" (the
     # velocity at the step, Euler) or "trapezoid" (the mean of the step's two ends); condensed form only
     velocity_model: str = "lagged"
+    # a soft corridor on the predicted lateral error (across the reference's heading) [m]; 0: none. For a sprayer:
+    # stay on the row; a slack with slack_weight (condensed form, tracking mode)
+    corridor: float = 0.0
+    # the corridor's slack weight (assumed): heavier ones destabilise the linearised pose model when the robot is
+    # outside the corridor (measured on circle-feasible: 100 and more make it diverge)
+    corridor_weight: float = 10.0
 
     def validate(self) -> None:
         if not isinstance(self.P, int) or self.P < 1:
@@ -99,7 +105,7 @@ class MPCConfig:
             raise ScenarioError(f"mpc.W must be 2 or 3 non-negative numbers, got {list(self.W)!r}")
         if len(self.L) != 2 or any(not _finite(w) or w <= 0 for w in self.L):
             raise ScenarioError(f"mpc.L must be 2 positive numbers, got {list(self.L)!r}")
-        for key in ("v_max", "omega_max", "u_max", "slack_weight"):
+        for key in ("v_max", "omega_max", "u_max", "slack_weight", "corridor_weight"):
             _positive(f"mpc.{key}", getattr(self, key))
         if self.u_max > 1.0:
             raise ScenarioError(f"mpc.u_max must be <= 1 (the FMU saturates duties at 1), got {self.u_max}")
@@ -114,6 +120,8 @@ class MPCConfig:
             raise ScenarioError(f"mpc.safe_stop_after must be an integer >= 0 (0: never), got {n!r}")
         if self.terminal not in ("lqr", "none"):
             raise ScenarioError(f"mpc.terminal must be 'lqr' or 'none', got {self.terminal!r}")
+        if not _finite(self.corridor) or self.corridor < 0:
+            raise ScenarioError(f"mpc.corridor must be >= 0 m (0: none), got {self.corridor!r}")
         if self.velocity_model not in ("lagged", "current", "trapezoid"):
             raise ScenarioError(
                 f"mpc.velocity_model must be 'lagged', 'current' or 'trapezoid', got {self.velocity_model!r}"
@@ -127,7 +135,13 @@ class MPCConfig:
     @property
     def beyond_paper(self) -> bool:
         """True when the cost or the bounds go beyond eq. 27 (then only the condensed form applies)."""
-        return self.terminal != "none" or any(self.du_weight) or self.du_max > 0 or self.velocity_model != "lagged"
+        return (
+            self.terminal != "none"
+            or any(self.du_weight)
+            or self.du_max > 0
+            or self.velocity_model != "lagged"
+            or self.corridor > 0
+        )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -66,7 +66,8 @@ def structure_key(config: MPCConfig, mode: Mode) -> tuple:
     and the reference are parameter values, set before every solve.
     """
     c = config
-    return (mode, c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_bound)
+    corridor = (c.corridor, c.corridor_weight) if mode == "tracking" and c.corridor > 0 else None
+    return (mode, c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_bound, corridor)
 
 
 _CACHE = threading.local()  # per thread: a compiled problem's parameter values are set, then solved
@@ -93,10 +94,12 @@ class _SharedProblem:
     p_uhi: cp.Parameter
     p_Dw: cp.Parameter | None
     p_delta0: cp.Parameter | None
+    p_Gn: cp.Parameter | None = None
+    p_hn: cp.Parameter | None = None
     compiled: CompiledQP | None = None
 
 
-def _condensed_problem(c: MPCConfig) -> _SharedProblem:
+def _condensed_problem(c: MPCConfig, mode: Mode = "tracking") -> _SharedProblem:
     """Eq. 27 over the whitened moves w = R u (R' R the Hessian of the moves), so the Hessian is constant.
 
     The moves u = R^-1 w. In w the tracking cost ||R u||^2 + q'u is
@@ -132,9 +135,17 @@ def _condensed_problem(c: MPCConfig) -> _SharedProblem:
             cost = cost + c.slack_weight * (cp.sum_squares(S_du) + cp.sum(S_du))
         else:
             cons += [dU <= c.du_max, dU >= -c.du_max]
+    p_Gn = p_hn = None
+    if c.corridor > 0 and mode == "tracking":  # |lateral error(i)| <= corridor + slack, i = 1..P
+        p_Gn = cp.Parameter((P, 2 * m), name="G_n")  # the lateral errors' map of w
+        p_hn = cp.Parameter(P, name="h_n")
+        S_n = cp.Variable(P, name="slack_lateral")
+        lateral = p_Gn @ w + p_hn
+        cons += [S_n >= 0, lateral <= c.corridor + S_n, lateral >= -c.corridor - S_n]
+        cost = cost + c.corridor_weight * (cp.sum_squares(S_n) + cp.sum(S_n))
     problem = cp.Problem(cp.Minimize(cost), cons)
     assert problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
-    return _SharedProblem(problem, w, S, p_qw, p_Rinv, p_Gw, p_hv, p_ulo, p_uhi, p_Dw, p_delta0)
+    return _SharedProblem(problem, w, S, p_qw, p_Rinv, p_Gw, p_hv, p_ulo, p_uhi, p_Dw, p_delta0, p_Gn, p_hn)
 
 
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
@@ -244,7 +255,7 @@ class LTVMPC:
         cache = _structure_cache()
         key = structure_key(c, self.mode)
         if key not in cache:
-            cache[key] = _condensed_problem(c)
+            cache[key] = _condensed_problem(c, self.mode)
         shared = cache[key]
         self._shared = shared
         self.problem, self._S = shared.problem, shared.S
@@ -666,6 +677,13 @@ class LTVMPC:
         if c.du_max > 0:
             v[self._shared.p_Dw] = self._Dflat @ Rinv
             v[self._shared.p_delta0] = delta0
+        if self._shared.p_Gn is not None:  # the lateral errors: across the reference's heading at each stage
+            a = np.asarray(ref.alpha, float)[1 : P + 1]
+            sn, cs = -np.sin(a), np.cos(a)
+            G3 = Gy.reshape(P, 3, -1)
+            h3 = hy.reshape(P, 3)
+            v[self._shared.p_Gn] = (sn[:, None] * G3[:, 0] + cs[:, None] * G3[:, 1]) @ Rinv
+            v[self._shared.p_hn] = sn * h3[:, 0] + cs * h3[:, 1]
 
     def _solve_qp(self) -> str:
         try:

@@ -57,6 +57,13 @@ MPC: dict[str, tuple[str, str, str, str]] = {
         "lagged, current, trapezoid",
         "the pose prediction's velocity: eq. 21's of the step before, the step's own (Euler), or the mean of its ends",
     ),
+    "corridor": (
+        "float",
+        "m",
+        ">= 0",
+        "a soft corridor on the predicted lateral error (stay on the row; a slack at slack_weight); 0: none",
+    ),
+    "corridor_weight": ("float", "", "> 0", "the corridor slack's weight (assumed; 100 and more destabilise)"),
     "safe_stop_after": (
         "int",
         "solves",

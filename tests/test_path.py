@@ -70,3 +70,19 @@ def test_review_suggests_path_following_and_passes_the_governed_reference():
     assert bounds.status == FAIL and "[path] follow = true" in bounds.detail
     (bounds,) = [c for c in review(load_scenario("circle", {"path.follow": True})) if c.name == bounds.name]
     assert bounds.status == PASS and bounds.detail.startswith("followed as a path")
+
+
+def test_a_soft_corridor_on_the_lateral_error_keeps_the_robot_nearer_its_row():
+    """Under a random yaw torque, starting on the row: the corridor's slack pulls the lateral error in."""
+    from sprayer_cosim.cosim.governor import lateral_error
+    from sprayer_cosim.models.trajectories import ReferencePoint
+
+    on_row = {"start.x": 1.0, "start.alpha": np.pi / 2}
+    gusts = {"inputs.T_d.type": "noise", "inputs.T_d.std": 3.0, "inputs.T_d.period": 0.5, "inputs.T_d.seed": 3}
+    lat = {}
+    for corridor in (0.0, 0.05):
+        df = run_scenario("circle-feasible", {**on_row, **gusts, "mpc.corridor": corridor}).timeseries
+        ref = ReferencePoint(*(df[f"{k}_ref"].to_numpy() for k in ("x", "y", "alpha", "v", "omega")))
+        lat[corridor] = np.abs(lateral_error(ref, df["x"].to_numpy(), df["y"].to_numpy()))
+    # measured: max 0.759 -> 0.609 m, mean 0.245 -> 0.198 m
+    assert lat[0.05].max() < 0.9 * lat[0.0].max() and lat[0.05].mean() < 0.9 * lat[0.0].mean()

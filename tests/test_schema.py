@@ -78,6 +78,8 @@ OUTSIDE = [
     ("mpc.du_bound", "medium", "soft"),
     ("mpc.terminal", "dare", "none"),
     ("mpc.safe_stop_after", -1, 0),
+    ("mpc.corridor", -0.01, 0.0),
+    ("mpc.corridor_weight", 0.0, 1.0),
     ("path.margin", 0.0, 1.0),
     ("path.margin", 1.01, 0.5),
     ("path.speed", -0.1, 0.0),
