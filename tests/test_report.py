@@ -17,20 +17,11 @@ from sprayer_cosim.analysis.figures import png_title
 from sprayer_cosim.analysis.metrics import step_info
 from sprayer_cosim.analysis.paper_figures import PAPER_FIGURES
 from sprayer_cosim.analysis.tables import comparison, paper_values
+from sprayer_cosim.cosim.catalog import builtin_scenarios
 from sprayer_cosim.cosim.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = [
-    "velocity-step",
-    "circle",
-    "eight",
-    "velocity-disturbed",
-    "circle-disturbed",
-    "eight-disturbed",
-    "circle-feasible",
-    "paper-jm-kgcm2",
-    "paper-unbounded",
-]
+SCENARIOS = builtin_scenarios()  # `cosim reproduce` runs them all (tests/test_cli.py holds their order)
 #: the runs of `cosim reproduce` beyond the MPC and the baseline on each scenario: the estimated disturbed circle,
 #: the circle and eight followed as paths, the feasible circle under the two lag-free velocity models
 EXTRA_RUNS = 1 + 2 + 2
