@@ -105,3 +105,16 @@ def test_a_batch_drives_the_scenarios_plant_in_its_workers(renamed, tmp_path):
     for m_b, iae in zip(summary["setting.parameters.m_b"], summary["IAE.position"], strict=True):
         alone = run_scenario("circle-feasible", {"duration": 2.0, "parameters.m_b": m_b})  # SprayerRobot.fmu itself
         assert iae == pytest.approx(metric_row(alone)["IAE.position"], rel=1e-12)
+
+
+def test_a_plant_of_another_fmi_version_than_the_scenario_names_is_refused(renamed, tmp_path):
+    from sprayer_cosim.cosim.plant_fmu import FMUPlant
+    from sprayer_cosim.cosim.runner import simulate
+
+    with FMUPlant(fmi_version=2) as plant:
+        with pytest.raises(ScenarioError, match=r"sim.fmi_version = 3 but the plant given is FMI 2.0"):
+            simulate(load_scenario("circle-feasible", {"duration": 0.2, "sim.fmi_version": 3}), plant=plant)
+    f = _scenario_file(tmp_path, renamed, RENAMED)  # a scenario's own FMU: its own version decides ...
+    assert len(run_scenario(load_scenario(f, {"duration": 0.2})).timeseries) == 21
+    with pytest.raises(ScenarioError, match=r"sim.fmi_version = 3 but the plant given is FMI 2.0"):
+        run_scenario(f, {"duration": 0.2, "sim.fmi_version": 3})  # ... unless the scenario names another
