@@ -1,0 +1,122 @@
+"""SprayerRobot.fmu under random call sequences (hypothesis' stateful testing), for FMI 2.0 and 3.0.
+
+Each sequence mixes re-initialisation with random parameters, inputs in and out of range (and non-finite ones),
+steps of random sizes, snapshots, restores and serialized round trips. Whatever the FMU does, it must not crash
+the process, must refuse what it refuses with an FMUError, keep its outputs finite, and give back exactly the
+outputs of a snapshot when that snapshot is restored (directly or through its serialized bytes).
+"""
+
+import math
+
+import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
+
+from sprayer_cosim.cosim.errors import FMUError
+from sprayer_cosim.cosim.plant_fmu import FMUPlant
+
+OUTPUTS = ["x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h"]
+PARAMETER_RANGES = {"m_b": (5.0, 80.0), "R_a": (0.5, 5.0), "alpha0": (-3.0, 3.0), "x0": (-5.0, 5.0), "U_0": (6, 48)}
+EXAMPLES = 60  # sequences per FMI version, each of up to 50 rules (both versions together run in about 7 s)
+
+
+def machine(version: int, counts: dict):
+    class FMUSequences(RuleBasedStateMachine):
+        def __init__(self):
+            super().__init__()
+            counts["sequences"] = counts.get("sequences", 0) + 1
+            self.plant = FMUPlant(fmi_version=version)
+            self.snapshots: list[tuple] = []
+            self.ok = False  # initialised and not failed since
+            self.t = 0.0
+
+        def teardown(self):
+            for state, _ in self.snapshots:
+                self.plant.free_state(state)
+            self.plant.close()
+
+        @initialize(params=st.dictionaries(st.sampled_from(sorted(PARAMETER_RANGES)), st.floats(0, 1), max_size=3))
+        def start(self, params):
+            self.reinit(params)
+
+        @rule(params=st.dictionaries(st.sampled_from(sorted(PARAMETER_RANGES)), st.floats(0, 1), max_size=3))
+        def reinit(self, params):
+            counts["reinit"] = counts.get("reinit", 0) + 1
+            for state, _ in self.snapshots:
+                self.plant.free_state(state)
+            self.snapshots.clear()
+            values = {k: lo + f * (hi - lo) for k, f in params.items() for lo, hi in [PARAMETER_RANGES[k]]}
+            self.plant.initialize(values)
+            self.ok, self.t = True, 0.0
+
+        @precondition(lambda self: self.ok)
+        @rule(
+            u=st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-50, 50), st.floats(-10, 10), st.floats(-1, 2)),
+            bad=st.sampled_from([None, math.nan, math.inf]),
+            which=st.integers(0, 4),
+        )
+        def inputs(self, u, bad, which):
+            u = list(u)
+            if bad is not None:
+                u[which] = bad
+            try:
+                self.plant.set_inputs(u)
+            except FMUError as exc:
+                assert bad is not None, exc  # only a non-finite input is refused (out of range saturates)
+                self.ok = False  # refused: start again before stepping on
+                return
+            assert bad is None, "a non-finite input was accepted"
+
+        @precondition(lambda self: self.ok)
+        @rule(h=st.floats(1e-4, 0.3))
+        def step(self, h):
+            counts["step"] = counts.get("step", 0) + 1
+            try:
+                self.plant.do_step(self.t, h)
+            except FMUError:
+                self.ok = False  # a discarded step leaves it in 'step failed': restart
+                return
+            self.t += h
+
+        @precondition(lambda self: self.ok and len(self.snapshots) < 4)
+        @rule()
+        def snapshot(self):
+            self.snapshots.append((self.plant.get_state(), (self.t, self.plant.get_real(OUTPUTS))))
+
+        @precondition(lambda self: self.ok and self.snapshots)
+        @rule(k=st.integers(0, 3), through_bytes=st.booleans())
+        def restore(self, k, through_bytes):
+            counts["restore"] = counts.get("restore", 0) + 1
+            state, (t, outputs) = self.snapshots[k % len(self.snapshots)]
+            if through_bytes:
+                copy = self.plant.deserialize_state(self.plant.serialize_state(state))
+                self.plant.set_state(copy)
+                self.plant.free_state(copy)
+            else:
+                self.plant.set_state(state)
+            assert self.plant.get_real(OUTPUTS) == outputs  # bit for bit
+            self.t = t
+
+        @precondition(lambda self: self.ok)
+        @invariant()
+        def finite(self):
+            assert all(math.isfinite(v) for v in self.plant.get_real(OUTPUTS))
+
+    return FMUSequences
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_random_call_sequences_never_break_the_fmu(version):
+    counts: dict = {}
+    test = machine(version, counts).TestCase
+    test.settings = settings(
+        max_examples=EXAMPLES,
+        stateful_step_count=50,
+        deadline=None,
+        derandomize=True,  # the same sequences on every run and machine: a failure is reproducible
+        suppress_health_check=list(HealthCheck),
+    )
+    test("runTest").runTest()
+    # the sequences did reach the FMU (measured: 70-100 sequences, 400-700 steps, 50-150 restores per version)
+    assert counts["sequences"] >= EXAMPLES and counts["step"] > 200 and counts["restore"] > 20, counts
