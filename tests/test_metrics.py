@@ -78,3 +78,45 @@ def test_position_error_summary_against_closed_forms():
     tail_mean = 5.0 * (np.exp(-6.0) - np.exp(-10.0)) / 4.0
     # the mean of 401 samples against the integral mean: 0.27 % apart
     assert pe.tail_mean == pytest.approx(tail_mean, rel=5e-3)
+
+
+@pytest.mark.parametrize("tau", [0.4, 1.5])
+def test_a_falling_response_has_the_rising_ones_figures(tau):
+    """From 3 down to 1: y = 1 + 2 exp(-t / tau); the band is 2 % of the change, |y - 1| <= 0.04."""
+    t = np.linspace(0, 20 * tau, 200001)
+    info = step_info(t, 1 + 2 * np.exp(-t / tau), final=1.0)
+    assert info.initial == 3.0 and info.final == 1.0
+    assert info.rise_time == pytest.approx(tau * math.log(9), rel=1e-4)
+    assert info.settling_time == pytest.approx(tau * math.log(50), rel=1e-4)
+    assert info.overshoot_pct == 0.0 and info.peak_time == pytest.approx(t[-1])  # farthest from the start: the end
+
+
+def test_the_defaults_take_the_first_sample_and_the_last_twentieth():
+    t = np.linspace(0, 30, 30001)
+    info = step_info(t, 5 + 2 * (1 - np.exp(-t)))  # no final, no initial given
+    assert info.initial == 5.0 and info.final == pytest.approx(7.0, abs=1e-9)
+    assert info.steady_state == info.final  # the mean of the last 5 % of the run
+    assert info.rise_time == pytest.approx(math.log(9), rel=1e-4)
+
+
+def test_an_error_that_undershoots_zero_has_its_overshoot_from_the_closed_form():
+    t = np.linspace(0, 20, 20001)
+    info = step_info(t, np.exp(-0.5 * t) * np.cos(2 * t), final=0.0)  # from 1 to 0, through zero
+    t_min = (math.pi - math.atan(0.25)) / 2
+    assert info.overshoot_pct == pytest.approx(100 * math.exp(-0.5 * t_min) * math.cos(math.atan(0.25)), abs=1e-4)
+
+
+def test_a_signal_inside_its_band_from_the_start_is_settled_at_once():
+    t = np.linspace(0, 5, 501)
+    info = step_info(t, 1 - 0.01 * np.exp(-t), final=1.0, initial=0.0)
+    assert info.settling_time == 0.0
+
+
+def test_the_band_left_near_the_end_and_the_90_percent_never_reached_are_said():
+    t = np.linspace(0, 10, 10001)
+    y = 1 - np.exp(-t) + 0.1 * ((t > 9.6) & (t < 9.8))  # leaves the band within the last 5 % of the run, and returns
+    info = step_info(t, y, final=1.0, initial=0.0)
+    assert math.isnan(info.settling_time) and "within the last 5 %" in info.notes["settling_time"]
+    info = step_info(t, 0.5 * (1 - np.exp(-t)), final=1.0, initial=0.0)  # reaches only half way
+    assert math.isnan(info.rise_time) and "never reaches 90 %" in info.notes["rise_time"]
+    assert math.isnan(info.settling_time) and "outside the 2 % band" in info.notes["settling_time"]
