@@ -120,3 +120,69 @@ def test_the_band_left_near_the_end_and_the_90_percent_never_reached_are_said():
     info = step_info(t, 0.5 * (1 - np.exp(-t)), final=1.0, initial=0.0)  # reaches only half way
     assert math.isnan(info.rise_time) and "never reaches 90 %" in info.notes["rise_time"]
     assert math.isnan(info.settling_time) and "outside the 2 % band" in info.notes["settling_time"]
+
+
+def test_run_metrics_carry_every_signal_the_position_summary_and_their_units():
+    from sprayer_cosim.analysis.metrics import ERROR_UNITS, POSITION_UNITS, run_metrics
+
+    t = np.linspace(0.0, 10.0, 10001)
+    errors = {name: (k + 1) * np.exp(-t) for k, name in enumerate(ERROR_UNITS)}
+    errors["e_x"], errors["e_y"] = 3.0 * np.exp(-t), 4.0 * np.exp(-t)  # |e| = 5 exp(-t)
+    m = run_metrics(t, errors)
+    assert set(m) == set(ERROR_UNITS) | {"position", "units"}
+    for name in ERROR_UNITS:
+        assert m[name] == signal_metrics(t, errors[name])  # each signal's own metrics
+    assert m["e_v"]["IAE"] == pytest.approx(4.0 * (1 - math.exp(-10.0)), rel=1e-6)
+    assert m["e_v"]["max_abs"] == 4.0
+    assert m["e_v"]["steady_state_error"] == pytest.approx(4.0 * np.exp(-t[t >= 9.5]).mean())  # the last 5 %
+    pos = m["position"]
+    assert pos["IAE"] == pytest.approx(5.0 * (1 - math.exp(-10.0)), rel=1e-5)
+    assert pos["tail_s"] == 4.0 and pos["end"] == pytest.approx(5.0 * math.exp(-10.0))
+    assert pos["tail_mean"] == pytest.approx(5.0 * (math.exp(-6.0) - math.exp(-10.0)) / 4.0, rel=5e-3)
+    assert m["units"]["position"] == POSITION_UNITS == {"IAE": "m s", "tail_mean": "m", "end": "m", "tail_s": "s"}
+    assert m["units"]["e_x"] == {
+        "IAE": "m s", "ISE": "(m)^2 s", "ITSE": "(m)^2 s^2", "ITAE": "m s^2", "rise_time": "s",
+        "settling_time": "s", "peak_time": "s", "overshoot_pct": "%", "steady_state_error": "m", "max_abs": "m",
+    }  # fmt: skip
+    assert m["units"]["e_alpha"]["IAE"] == "rad s" and m["units"]["e_v"]["ISE"] == "(m/s)^2 s"
+
+
+def test_the_position_summary_of_a_short_run_takes_half_of_it_as_its_tail():
+    from sprayer_cosim.analysis.metrics import position_summary
+
+    t = np.linspace(0.0, 2.0, 2001)
+    s = position_summary(t, np.ones_like(t), np.zeros_like(t))
+    assert s["tail_s"] == 1.0 and s["tail_mean"] == 1.0 and s["end"] == 1.0 and s["IAE"] == pytest.approx(2.0)
+
+
+def test_no_change_is_judged_against_the_signals_own_scale():
+    t = np.linspace(0, 10, 10001)
+    # a change of 1e-4 on a signal at 1e6: below 1e-9 of its scale, so no change
+    info = step_info(t, 1e6 + 1e-4 * (1 - np.exp(-t)), final=1e6 + 1e-4, initial=1e6)
+    reason = "the signal does not change (final value equals initial value)"
+    assert info.notes == {k: reason for k in ("rise_time", "settling_time", "peak_time", "overshoot_pct")}
+    assert all(math.isnan(x) for x in (info.rise_time, info.settling_time, info.peak_time, info.overshoot_pct))
+    # a spike inside the run counts in the scale too; exactly 1e-9 of it is still no change
+    y = np.zeros_like(t)
+    y[5000] = 1.0
+    assert math.isnan(step_info(t, y, final=1e-9, initial=0.0).rise_time)
+    # and a step of 1e-12 on a signal of that size is a step: the scale is the signal's, not 1
+    info = step_info(t, 1e-12 * (1 - np.exp(-t)), final=1e-12, initial=0.0)
+    assert info.rise_time == pytest.approx(math.log(9), rel=1e-3) and not info.notes
+
+
+def test_signal_metrics_are_json_ready_with_their_reasons():
+    import json
+
+    t = np.linspace(0, 10, 1001)
+    m = signal_metrics(t, np.zeros_like(t))  # an error that is zero throughout: no step figures
+    assert m["rise_time"] is None and m["settling_time"] is None and m["peak_time"] is None
+    assert m["overshoot_pct"] is None and m["IAE"] == 0.0 and m["max_abs"] == 0.0
+    assert set(m["notes"]) == {"rise_time", "settling_time", "peak_time", "overshoot_pct"}
+    assert json.loads(json.dumps(m, allow_nan=False)) == m  # no NaN left
+    m = signal_metrics(t, np.exp(-t))
+    assert "notes" not in m and m["peak_time"] == 10.0 and m["overshoot_pct"] == 0.0
+    assert m["settling_time"] == pytest.approx(math.log(50), abs=0.01) and m["ITAE"] == pytest.approx(1.0, rel=1e-3)
+    assert m["steady_state_error"] == pytest.approx(np.exp(-t[t >= 9.5]).mean()) and m["max_abs"] == 1.0
+    assert list(m) == ["IAE", "ISE", "ITSE", "ITAE", "rise_time", "settling_time", "peak_time", "overshoot_pct",
+                       "steady_state_error", "max_abs"]  # fmt: skip
