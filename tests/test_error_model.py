@@ -45,3 +45,39 @@ def test_ranks_and_minimal_realisation():
 def test_bad_sample_time():
     with pytest.raises(ValueError, match="Ts must be positive"):
         discrete_dynamics(P, 0.0)
+
+
+def test_the_discrete_dynamics_against_scipy_and_their_state_space():
+    from scipy.signal import cont2discrete
+
+    from sprayer_cosim.models.plant import disturbance_matrix
+
+    Ts, m_h = 0.1, 4.0
+    dyn = discrete_dynamics(P, Ts, m_h)  # at a tank mass of its own: the mass reaches the model
+    A, B, C = linear_matrices(P, m_h)
+    Ad, Bd, *_ = cont2discrete((A, B, C, np.zeros((2, 2))), Ts, method="zoh")
+    _, Ed, *_ = cont2discrete((A, disturbance_matrix(P, m_h), C, np.zeros((2, 2))), Ts, method="zoh")
+    np.testing.assert_allclose(dyn.Ad, Ad, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(dyn.Bd, Bd, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(dyn.Ed, Ed, rtol=1e-12, atol=1e-14)
+    assert dyn.Ts == Ts and np.array_equal(dyn.Cd, C)
+    assert not np.allclose(discrete_dynamics(P, Ts).Ad, dyn.Ad)  # the default mass is another model
+    ss = dyn.as_statespace()
+    assert ss.dt == Ts
+    for got, want in ((ss.A, dyn.Ad), (ss.B, dyn.Bd), (ss.C, dyn.Cd), (ss.D, np.zeros((2, 2)))):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_the_kinematic_blocks_are_eq_21s():
+    from sprayer_cosim.models.error_model import kinematic_blocks
+
+    v, a, Ts = 0.7, 0.4, 0.1
+    A_K, B_K = kinematic_blocks(v, a, Ts)
+    want_A = np.array([[1, 0, -v * np.sin(a) * Ts], [0, 1, v * np.cos(a) * Ts], [0, 0, 1]])
+    want_B = np.array([[np.cos(a) * Ts, 0], [np.sin(a) * Ts, 0], [0, Ts]])
+    np.testing.assert_allclose(A_K, want_A, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(B_K, want_B, rtol=0, atol=1e-15)
+    A2, B2 = kinematic_blocks(np.array([v, 2 * v]), np.array([a, -a]), Ts)  # per stage
+    assert A2.shape == (2, 3, 3) and B2.shape == (2, 3, 2)
+    np.testing.assert_allclose(A2[0], want_A, atol=1e-15)
+    assert A2[1, 1, 2] == pytest.approx(2 * v * np.cos(-a) * Ts) and B2[1, 1, 0] == pytest.approx(np.sin(-a) * Ts)
