@@ -28,7 +28,7 @@ import pandas as pd
 from sprayer_cosim.analysis import findings, paper_figures
 from sprayer_cosim.analysis.document import Block, Section, write_document, write_table
 from sprayer_cosim.analysis.figures import figure_path, render_figures
-from sprayer_cosim.analysis.metrics import position_summary, step_info
+from sprayer_cosim.analysis.metrics import position_summary
 from sprayer_cosim.analysis.settings import assumptions_table, settings_table, weights_note
 from sprayer_cosim.analysis.sweep import build_batch_report
 from sprayer_cosim.analysis.tables import (
@@ -79,14 +79,18 @@ PATH_NOTE = (
 )
 
 
-def counterfactual_demands(runs: dict[str, pd.DataFrame], metas: dict[str, dict]) -> list[str]:
-    """What each counterfactual demands of the robot, from its run: the voltage it applies, the inertia it assumes."""
+def counterfactual_demands(runs: dict[str, pd.DataFrame], metas: dict[str, dict], table: pd.DataFrame) -> list[str]:
+    """What each counterfactual demands of the robot, from its run: the voltage it applies, the inertia it assumes.
+
+    ``table`` is :func:`counterfactual_comparison`'s, which holds each run's rise time.
+    """
+    rises = table.set_index(["signal", "metric"]).loc[("v", "rise_time")]
     out = []
     for name in COUNTERFACTUALS:
         df, params = runs[name], metas.get(name, {}).get("scenario", {}).get("parameters", {})
         u0 = params.get("U_0", math.nan)
         peak = float(df[["u_L", "u_R"]].abs().max().max()) * u0
-        rise = step_info(df["time"].to_numpy(), df["v"].to_numpy(), final=1.0, initial=0.0).rise_time
+        rise = float(rises[name])
         out.append(
             f"**{name}**: v rises (10-90 %) in {rise:.3f} s, applying up to {peak:.0f} V to the motors "
             f"(U_0 = {u0:g} V), with J_m = {params.get('J_m', math.nan):g} kg m^2 and a "
@@ -331,7 +335,7 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     if paper_blocks:
         sections.append(("The paper's figures, one for one", 2, paper_blocks))
     if counterfactual is not None:
-        demand = counterfactual_demands(runs, metas)
+        demand = counterfactual_demands(runs, metas, counterfactual)
         sections.append(
             (COUNTERFACTUAL_TITLE, 2, [("p", COUNTERFACTUAL_NOTE), ("table", counterfactual), ("ul", demand)])
         )

@@ -14,7 +14,7 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
-from sprayer_cosim.analysis.metrics import integral_indices, position_error, step_info
+from sprayer_cosim.analysis.metrics import integral_indices, position_error, position_summary, step_info
 
 TABLE_TITLES = {
     "table2": "Table 2: velocity tracking (velocity-step), integral indices of the velocity errors",
@@ -126,7 +126,7 @@ def lag_comparison(runs: Mapping[str, pd.DataFrame]) -> pd.DataFrame:
         rows.append(
             {
                 "velocity model": label,
-                "IAE position [m s]": integral_indices(t, np.hypot(df["e_x"], df["e_y"]).to_numpy())["IAE"],
+                "IAE position [m s]": position_summary(t, df["e_x"], df["e_y"])["IAE"],
                 "IAE e_v [m]": integral_indices(t, df["e_v"].to_numpy())["IAE"],
                 "IAE e_alpha [rad s]": integral_indices(t, df["e_alpha"].to_numpy())["IAE"],
             }

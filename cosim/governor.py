@@ -81,8 +81,8 @@ class ProgressGovernor:
         """The progress factor g(e) for a position error e [m]."""
         return 1.0 / (1.0 + (error / self.cfg.wait) ** 2)
 
-    def horizon(self, s0: float, n: int) -> tuple[ReferencePoint, np.ndarray]:
-        """The governed reference at s0 and n control steps on, progressing at sigma(s), and the s of each.
+    def horizon(self, s0: float, n: int) -> ReferencePoint:
+        """The governed reference at s0 and n control steps on, progressing at sigma(s).
 
         The plan assumes the robot keeps up (g = 1): holding today's g over
         the horizon was tried and tracks worse (a slower reference the robot
@@ -94,7 +94,7 @@ class ProgressGovernor:
         for i in range(n):  # Heun's rule on ds/dt = sigma(s)
             a = float(self.sigma(s[i]))
             s[i + 1] = s[i] + 0.5 * Ts * (a + float(self.sigma(s[i] + Ts * a)))
-        return self.at(s), s
+        return self.at(s)
 
     def at(self, s) -> ReferencePoint:
         """The governed reference at progress s: the path's pose there, its speeds times sigma(s)."""

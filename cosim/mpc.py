@@ -287,7 +287,10 @@ class LTVMPC:
         With an estimated disturbance this is the offset-free target: the duties
         that hold the reference speeds against the load.
         """
-        r = np.stack([np.asarray(v_r, float), np.asarray(omega_r, float)])
+        return self._steady(np.stack([np.asarray(v_r, float), np.asarray(omega_r, float)]), d)
+
+    def _steady(self, r: np.ndarray, d: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`steady_states` of r = (v_r, omega_r) stacked, (2, n)."""
         ss = self._ss
         x, u = ss.x_of_ref @ r, ss.u_of_ref @ r
         if d is not None and d.any():
@@ -331,13 +334,9 @@ class LTVMPC:
         d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
         r = np.empty((2, P + 1))  # (v_r, omega_r) over the horizon
         r[0], r[1] = ref.v, ref.omega
-        ss = self._ss
-        x_ref, u_ref = ss.x_of_ref @ r, ss.u_of_ref @ r  # steady_states: (4, P+1), (2, P+1)
-        if d.any():
-            x_ref += (ss.x_of_d @ d)[:, None]
-            u_ref += (ss.u_of_d @ d)[:, None]
+        x_ref, u_ref = self._steady(r, d)  # (4, P+1), (2, P+1)
         # the drift of the moving steady state, A_D x_ref(i) + B_D u_ref(i) + E_D d - x_ref(i+1), as maps of r
-        dD = self._drift_of_ref @ r[:, :P] - ss.x_of_ref @ r[:, 1:]
+        dD = self._drift_of_ref @ r[:, :P] - self._ss.x_of_ref @ r[:, 1:]
         if d.any():
             dD += (self._drift_of_d @ d)[:, None]
         alpha = np.asarray(ref.alpha, float)[:P]
@@ -490,7 +489,8 @@ class LTVMPC:
         if Pd is None or not np.all(np.isfinite(Pd)):
             W = None
         else:
-            W = Pd - np.pad(Q0[:n, :n], ((0, Pd.shape[0] - n), (0, Pd.shape[0] - n)))
+            W = Pd.copy()
+            W[:n, :n] -= Q0[:n, :n]  # the stage-P output cost, already in the horizon's sum
             W = 0.5 * (W + W.T)
         if not periodic:
             self._terminal_cache[key] = W
@@ -539,12 +539,7 @@ class LTVMPC:
             L0 = (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
             if not self._periodic(omega_r):
                 self._terminal_cache[key] = L0
-        if self.mode == "velocity":
-            return L0
-        ca, sa = math.cos(alpha_r), math.sin(alpha_r)
-        Lf = L0.copy()
-        Lf[:, 6], Lf[:, 7] = L0[:, 6] * ca - L0[:, 7] * sa, L0[:, 6] * sa + L0[:, 7] * ca  # L0 @ T
-        return Lf
+        return L0 if self.mode == "velocity" else L0 @ self._frame_rotation(alpha_r)
 
     def prediction(self, st: Stages) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The predictions as affine maps of the moves: Y = G_y u + h_y and V = G_v u + h_v (stages 1..P).

@@ -173,10 +173,17 @@ class FMUPlant:
                 lambda t, h: step(comp, t, h, 1),
             )
 
-    def _failed(self, function: str, status: int, n_before: int) -> FMUError:
+    def _error(self, exc: FMICallException, n_before: int) -> FMUError:
+        """The failed call as an FMUError, with what the FMU logged since message ``n_before``."""
         logged = "; ".join(m for s, _, m in self.messages[n_before:] if s >= 2)  # Discard, Error, Fatal
-        exc = FMICallException(function=function, status=status)
         return FMUError(f"{exc}" + (f" FMU says: {logged}" if logged else ""))
+
+    def _fast_call(self, which: int, *args) -> None:
+        """One of the bound step calls (0: get outputs, 1: set inputs, 2: do step), its status checked as FMPy's."""
+        n_before = len(self.messages)
+        status = self._fast[which](*args)
+        if status > 1:  # worse than Warning
+            raise self._error(FMICallException(function=self._fast_names[which], status=status), n_before)
 
     def _log(self, status, category, message) -> None:
         self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
@@ -198,8 +205,7 @@ class FMUPlant:
         try:
             return getattr(self._slave, function)(*args)
         except FMICallException as exc:
-            logged = "; ".join(m for s, _, m in self.messages[n_before:] if s >= 2)  # Discard, Error, Fatal
-            raise FMUError(f"{exc}" + (f" FMU says: {logged}" if logged else "")) from None
+            raise self._error(exc, n_before) from None
 
     # -- Pythonic layer -------------------------------------------------------------
     def initialize(self, parameters: Mapping[str, float], start_time: float = 0.0) -> None:
@@ -234,20 +240,14 @@ class FMUPlant:
         if self._fast is None:
             self.call(self._set, self._in_vr, [float(v) for v in values])
             return
-        n_before = len(self.messages)
         self._in_buf[:] = values
-        status = self._fast[1]()
-        if status > 1:  # worse than Warning
-            raise self._failed(self._fast_names[1], status, n_before)
+        self._fast_call(1)
 
     def outputs(self) -> np.ndarray:
         """The 10 outputs in :data:`OUTPUT_NAMES` order."""
         if self._fast is None:
             return np.asarray(self.call(self._get, self._out_vr))
-        n_before = len(self.messages)
-        status = self._fast[0]()
-        if status > 1:
-            raise self._failed(self._fast_names[0], status, n_before)
+        self._fast_call(0)
         return self._out_buf.copy()
 
     def do_step(self, t: float, h: float) -> None:
@@ -256,10 +256,7 @@ class FMUPlant:
             if self.fmi_version == 3:  # (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
                 self.last_successful_time = float(result[3])
         else:
-            n_before = len(self.messages)
-            status = self._fast[2](t, h)
-            if status > 1:
-                raise self._failed(self._fast_names[2], status, n_before)
+            self._fast_call(2, t, h)
             if self.fmi_version == 3:
                 self.last_successful_time = self._last_time.value
         self.time = t + h

@@ -152,7 +152,11 @@ class CompiledQP:
         ``values`` maps parameters to values; parameters not in it use their ``.value``.
         """
         q, A_data, b = self._raw(values)
-        return q, sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape), b
+        return q, self._matrix(A_data), b
+
+    def _matrix(self, A_data: np.ndarray) -> sp.csc_array:
+        """A from its values on the fixed pattern."""
+        return sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape)
 
     def _check(self, q, A, b) -> bool:
         data, _, _ = self.problem.get_problem_data(cp.CLARABEL)
@@ -173,7 +177,7 @@ class CompiledQP:
         With ``assign=False`` the variables' ``.value`` are left alone (cvxpy
         validates each assignment); read the solution with :meth:`value`.
         """
-        if not self.fast or not self._checked:
+        if not self.fast or not self._verified[0]:
             for p, value in (values or {}).items():
                 p.value = value  # validated by cvxpy; needed by problem.solve and the first check
         self._x = None
@@ -186,14 +190,12 @@ class CompiledQP:
         if not self._checked:
             self._checked = True
             if not self._verified[0]:
-                A = sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape)
-                self.fast = self._check(q, A, b)
+                self.fast = self._check(q, self._matrix(A_data), b)
                 if not self.fast:
                     return self.solve(values, assign)
                 self._verified[0] = True
         if self._solver is None or not self._solver.is_data_update_allowed():
-            A = sp.csc_array((A_data, self._A_indices, self._A_indptr), shape=self._A_shape)
-            self._solver = clarabel.DefaultSolver(self._P, q, A, b, self._cones, self._settings)
+            self._solver = clarabel.DefaultSolver(self._P, q, self._matrix(A_data), b, self._cones, self._settings)
         else:
             self._solver.update(q=q, A=A_data, b=b)
         sol = self._solver.solve()

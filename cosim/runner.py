@@ -202,14 +202,13 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
         plant.initialize(fmu_parameters)
         u_set = None
         y = plant.outputs()
-        horizon = np.arange(P + 1) * Ts
-        # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
-        grid = (np.arange(N) * Ts)[:, None] + horizon
-        ref_all = reference(traj, grid.ravel())
-        ref_rows = [np.asarray(getattr(ref_all, f)).reshape(grid.shape) for f in ("x", "y", "alpha", "v", "omega")]
         governor = None
         if sc.path.follow:
             governor = ProgressGovernor(traj, sc.path, sc.mpc, sc.parameters, s_max=sc.duration + (P + 1) * Ts)
+        else:  # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
+            grid = (np.arange(N) * Ts)[:, None] + np.arange(P + 1) * Ts
+            ref_all = reference(traj, grid.ravel())
+            ref_rows = [np.asarray(getattr(ref_all, f)).reshape(grid.shape) for f in ("x", "y", "alpha", "v", "omega")]
         s_path = 0.0  # the governed reference's progress along the path (path following)
         s_ctrl = np.zeros(N + 1)
         for k in range(N):
@@ -241,9 +240,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                 plan = ctrl.solve(meas, ReferencePoint(*(a[k] for a in ref_rows)))
             else:
                 s_ctrl[k] = s_path
-                here = governor.at(s_path)
-                error = math.hypot(meas["x"] - float(here.x), meas["y"] - float(here.y))
-                ref_k, _ = governor.horizon(s_path, P)  # the plan assumes the robot keeps up
+                ref_k = governor.horizon(s_path, P)  # the plan assumes the robot keeps up
+                error = math.hypot(meas["x"] - float(ref_k.x[0]), meas["y"] - float(ref_k.y[0]))
                 plan = ctrl.solve(meas, ref_k)
             u_prev = np.asarray(plan.u, float)
             solve_time[row] = plan.solve_time
