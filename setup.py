@@ -1,4 +1,4 @@
-"""Build hook: compile SprayerRobot.fmu (FMI 2.0 and 3.0) from C source into the installed ``sprayer_cosim.fmu``.
+"""Build hook: compile SprayerRobot.fmu and SprayerMPC.fmu (FMI 2.0 and 3.0) from C source into the installed ``sprayer_cosim.fmu``.
 
 All metadata lives in pyproject.toml; this file only adds the FMU build to
 ``build_py`` so that ``pip install .`` yields a ready FMU.
@@ -44,9 +44,10 @@ class BuildPyWithFMU(build_py):
         super().run()
         fmu = _source_namespace()
         target = Path(self.build_lib) / "sprayer_cosim" / "fmu"
-        print(f"building SprayerRobot.fmu (FMI 2.0 and 3.0) into {target}")
-        fmu.build_fmu(target)
-        fmu.build_fmu(target / "fmi3", fmi_version=3)
+        print(f"building SprayerRobot.fmu and SprayerMPC.fmu (FMI 2.0 and 3.0) into {target}")
+        for spec in (fmu.build.PLANT, fmu.build.controller_spec()):
+            fmu.build_fmu(target, spec=spec)
+            fmu.build_fmu(target / "fmi3", fmi_version=3, spec=spec)
 
 
 setup(cmdclass={"build_py": BuildPyWithFMU})

@@ -46,7 +46,7 @@ PLANT_INPUTS = ("u_L", "u_R", "F_d", "T_d", "spray")
 PLANT_PARAMETERS = (*Parameters.__dataclass_fields__, "x0", "y0", "alpha0", "h_int")
 PLANT_NAMES = (*PLANT_INPUTS, *PLANT_OUTPUTS, *PLANT_PARAMETERS)
 MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 2m, P x P) stop being small
-CONTROLLERS = ("ltv-mpc", "kanayama-pi")
+CONTROLLERS = ("ltv-mpc", "kanayama-pi", "ltv-mpc-c")
 MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
 #: the keys of each kind of input signal (besides ``type``)
@@ -142,6 +142,19 @@ class MPCConfig:
             or self.velocity_model != "lagged"
             or self.corridor > 0
         )
+
+
+def c_unsupported(config: MPCConfig) -> str | None:
+    """Why the C MPC (``controller = "ltv-mpc-c"``) cannot run ``config`` (None if it can): what it leaves to Python."""
+    if config.terminal != "none":
+        return "mpc.terminal = 'lqr' (its Riccati solution is not in C yet); set mpc.terminal = 'none'"
+    if any(config.du_weight) or config.du_max > 0:
+        return "mpc.du_weight and mpc.du_max (not in C yet); leave them 0"
+    if config.corridor > 0:
+        return "mpc.corridor (not in C yet); leave it 0"
+    if config.velocity_model != "lagged":
+        return f"mpc.velocity_model = {config.velocity_model!r} (C has eq. 21's 'lagged' model only)"
+    return None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -58,7 +58,7 @@ def _model_description(path: Path):
 
 
 class FMUPlant:
-    """SprayerRobot.fmu driven through FMPy.
+    """SprayerRobot.fmu driven through FMPy (or, by a subclass, another FMU with the inputs and outputs it names).
 
     Parameters
     ----------
@@ -75,6 +75,11 @@ class FMUPlant:
         the interface is checked here, on load.
     """
 
+    #: the variables a communication step sets and reads, in our names and in this order
+    input_names: tuple[str, ...] = INPUT_NAMES
+    output_names: tuple[str, ...] = OUTPUT_NAMES
+    role = "plant"
+
     def __init__(
         self,
         path: str | Path | None = None,
@@ -85,7 +90,7 @@ class FMUPlant:
         self.path = Path(path) if path else fmu_path(fmi_version)
         self.md = _model_description(self.path)
         if self.md.coSimulation is None:
-            raise PlantInterfaceError(f"the plant FMU {self.path.name} does not support co-simulation")
+            raise PlantInterfaceError(f"the {self.role} FMU {self.path.name} does not support co-simulation")
         self.fmi_version = int(self.md.fmiVersion[0])
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.names = dict(names or {})
@@ -103,8 +108,8 @@ class FMUPlant:
         )
         # the same calls under each version's names
         self._get, self._set = ("getFloat64", "setFloat64") if self.fmi_version == 3 else ("getReal", "setReal")
-        self._out_vr = [self.vr[self.name_of(n)] for n in OUTPUT_NAMES]
-        self._in_vr = [self.vr[self.name_of(n)] for n in INPUT_NAMES]
+        self._out_vr = [self.vr[self.name_of(n)] for n in self.output_names]
+        self._in_vr = [self.vr[self.name_of(n)] for n in self.input_names]
         self._instantiated = False
         self._fast: tuple | None = None  # the raw calls of a communication step, bound after instantiation
         self.time = 0.0
@@ -120,7 +125,7 @@ class FMUPlant:
     def _check_interface(self) -> None:
         """Every input and output the master uses exists, as a real variable of that causality."""
         variables = {v.name: v for v in self.md.modelVariables}
-        for kind, names in (("output", OUTPUT_NAMES), ("input", INPUT_NAMES)):
+        for kind, names in (("output", self.output_names), ("input", self.input_names)):
             for ours in names:
                 theirs = self.name_of(ours)
                 ref = f"{theirs!r}" + (f" (our {ours!r})" if theirs != ours else "")
@@ -129,15 +134,15 @@ class FMUPlant:
                     same_kind = [n for n, v in variables.items() if v.causality == kind]
                     hint = "" if ours in self.names else f'; map it in [plant.names] ({ours} = "<its name>")'
                     raise PlantInterfaceError(
-                        f"the plant FMU {self.path.name} has no {kind} {ref}{did_you_mean(theirs, same_kind)}{hint}"
+                        f"the {self.role} FMU {self.path.name} has no {kind} {ref}{did_you_mean(theirs, same_kind)}{hint}"
                     )
                 if var.causality != kind:
                     raise PlantInterfaceError(
-                        f"the plant FMU {self.path.name}: {ref} is {var.causality or 'local'}, not an {kind}"
+                        f"the {self.role} FMU {self.path.name}: {ref} is {var.causality or 'local'}, not an {kind}"
                     )
                 if var.type not in ("Real", "Float64"):
                     raise PlantInterfaceError(
-                        f"the plant FMU {self.path.name}: {ref} is of type {var.type}, not a real number"
+                        f"the {self.role} FMU {self.path.name}: {ref} is of type {var.type}, not a real number"
                     )
 
     def _bind_step_calls(self) -> None:
@@ -236,7 +241,7 @@ class FMUPlant:
         self.time = start_time
 
     def set_inputs(self, values: Sequence[float]) -> None:
-        """Set u_L, u_R, F_d, T_d, spray (in that order)."""
+        """Set the inputs, :attr:`input_names` in order (the plant's: u_L, u_R, F_d, T_d, spray)."""
         if self._fast is None:
             self.call(self._set, self._in_vr, [float(v) for v in values])
             return
@@ -244,7 +249,7 @@ class FMUPlant:
         self._fast_call(1)
 
     def outputs(self) -> np.ndarray:
-        """The 10 outputs in :data:`OUTPUT_NAMES` order."""
+        """The outputs in :attr:`output_names` order (the plant's 10: :data:`OUTPUT_NAMES`)."""
         if self._fast is None:
             return np.asarray(self.call(self._get, self._out_vr))
         self._fast_call(0)

@@ -91,11 +91,15 @@ def plant_parameters(sc: Scenario, plant: FMUPlant) -> tuple[dict[str, float], l
 
 
 def make_controller(sc: Scenario):
-    """The controller that scenario ``sc`` names (``controller = "ltv-mpc" | "kanayama-pi"``)."""
+    """The controller that scenario ``sc`` names (``controller = "ltv-mpc" | "kanayama-pi" | "ltv-mpc-c"``)."""
     if sc.controller == "kanayama-pi":
         from sprayer_cosim.cosim.baseline import KanayamaPI
 
         return KanayamaPI(sc.mpc, sc.parameters, sc.mode)
+    if sc.controller == "ltv-mpc-c":
+        from sprayer_cosim.cosim.mpc_c import CompiledMPC
+
+        return CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, sc.sim.fmi_version)
     return LTVMPC(sc.mpc, sc.parameters, sc.mode)
 
 

@@ -68,6 +68,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     SignalKind,
     SimConfig,
     _finite,
+    c_unsupported,
     _number,
     _positive,
     unknown_key,
@@ -373,6 +374,15 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     controller = raw.get("controller", "ltv-mpc")
     if controller not in CONTROLLERS:
         raise ScenarioError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    estimator = _estimator(_table(raw, "estimator"))
+    if controller == "ltv-mpc-c":
+        why = c_unsupported(mpc)
+        if why is None and path.follow:
+            why = "path following (path.follow); use controller = 'ltv-mpc'"
+        if why is None and estimator.type != "none" and estimator.disturbance:
+            why = "disturbance estimates; set estimator.disturbance = false or use controller = 'ltv-mpc'"
+        if why:
+            raise ScenarioError(f"controller = 'ltv-mpc-c' does not support {why}")
     return Scenario(
         name=name,
         description=str(raw.get("description", "")),
@@ -388,7 +398,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         source=source,
         controller=controller,
         measurement=_measurement(_table(raw, "measurement")),
-        estimator=_estimator(_table(raw, "estimator")),
+        estimator=estimator,
         plant=_plant(_table(raw, "plant"), source),
         path=path,
         set_keys=frozenset(_dotted_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),

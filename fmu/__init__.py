@@ -1,9 +1,9 @@
-"""SprayerRobot.fmu: the plant as an FMI 2.0 or 3.0 co-simulation FMU built from C source.
+"""SprayerRobot.fmu (the plant) and SprayerMPC.fmu (its MPC): FMI 2.0 and 3.0 co-simulation FMUs from C source.
 
 :func:`fmu_path` returns the FMU that ``pip install .`` built into this
 package; from a source checkout it builds one into a cache folder keyed by the
 sources' hash. :func:`fmu.build.build_fmu` rebuilds it anywhere
-(``cosim build-fmu``).
+(``cosim build-fmu``, ``cosim build-fmu --controller``).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from sprayer_cosim.fmu.build import BuildError, build_fmu, instantiation_token
+from sprayer_cosim.fmu.build import PLANT, BuildError, build_fmu, controller_spec, instantiation_token
 from sprayer_cosim.fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, VARIABLES
 
 PACKAGED_FMU = Path(__file__).parent / f"{MODEL_IDENTIFIER}.fmu"  # FMI 2.0
@@ -23,15 +23,18 @@ def _cache_dir() -> Path:
     return Path(base) / "sprayer-cosim"
 
 
-def fmu_path(fmi_version: int = 2) -> Path:
-    """Path to a ``SprayerRobot.fmu`` (FMI 2.0 or 3.0) that matches these sources (built on first use if needed)."""
-    token = instantiation_token()
-    packaged = PACKAGED_FMU if fmi_version == 2 else PACKAGED_FMU3
+def fmu_path(fmi_version: int = 2, controller: bool = False) -> Path:
+    """Path to a ``SprayerRobot.fmu`` (or, with ``controller``, ``SprayerMPC.fmu``), FMI 2.0 or 3.0, that matches
+    these sources (built on first use if needed)."""
+    spec = controller_spec() if controller else PLANT
+    token = instantiation_token(spec)
+    packaged = PACKAGED_FMU.parent if fmi_version == 2 else PACKAGED_FMU3.parent
+    packaged = packaged / f"{spec.identifier}.fmu"
     if packaged.exists() and _packaged_token(packaged) == token:
         return packaged
-    target = _cache_dir() / token.strip("{}") / f"fmi{fmi_version}" / f"{MODEL_IDENTIFIER}.fmu"
+    target = _cache_dir() / token.strip("{}") / f"fmi{fmi_version}" / f"{spec.identifier}.fmu"
     if not target.exists():
-        build_fmu(target.parent, fmi_version=fmi_version)
+        build_fmu(target.parent, fmi_version=fmi_version, spec=spec)
     return target
 
 

@@ -16,8 +16,10 @@ header expects. The core's own symbols carry the model identifier either way.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
+import re
 import platform
 import shutil
 import subprocess
@@ -26,7 +28,7 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from sprayer_cosim.fmu import states
+from sprayer_cosim.fmu import mpc_variables, states
 from sprayer_cosim.fmu.variables import (
     DISPLAY_UNITS,
     INPUTS,
@@ -45,12 +47,94 @@ GENERATED = ("config.h", "variables.c", "masks.h")
 FMI_VERSIONS = (2, 3)
 #: positive parameters: the smallest positive normal double as an inclusive FMI min (0 itself is refused)
 POSITIVE_MIN = 2.2250738585072014e-308
+DESCRIPTION = (
+    "Differential-drive pesticide-spraying robot: DC motors, chassis, kinematics and tank "
+    "(Mekonen, Salau et al. 2024, corrected). Chassis parameters are ASSUMED; see the descriptions."
+)
+#: the C controller's QP for the default structure (cosim/mpc_codegen.py writes it)
+MPC_QP_DIR = C_DIR / "mpc"
+
+
+@dataclasses.dataclass(frozen=True)
+class FmuSpec:
+    """What one FMU is made of: its variables, its states and its model's C files over the shared core.
+
+    ``model_files`` are paths under ``fmu/c`` (the FMU's ``sources/`` holds
+    them flat); ``qp_dir`` is where a controller's generated QP
+    (``mpc_qp.h``, ``mpc_qp.c``) is taken from.
+    """
+
+    identifier: str
+    inputs: tuple[Variable, ...]
+    outputs: tuple[Variable, ...]
+    parameters: tuple[Variable, ...]
+    states: tuple[str, ...]
+    description: str
+    model_files: tuple[str, ...]
+    headers: tuple[str, ...]
+    discrete: bool = False  # a sampled model (model_setup/update/step) instead of derivatives
+    qp_dir: Path | None = None
+    #: compiler flags beyond CFLAGS (the controller's loops over its small matrices gain from unrolling)
+    cflags: tuple[str, ...] = ()
+
+    @property
+    def variables(self) -> tuple[Variable, ...]:
+        return self.inputs + self.outputs + self.parameters
+
+    def source_files(self, fmi_version: int = 2) -> tuple[str, ...]:
+        """The C files compiled into the binary, in order: the core, the model, one FMI front end, the table."""
+        _check_version(fmi_version)
+        return (*(Path(f).name for f in self.model_files), f"fmi{fmi_version}_cs.c", "variables.c")
+
+    def hand_written(self) -> list[Path]:
+        """Every C source and header copied into ``sources/`` (the generated QP from ``qp_dir``)."""
+        out = []
+        for rel in (*self.headers, *self.model_files):
+            path = C_DIR / rel
+            if self.qp_dir is not None and path.name in ("mpc_qp.h", "mpc_qp.c"):
+                path = Path(self.qp_dir) / path.name
+            out.append(path)
+        return out
+
+
+PLANT = FmuSpec(
+    MODEL_IDENTIFIER,
+    INPUTS,
+    OUTPUTS,
+    PARAMETERS,
+    STATES,
+    DESCRIPTION,
+    ("core.c", "stability.c", "serialize.c", "model.c"),
+    ("core.h",),
+)
+
+
+def controller_spec(qp_dir: str | Path | None = None) -> FmuSpec:
+    """SprayerMPC.fmu's spec, for the QP in ``qp_dir`` (default: the committed one, P = 10, m = 5)."""
+    qp = Path(qp_dir) if qp_dir is not None else MPC_QP_DIR
+    header = (qp / "mpc_qp.h").read_text()
+    found = re.search(r"#define MPC_P (\d+)", header)
+    if not found:
+        raise BuildError(f"{qp / 'mpc_qp.h'} does not define MPC_P: not a generated controller QP")
+    plan = tuple(f"plan_{name}_{i}" for i in range(int(found.group(1))) for name in ("u_L", "u_R"))
+    return FmuSpec(
+        mpc_variables.MODEL_IDENTIFIER,
+        mpc_variables.INPUTS,
+        mpc_variables.OUTPUTS,
+        mpc_variables.PARAMETERS,
+        mpc_variables.STATES + plan,
+        mpc_variables.DESCRIPTION,
+        ("core.c", "serialize.c", "mpc/controller.c", "mpc/mpc.c", "mpc/ipm.c", "mpc/mpc_qp.c"),
+        ("core.h", "mpc/mpc.h", "mpc/mpc_qp.h"),
+        discrete=True,
+        qp_dir=None if qp_dir is None else qp,
+        cflags=("-funroll-loops",),
+    )
 
 
 def source_files(fmi_version: int = 2) -> tuple[str, ...]:
-    """The C files compiled into the binary, in order: the core, the model, one FMI front end, the table."""
-    _check_version(fmi_version)
-    return ("core.c", "stability.c", "serialize.c", "model.c", f"fmi{fmi_version}_cs.c", "variables.c")
+    """The plant's C files compiled into the binary, in order: the core, the model, one FMI front end, the table."""
+    return PLANT.source_files(fmi_version)
 
 
 def _check_version(fmi_version: int) -> None:
@@ -60,10 +144,6 @@ def _check_version(fmi_version: int) -> None:
 
 SOURCE_FILES = source_files(2)
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden"]
-DESCRIPTION = (
-    "Differential-drive pesticide-spraying robot: DC motors, chassis, kinematics and tank "
-    "(Mekonen, Salau et al. 2024, corrected). Chassis parameters are ASSUMED; see the descriptions."
-)
 LOG_CATEGORIES = (
     ("logEvents", "instantiation, initialization, reset"),
     ("logStatusWarning", "warnings: inputs outside their range, saturated"),
@@ -80,7 +160,7 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
-def instantiation_token() -> str:
+def instantiation_token(spec: FmuSpec = PLANT) -> str:
     """A GUID derived from everything the FMU is made of, so a changed model or description gets a new one.
 
     It covers the whole variable table (units, ranges, rules, descriptions),
@@ -89,7 +169,7 @@ def instantiation_token() -> str:
     :func:`fmu.fmu_path` then never hands out a stale FMU.
     """
     h = hashlib.sha256()
-    h.update(repr((VARIABLES, UNITS, DISPLAY_UNITS, STATES, LOG_CATEGORIES)).encode())
+    h.update(repr((spec.identifier, spec.variables, UNITS, DISPLAY_UNITS, spec.states, LOG_CATEGORIES)).encode())
     h.update(
         repr(
             (
@@ -102,52 +182,56 @@ def instantiation_token() -> str:
         if path.is_file() and path.suffix in (".c", ".h"):
             h.update(path.relative_to(C_DIR).as_posix().encode())
             h.update(path.read_bytes())
+    for path in spec.hand_written():  # a controller's QP from elsewhere
+        h.update(path.read_bytes())
     h.update(Path(__file__).read_bytes())
     d = h.hexdigest()
     return "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
 
 
-def generate_config_h(token: str) -> str:
+def generate_config_h(token: str, spec: FmuSpec = PLANT) -> str:
+    ident = spec.identifier
     lines = [
-        "/* Generated by fmu/build.py from fmu/variables.py -- do not edit. */",
+        "/* Generated by fmu/build.py from the FMU's variable table -- do not edit. */",
         "#ifndef CONFIG_H",
         "#define CONFIG_H",
         "",
-        f"#define MODEL_IDENTIFIER {MODEL_IDENTIFIER}",
-        f"#define MODEL_FUNCTION_PREFIX {MODEL_IDENTIFIER}_",
-        f'#define MODEL_NAME "{MODEL_IDENTIFIER}"',
+        f"#define MODEL_IDENTIFIER {ident}",
+        f"#define MODEL_FUNCTION_PREFIX {ident}_",
+        f'#define MODEL_NAME "{ident}"',
         f'#define INSTANTIATION_TOKEN "{token}"',
-        f"#define N_VARIABLES {len(VARIABLES)}",
-        f"#define N_STATES {len(STATES)}",
-        "#define IDX_H_INT IDX_h_int",
-        "",
-        "/* index of each variable in the value array */",
-        "enum {",
+        f"#define N_VARIABLES {len(spec.variables)}",
+        f"#define N_STATES {len(spec.states)}",
     ]
-    lines += [f"    IDX_{v.name} = {k}," for k, v in enumerate(VARIABLES)]
+    if spec.discrete:
+        lines += ["#define MODEL_DISCRETE 1", "#define MODEL_WORKSPACE_TYPE MPCWork", '#include "mpc.h"']
+    else:
+        lines += ["#define IDX_H_INT IDX_h_int"]
+    lines += ["", "/* index of each variable in the value array */", "enum {"]
+    lines += [f"    IDX_{v.name} = {k}," for k, v in enumerate(spec.variables)]
     lines += ["};", "", "/* value references */", "enum {"]
-    lines += [f"    VR_{v.name} = {v.vr}," for v in VARIABLES]
+    lines += [f"    VR_{v.name} = {v.vr}," for v in spec.variables]
     lines += ["};", "", "extern const VariableInfo model_variables[N_VARIABLES];", "", "#endif /* CONFIG_H */", ""]
     return "\n".join(lines)
 
 
-def generate_variables_c() -> str:
+def generate_variables_c(spec: FmuSpec = PLANT) -> str:
     causality = {"input": "CAUSALITY_INPUT", "output": "CAUSALITY_OUTPUT", "parameter": "CAUSALITY_PARAMETER"}
     rule = {"any": "RULE_ANY", "positive": "RULE_POSITIVE", "nonnegative": "RULE_NONNEGATIVE"}
     lines = [
-        "/* Generated by fmu/build.py from fmu/variables.py -- do not edit. */",
+        "/* Generated by fmu/build.py from the FMU's variable table -- do not edit. */",
         '#include "core.h"',
         "",
         "const VariableInfo model_variables[N_VARIABLES] = {",
     ]
-    for v in VARIABLES:
+    for v in spec.variables:
         ranged = v.causality == "input" and v.min is not None
         bounds = f"1, {_num(v.min)}, {_num(v.max)}" if ranged else "0, 0.0, 0.0"
         lines.append(
             f'    {{"{v.name}", {v.vr}u, {causality[v.causality]}, {rule[v.rule]}, {_num(v.start)}, {bounds}}},'
         )
     lines += ["};", "", "const char *const model_state_names[N_STATES] = {"]
-    lines += [f'    "{name}",' for name in STATES]
+    lines += [f'    "{name}",' for name in spec.states]
     lines += ["};", ""]
     return "\n".join(lines)
 
@@ -173,10 +257,13 @@ def _scalar_variable(v: Variable) -> str:
     return f"    <ScalarVariable {attrs}>\n      <Real {real}/>\n    </ScalarVariable>"
 
 
-def _unit_definitions() -> str:
+def _unit_definitions(spec: FmuSpec = PLANT) -> str:
     """The <Unit> elements with their base-unit exponents and display units (the same in FMI 2.0 and 3.0)."""
     units = []
+    used = {v.unit for v in spec.variables}
     for name, exps in UNITS.items():
+        if name not in used:
+            continue
         base = "".join(f' {k}="{e}"' for k, e in exps.items())
         display = "".join(
             f'\n      <DisplayUnit name="{d}" factor="{_num(f)}"/>' for d, f in DISPLAY_UNITS.get(name, {}).items()
@@ -185,10 +272,10 @@ def _unit_definitions() -> str:
     return "\n".join(units)
 
 
-def _middle_sections(variables: str) -> str:
+def _middle_sections(variables: str, spec: FmuSpec = PLANT) -> str:
     """Units, log categories, default experiment and the variables: the same layout in FMI 2.0 and 3.0."""
     return f"""  <UnitDefinitions>
-{_unit_definitions()}
+{_unit_definitions(spec)}
   </UnitDefinitions>
   <LogCategories>
 {_log_categories()}
@@ -224,25 +311,31 @@ def _attributes(v: Variable) -> tuple[str, str]:
     return attrs, real
 
 
-def generate_model_description(token: str) -> str:
-    files = "\n".join(f'        <File name="{f}"/>' for f in SOURCE_FILES)
-    svars = "\n".join(_scalar_variable(v) for v in VARIABLES)
-    out_idx = [VARIABLES.index(v) + 1 for v in OUTPUTS]
-    # every output is a function of the states (and fixed parameters) only: it depends on no input
-    outputs = "\n".join(f'      <Unknown index="{i}" dependencies=""/>' for i in out_idx)
+def _dependencies(spec: FmuSpec, key) -> str:
+    """An output's dependencies: none for the plant (its outputs are functions of its states); every input
+    for a sampled controller (its outputs are computed from the inputs at the same communication point)."""
+    return " ".join(str(key(v)) for v in spec.inputs) if spec.discrete else ""
+
+
+def generate_model_description(token: str, spec: FmuSpec = PLANT) -> str:
+    files = "\n".join(f'        <File name="{f}"/>' for f in spec.source_files(2))
+    svars = "\n".join(_scalar_variable(v) for v in spec.variables)
+    out_idx = [spec.variables.index(v) + 1 for v in spec.outputs]
+    deps = _dependencies(spec, lambda v: spec.variables.index(v) + 1)
+    outputs = "\n".join(f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in out_idx)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="2.0"
-  modelName="{MODEL_IDENTIFIER}"
+  modelName="{spec.identifier}"
   guid="{token}"
-  description="{DESCRIPTION}"
+  description="{spec.description}"
   generationTool="sprayer-cosim fmu/build.py"
   version="1"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation
-    modelIdentifier="{MODEL_IDENTIFIER}"
-    canHandleVariableCommunicationStepSize="true"
+    modelIdentifier="{spec.identifier}"
+    canHandleVariableCommunicationStepSize="{str(not spec.discrete).lower()}"
     canInterpolateInputs="false"
     maxOutputDerivativeOrder="0"
     canRunAsynchronuously="false"
@@ -255,7 +348,7 @@ def generate_model_description(token: str) -> str:
 {files}
     </SourceFiles>
   </CoSimulation>
-{_middle_sections(svars)}
+{_middle_sections(svars, spec)}
   <ModelStructure>
     <Outputs>
 {outputs}
@@ -273,27 +366,27 @@ def _float64(v: Variable) -> str:
     return f"    <Float64 {attrs} {values}/>"
 
 
-def generate_model_description_fmi3(token: str) -> str:
+def generate_model_description_fmi3(token: str, spec: FmuSpec = PLANT) -> str:
     """``modelDescription.xml`` for FMI 3.0 co-simulation, from the same variable table."""
     time_var = (
         '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
         'description="simulation time" unit="s"/>'
     )
-    fvars = "\n".join([time_var, *(_float64(v) for v in VARIABLES)])
-    # every output is a function of the states (and fixed parameters) only: it depends on no input
-    outputs = "\n".join(f'    <Output valueReference="{v.vr}" dependencies=""/>' for v in OUTPUTS)
-    initial = "\n".join(f'    <InitialUnknown valueReference="{v.vr}" dependencies=""/>' for v in OUTPUTS)
+    fvars = "\n".join([time_var, *(_float64(v) for v in spec.variables)])
+    deps = _dependencies(spec, lambda v: v.vr)
+    outputs = "\n".join(f'    <Output valueReference="{v.vr}" dependencies="{deps}"/>' for v in spec.outputs)
+    initial = "\n".join(f'    <InitialUnknown valueReference="{v.vr}" dependencies="{deps}"/>' for v in spec.outputs)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="3.0"
-  modelName="{MODEL_IDENTIFIER}"
+  modelName="{spec.identifier}"
   instantiationToken="{token}"
-  description="{DESCRIPTION}"
+  description="{spec.description}"
   generationTool="sprayer-cosim fmu/build.py"
   version="1"
   variableNamingConvention="flat">
   <CoSimulation
-    modelIdentifier="{MODEL_IDENTIFIER}"
+    modelIdentifier="{spec.identifier}"
     needsExecutionTool="false"
     canBeInstantiatedOnlyOncePerProcess="false"
     canGetAndSetFMUState="true"
@@ -301,14 +394,14 @@ def generate_model_description_fmi3(token: str) -> str:
     providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false"
     providesPerElementDependencies="false"
-    canHandleVariableCommunicationStepSize="true"
+    canHandleVariableCommunicationStepSize="{str(not spec.discrete).lower()}"
     maxOutputDerivativeOrder="0"
     providesIntermediateUpdate="false"
     mightReturnEarlyFromDoStep="false"
     canReturnEarlyAfterIntermediateUpdate="false"
     hasEventMode="false"
     providesEvaluateDiscreteStates="false"/>
-{_middle_sections(fvars)}
+{_middle_sections(fvars, spec)}
   <ModelStructure>
 {outputs}
 {initial}
@@ -317,27 +410,28 @@ def generate_model_description_fmi3(token: str) -> str:
 """
 
 
-def generate_build_description(fmi_version: int = 2) -> str:
+def generate_build_description(fmi_version: int = 2, spec: FmuSpec = PLANT) -> str:
     """``sources/buildDescription.xml``: a shared-library build first (tools such as FMPy use the first), then a
     static one whose entry points carry the ``SprayerRobot_`` prefix, so two FMUs can be linked into one program."""
-    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in source_files(fmi_version))
+    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in spec.source_files(fmi_version))
+    ident = spec.identifier
     if fmi_version == 3:  # the source defines FMI3_FUNCTION_PREFIX; a shared library overrides it
         shared = '      <PreprocessorDefinition name="FMI3_OVERRIDE_FUNCTION_PREFIX" value="1"/>\n'
         static = ""
     else:  # FMI 2.0: no prefix in a shared library; a static build defines it
         shared = ""
-        static = f'      <PreprocessorDefinition name="FMI2_FUNCTION_PREFIX" value="{MODEL_IDENTIFIER}_"/>\n'
+        static = f'      <PreprocessorDefinition name="FMI2_FUNCTION_PREFIX" value="{ident}_"/>\n'
     what = f"FMI {fmi_version}.0 co-simulation"
     shared_desc = f"{what}, shared library (standard function names)"
-    static_desc = f"{what}, static linking (function names prefixed with {MODEL_IDENTIFIER}_)"
+    static_desc = f"{what}, static linking (function names prefixed with {ident}_)"
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="{shared_desc}">
+  <BuildConfiguration modelIdentifier="{ident}" description="{shared_desc}">
     <SourceFileSet language="C99">
 {files}
 {shared}    </SourceFileSet>
   </BuildConfiguration>
-  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="{static_desc}">
+  <BuildConfiguration modelIdentifier="{ident}" description="{static_desc}">
     <SourceFileSet language="C99">
 {files}
 {static}    </SourceFileSet>
@@ -359,27 +453,33 @@ def platform_folder_fmi3() -> str:
     return {"linux64": "x86_64-linux"}.get(platform_folder(), platform_folder())
 
 
-def write_sources(dest: Path, fmi_version: int = 2) -> str:
+def write_sources(dest: Path, fmi_version: int = 2, spec: FmuSpec = PLANT) -> str:
     """Write the sources of one FMI version's FMU (hand-written and generated) into ``dest``; return the token."""
     dest.mkdir(parents=True, exist_ok=True)
-    token = instantiation_token()
-    for name in ("core.h", *source_files(fmi_version)[:-1]):
-        shutil.copy2(C_DIR / name, dest / name)
-    (dest / "config.h").write_text(generate_config_h(token))
-    (dest / "variables.c").write_text(generate_variables_c())
+    token = instantiation_token(spec)
+    for path in (*spec.hand_written(), C_DIR / f"fmi{fmi_version}_cs.c"):
+        shutil.copy2(path, dest / path.name)
+    (dest / "config.h").write_text(generate_config_h(token, spec))
+    (dest / "variables.c").write_text(generate_variables_c(spec))
     (dest / "masks.h").write_text(generate_masks_h(fmi_version))
-    (dest / "buildDescription.xml").write_text(generate_build_description(fmi_version))
+    (dest / "buildDescription.xml").write_text(generate_build_description(fmi_version, spec))
     return token
 
 
 def compile_binary(
-    sources: Path, output: Path, cc: str | None = None, extra_flags: list[str] | None = None, fmi_version: int = 2
+    sources: Path,
+    output: Path,
+    cc: str | None = None,
+    extra_flags: list[str] | None = None,
+    fmi_version: int = 2,
+    spec: FmuSpec = PLANT,
 ) -> None:
     """Compile the shared library from ``sources`` with warnings as errors."""
     cc = cc or os.environ.get("CC", "gcc")
     shared = ["-DFMI3_OVERRIDE_FUNCTION_PREFIX"] if fmi_version == 3 else []  # the standard names in a library
-    cmd = [cc, *CFLAGS, *shared, *(extra_flags or []), "-shared", f"-I{sources}", f"-I{C_DIR / f'fmi{fmi_version}'}"]
-    cmd += [str(sources / f) for f in source_files(fmi_version)] + ["-o", str(output), "-lm"]
+    cmd = [cc, *CFLAGS, *spec.cflags, *shared, *(extra_flags or []), "-shared", f"-I{sources}"]
+    cmd += [f"-I{C_DIR / f'fmi{fmi_version}'}"]
+    cmd += [str(sources / f) for f in spec.source_files(fmi_version)] + ["-o", str(output), "-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except FileNotFoundError:
@@ -390,24 +490,30 @@ def compile_binary(
         raise BuildError(f"{first}\n{' '.join(cmd)}\n{proc.stderr}")
 
 
-def build_fmu(out_dir: str | Path, name: str = f"{MODEL_IDENTIFIER}.fmu", fmi_version: int = 2) -> Path:
+def build_fmu(out_dir: str | Path, name: str | None = None, fmi_version: int = 2, spec: FmuSpec = PLANT) -> Path:
     """Build ``out_dir/SprayerRobot.fmu`` (binary, sources, model description) for FMI 2.0 or 3.0; return its path.
+
+    ``spec`` chooses the FMU: :data:`PLANT` (default) or :func:`controller_spec` (SprayerMPC.fmu).
 
     The archive is written to a temporary name and renamed, so a failed
     build never leaves a partial FMU.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    name = name or f"{spec.identifier}.fmu"
     target = out_dir / name
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "fmu"
-        token = write_sources(root / "sources", fmi_version)
-        md = generate_model_description(token) if fmi_version == 2 else generate_model_description_fmi3(token)
+        token = write_sources(root / "sources", fmi_version, spec)
+        if fmi_version == 2:
+            md = generate_model_description(token, spec)
+        else:
+            md = generate_model_description_fmi3(token, spec)
         (root / "modelDescription.xml").write_text(md)
         folder = platform_folder() if fmi_version == 2 else platform_folder_fmi3()
         (root / "binaries" / folder).mkdir(parents=True)
-        binary = root / "binaries" / folder / f"{MODEL_IDENTIFIER}.so"
-        compile_binary(root / "sources", binary, fmi_version=fmi_version)
+        binary = root / "binaries" / folder / f"{spec.identifier}.so"
+        compile_binary(root / "sources", binary, fmi_version=fmi_version, spec=spec)
         partial = out_dir / f".{name}.partial"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):
@@ -419,7 +525,10 @@ def build_fmu(out_dir: str | Path, name: str = f"{MODEL_IDENTIFIER}.fmu", fmi_ve
 
 __all__ = [
     "BuildError",
+    "FmuSpec",
+    "PLANT",
     "build_fmu",
+    "controller_spec",
     "generate_model_description",
     "instantiation_token",
     "INPUTS",

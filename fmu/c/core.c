@@ -143,6 +143,10 @@ void core_reset(CoreInstance *inst) {
     inst->snap.mode = MODE_INSTANTIATED;
     inst->stop_time_defined = 0;
     inst->stop_time = 0.0;
+#ifdef MODEL_DISCRETE
+    inst->outputs_stale = 1;
+    inst->ready = 0;
+#endif
 }
 
 static int find_variable(unsigned int vr) {
@@ -193,6 +197,9 @@ CoreStatus core_set_real(CoreInstance *inst, const char *function, const unsigne
             }
         }
         inst->snap.values[idx] = value[k];
+#ifdef MODEL_DISCRETE
+        inst->outputs_stale = 1;
+#endif
     }
     return status;
 }
@@ -209,6 +216,12 @@ CoreStatus core_get_real(CoreInstance *inst, const char *function, const unsigne
         model_initial_state(inst->snap.values, inst->snap.states);
         model_outputs(inst->snap.values, inst->snap.states);
     }
+#ifdef MODEL_DISCRETE
+    if (inst->ready && inst->outputs_stale) {
+        model_update(inst);
+        inst->outputs_stale = 0;
+    }
+#endif
     for (k = 0; k < nvr; k++) {
         int idx = find_variable(vr[k]);
         if (idx < 0) {
@@ -255,6 +268,18 @@ static CoreStatus check_parameters(CoreInstance *inst) {
     return CORE_OK;
 }
 
+#ifdef MODEL_DISCRETE
+CoreStatus core_exit_initialization(CoreInstance *inst) {
+    if (check_parameters(inst) != CORE_OK) return CORE_ERROR;
+    model_initial_state(inst->snap.values, inst->snap.states);
+    if (model_setup(inst) != CORE_OK) return core_fail(inst);
+    inst->ready = 1;
+    inst->outputs_stale = 1;
+    inst->snap.mode = MODE_STEP_COMPLETE;
+    core_log(inst, CORE_OK, "exitInitializationMode: initialized at t = %g", inst->snap.time);
+    return CORE_OK;
+}
+#else
 CoreStatus core_exit_initialization(CoreInstance *inst) {
     double h_int, limit;
     if (check_parameters(inst) != CORE_OK) return CORE_ERROR;
@@ -274,7 +299,9 @@ CoreStatus core_exit_initialization(CoreInstance *inst) {
              inst->snap.time, h_int, limit);
     return CORE_OK;
 }
+#endif
 
+#ifndef MODEL_DISCRETE
 static void rk4(const double *values, double *x, double h) {
     double k1[N_STATES], k2[N_STATES], k3[N_STATES], k4[N_STATES], tmp[N_STATES];
     int i;
@@ -288,10 +315,15 @@ static void rk4(const double *values, double *x, double h) {
     for (i = 0; i < N_STATES; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     model_constrain_state(x);
 }
+#endif
 
 CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_size) {
     Snapshot *s = &inst->snap;
+#ifdef MODEL_DISCRETE
+    double h_int = 0.0;
+#else
     double h_int = s->values[IDX_H_INT];
+#endif
     double tol = 1e-9 * (1.0 + fabs(s->time));
     double x[N_STATES], n_real, h;
     long n, k;
@@ -312,6 +344,23 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
                  current_time + step_size, inst->stop_time);
         return core_fail(inst);
     }
+#ifdef MODEL_DISCRETE
+    (void)h_int;
+    (void)x;
+    (void)n_real;
+    (void)h;
+    (void)n;
+    (void)k;
+    (void)i;
+    if (inst->outputs_stale) {
+        model_update(inst);
+        inst->outputs_stale = 0;
+    }
+    if (model_step(inst, current_time, step_size) != CORE_OK) return core_fail(inst);
+    s->time = current_time + step_size;
+    inst->outputs_stale = 1;
+    return CORE_OK;
+#else
     /* n equal substeps, none longer than h_int: n = ceil(step / h_int), within a stated cap. */
     n_real = ceil(step_size / h_int * (1.0 - 1e-12));
     if (n_real < 1.0) n_real = 1.0;
@@ -342,6 +391,7 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
     s->time = current_time + step_size;
     model_outputs(s->values, s->states);
     return CORE_OK;
+#endif
 }
 
 /* -- mode changes both front ends share --------------------------------------------------- */
@@ -384,5 +434,8 @@ CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapsh
         return core_fail(inst);
     }
     inst->snap = *state;
+#ifdef MODEL_DISCRETE
+    inst->outputs_stale = 1;
+#endif
     return CORE_OK;
 }

@@ -107,6 +107,11 @@ typedef struct {
     unsigned int log_mask; /* enabled LogCategory bits: nothing is logged unless the importer switched it on */
     int stop_time_defined;
     double stop_time;
+#ifdef MODEL_DISCRETE
+    int outputs_stale; /* the inputs, the memory or the time changed since the outputs were computed */
+    int ready;         /* model_setup succeeded: the outputs can be computed */
+    MODEL_WORKSPACE_TYPE work; /* the model's own workspace: caches derived from the values and the states */
+#endif
 } CoreInstance;
 
 /* -- the model (model.c) -------------------------------------------------- */
@@ -116,6 +121,21 @@ void model_derivatives(const double *values, const double *states, double *deriv
 /* Keep a state inside its physical domain after a step (e.g. tank not below 0). */
 void model_constrain_state(double *states);
 void model_outputs(double *values, const double *states);
+
+#ifdef MODEL_DISCRETE
+/* A sampled model (a controller) instead of derivatives: its outputs are a function of its inputs, its
+ * memory (the states) and the time, computed when they are read (so an importer that sets the inputs and
+ * then reads the outputs at one communication point gets them without delay); doStep commits the memory. */
+#define model_setup CORE_SYMBOL(model_setup)
+#define model_update CORE_SYMBOL(model_update)
+#define model_step CORE_SYMBOL(model_step)
+/* exitInitializationMode: check the parameters and set the workspace up (logs why not). */
+CoreStatus model_setup(CoreInstance *inst);
+/* The outputs at the current time from the inputs and the committed memory (the memory is not changed). */
+void model_update(CoreInstance *inst);
+/* doStep from t by h, the outputs at t computed: commit the memory they leave. */
+CoreStatus model_step(CoreInstance *inst, double t, double h);
+#endif
 
 /* -- the core (core.c) ----------------------------------------------------- */
 /* `logging_on`: the importer's loggingOn at instantiation (every category, or none). */

@@ -1,0 +1,565 @@
+/*
+ * mpc.c -- one step of the LTV MPC: reference, linearisation, condensing, QP
+ * data, solve (ipm.c), saturation and fallback. It is cosim/mpc.py's
+ * condensed form (LTVMPC.solve, prediction, _set_condensed) for eq. 21's
+ * lagged velocity model and no terminal cost; a test holds the two equal.
+ *
+ * Matrices are row-major; the QP's parameter vector is column-major, as
+ * cvxpy lays it out.
+ */
+#define _POSIX_C_SOURCE 199309L
+#include "mpc.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+
+#define P_ MPC_P
+#define M_ MPC_M
+#define NU MPC_NU
+#define PI 3.14159265358979323846
+
+/* models/plant.py's MASS_STEP: the model is re-derived once the tank mass has moved this far [kg] */
+#define MASS_STEP 0.05
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* -- the reference ------------------------------------------------------------------------ */
+
+static void axis(const MPCAxis *a, double t, double out[3]) {
+    int k;
+    out[0] = a->offset + a->rate * t;
+    out[1] = a->rate;
+    out[2] = 0.0;
+    for (k = 0; k < a->n_terms; k++) {
+        double arg = a->freq[k] * t + a->phase[k], c = cos(arg), s = sin(arg);
+        out[0] += a->amp[k] * c;
+        out[1] -= a->amp[k] * a->freq[k] * s;
+        out[2] -= a->amp[k] * a->freq[k] * a->freq[k] * c;
+    }
+}
+
+void mpc_reference(const MPCSettings *set, double t, double out[5]) {
+    double x[3], y[3], speed2;
+    axis(&set->ref_x, t, x);
+    axis(&set->ref_y, t, y);
+    speed2 = x[1] * x[1] + y[1] * y[1];
+    out[0] = x[0];
+    out[1] = y[0];
+    out[2] = atan2(y[1], x[1]);
+    out[3] = sqrt(speed2);
+    out[4] = speed2 > 1e-18 ? (x[1] * y[2] - y[1] * x[2]) / speed2 : 0.0;
+}
+
+static double wrap(double a) { /* to (-pi, pi], as Python's (a + pi) % (2 pi) - pi */
+    double w = fmod(a + PI, 2.0 * PI);
+    if (w < 0.0) w += 2.0 * PI;
+    w -= PI;
+    return w == -PI ? PI : w;
+}
+
+/* -- the prediction model -------------------------------------------------------------------- */
+
+/* E = expm(M) for a 6x6 M: scaling and squaring with a Taylor series (terms until they vanish). */
+static void expm6(const double *M, double *E) {
+    double S[36], T[36], U[36], norm = 0.0;
+    int i, j, k, s = 0, term;
+    for (i = 0; i < 6; i++) {
+        double row = 0.0;
+        for (j = 0; j < 6; j++) row += fabs(M[i * 6 + j]);
+        if (row > norm) norm = row;
+    }
+    while (norm > 0.5) {
+        norm *= 0.5;
+        s++;
+    }
+    for (i = 0; i < 36; i++) S[i] = M[i] / ldexp(1.0, s);
+    memset(E, 0, 36 * sizeof *E);
+    memset(T, 0, sizeof T);
+    for (i = 0; i < 6; i++) E[i * 6 + i] = T[i * 6 + i] = 1.0;
+    for (term = 1; term <= 30; term++) {
+        double big = 0.0;
+        for (i = 0; i < 6; i++)
+            for (j = 0; j < 6; j++) {
+                double v = 0.0;
+                for (k = 0; k < 6; k++) v += T[i * 6 + k] * S[k * 6 + j];
+                U[i * 6 + j] = v / term;
+            }
+        memcpy(T, U, sizeof T);
+        for (i = 0; i < 36; i++) {
+            E[i] += T[i];
+            if (fabs(T[i]) > big) big = fabs(T[i]);
+        }
+        if (big < 1e-18) break;
+    }
+    for (; s > 0; s--) {
+        for (i = 0; i < 6; i++)
+            for (j = 0; j < 6; j++) {
+                double v = 0.0;
+                for (k = 0; k < 6; k++) v += E[i * 6 + k] * E[k * 6 + j];
+                U[i * 6 + j] = v;
+            }
+        memcpy(E, U, sizeof U);
+    }
+}
+
+/* A (4x4), B (4x2) of eq. 9 at tank mass m_h (models/plant.py's linear_matrices). */
+static void linear_matrices(const MPCSettings *p, double m_h, double *A, double *B) {
+    const double rG = p->r_w / p->P_G, D = p->L_L + p->L_R, rG2_D = rG * rG / D, m = p->m_b + m_h;
+    const double a_l = p->K_r + p->K_v * rG2_D * p->L_R, a_r = p->K_r + p->K_v * rG2_D * p->L_L;
+    const double b_l = p->J_m + m * rG2_D * p->L_R, b_r = p->J_m + m * rG2_D * p->L_L;
+    const double c_l = p->K_r * p->L_L + p->K_w * rG2_D, c_r = p->K_r * p->L_R + p->K_w * rG2_D;
+    const double d_l = p->J_m * p->L_L + p->J_B * rG2_D, d_r = p->J_m * p->L_R + p->J_B * rG2_D;
+    const double S = b_l * d_r + b_r * d_l, Kb = p->K_b, La = p->L_a;
+    const double a[16] = {-(p->R_a + p->R_z) / La,
+                          -p->R_z / La,
+                          -Kb / La,
+                          0.0,
+                          -p->R_z / La,
+                          -(p->R_a + p->R_z) / La,
+                          0.0,
+                          -Kb / La,
+                          Kb * (d_r + b_r * p->L_L) / S,
+                          Kb * (d_r - b_r * p->L_R) / S,
+                          -(d_r * a_l + b_r * c_l) / S,
+                          -(d_r * a_r - b_r * c_r) / S,
+                          Kb * (d_l - b_l * p->L_L) / S,
+                          Kb * (d_l + b_l * p->L_R) / S,
+                          -(d_l * a_l - b_l * c_l) / S,
+                          -(d_l * a_r + b_l * c_r) / S};
+    memcpy(A, a, sizeof a);
+    memset(B, 0, 8 * sizeof *B);
+    B[0] = B[3] = p->U_0 / La;
+}
+
+/* Re-derive everything that depends only on the tank mass (LTVMPC.set_mass, _precompute_dynamics). */
+static void set_mass(MPCWork *w, double m_h) {
+    const MPCSettings *p = &w->set;
+    double A[16], B[8], M[36], E[36];
+    const double rG = p->r_w / p->P_G, D = p->L_L + p->L_R, g = rG / D, Ts = p->Ts;
+    int i, j, k, r, c;
+    linear_matrices(p, m_h, A, B);
+    memset(M, 0, sizeof M);
+    for (i = 0; i < 4; i++) {
+        for (j = 0; j < 4; j++) M[i * 6 + j] = A[i * 4 + j] * Ts;
+        for (j = 0; j < 2; j++) M[i * 6 + 4 + j] = B[i * 2 + j] * Ts;
+    }
+    expm6(M, E);
+    for (i = 0; i < 4; i++) {
+        for (j = 0; j < 4; j++) w->Ad[i * 4 + j] = E[i * 6 + j];
+        for (j = 0; j < 2; j++) w->Bd[i * 2 + j] = E[i * 6 + 4 + j];
+    }
+    memset(w->Cd, 0, sizeof w->Cd);
+    w->Cd[2] = g * p->L_R;
+    w->Cd[3] = g * p->L_L;
+    w->Cd[6] = -g;
+    w->Cd[7] = g;
+    /* the steady state that holds unit (v, omega): wheel speeds, then currents, then duties (steady_state) */
+    for (c = 0; c < 2; c++) {
+        const double v = c == 0 ? 1.0 : 0.0, om = c == 0 ? 0.0 : 1.0;
+        const double aa = v * D / rG, bb = om * D / rG, wl = (aa - p->L_L * bb) / D, wr = wl + bb;
+        /* i = -A[2:4, 0:2]^-1 A[2:4, 2:4] w */
+        const double r0 = A[10] * wl + A[11] * wr, r1 = A[14] * wl + A[15] * wr;
+        const double det = A[8] * A[13] - A[9] * A[12];
+        const double il = -(A[13] * r0 - A[9] * r1) / det, ir = -(-A[12] * r0 + A[8] * r1) / det;
+        const double x[4] = {il, ir, wl, wr};
+        for (r = 0; r < 4; r++) w->x_of_ref[r * 2 + c] = x[r];
+        for (r = 0; r < 2; r++) {
+            double v2 = 0.0;
+            for (k = 0; k < 4; k++) v2 += A[r * 4 + k] * x[k];
+            w->u_of_ref[r * 2 + c] = -v2 / B[r * 2 + r];
+        }
+    }
+    for (r = 0; r < 4; r++)
+        for (c = 0; c < 2; c++) {
+            double v = 0.0;
+            for (k = 0; k < 4; k++) v += w->Ad[r * 4 + k] * w->x_of_ref[k * 2 + c];
+            for (k = 0; k < 2; k++) v += w->Bd[r * 2 + k] * w->u_of_ref[k * 2 + c];
+            w->drift[r * 2 + c] = v;
+        }
+    /* Mx(i) = d x_D(i) / d moves, Vx(i) = C_D Mx(i), stages 0..P */
+    memset(w->Mx, 0, sizeof w->Mx);
+    for (i = 0; i < P_; i++) {
+        const double *cur = w->Mx + i * 4 * NU;
+        double *next = w->Mx + (i + 1) * 4 * NU;
+        const int mv = i < M_ - 1 ? i : M_ - 1;
+        for (r = 0; r < 4; r++)
+            for (c = 0; c < NU; c++) {
+                double v = 0.0;
+                for (k = 0; k < 4; k++) v += w->Ad[r * 4 + k] * cur[k * NU + c];
+                next[r * NU + c] = v;
+            }
+        for (r = 0; r < 4; r++)
+            for (k = 0; k < 2; k++) next[r * NU + 2 * mv + k] += w->Bd[r * 2 + k];
+    }
+    for (i = 0; i <= P_; i++)
+        for (r = 0; r < 2; r++)
+            for (c = 0; c < NU; c++) {
+                double v = 0.0;
+                for (k = 0; k < 4; k++) v += w->Cd[r * 4 + k] * w->Mx[(i * 4 + k) * NU + c];
+                w->Vx[(i * 2 + r) * NU + c] = v;
+            }
+    /* the heading error's sensitivity: As(i) = Ts sum_{k<i} of the omega row of Vuse(k) = Vx(k-1) */
+    memset(w->As, 0, sizeof w->As);
+    for (i = 1; i <= P_; i++)
+        for (c = 0; c < NU; c++)
+            w->As[i * NU + c] = w->As[(i - 1) * NU + c] + (i >= 2 ? Ts * w->Vx[((i - 2) * 2 + 1) * NU + c] : 0.0);
+    /* the speeds' map of the moves: Vx(i-1) at stage i (lagged), Vx(i) in velocity mode */
+    for (i = 1; i <= P_; i++)
+        for (r = 0; r < 2; r++)
+            memcpy(w->Gv + (2 * (i - 1) + r) * NU, w->Vx + ((p->mode == MPC_VELOCITY ? i : i - 1) * 2 + r) * NU,
+                   NU * sizeof(double));
+    w->lin_mass = m_h;
+    w->mem.m_lin = m_h;
+}
+
+/* -- set-up -------------------------------------------------------------------------------- */
+
+static int bad(double v) { return !isfinite(v); }
+
+const char *mpc_check(const MPCSettings *s, char *why, int size) {
+    const double plant_pos[] = {s->R_a, s->L_a, s->K_b, s->U_0, s->J_m, s->P_G, s->r_w, s->m_b, s->J_B, s->L_L, s->L_R};
+    const char *pos_names[] = {"R_a", "L_a", "K_b", "U_0", "J_m", "P_G", "r_w", "m_b", "J_B", "L_L", "L_R"};
+    const double plant_nonneg[] = {s->R_z, s->K_r, s->K_v, s->K_w, s->m_h0};
+    const char *nonneg_names[] = {"R_z", "K_r", "K_v", "K_w", "m_h0"};
+    const MPCAxis *axes[2] = {&s->ref_x, &s->ref_y};
+    int i, k;
+    if (s->P < s->m) {
+        snprintf(why, size, "P must be >= m (prediction horizon %d < control horizon %d)", s->P, s->m);
+        return why;
+    }
+    if (s->P != MPC_P || s->m != MPC_M) {
+        snprintf(why, size,
+                 "this controller was generated for P = %d, m = %d, not P = %d, m = %d; "
+                 "generate it for them with cosim build-fmu --controller --scenario",
+                 MPC_P, MPC_M, s->P, s->m);
+        return why;
+    }
+    if (!(s->Ts > 0) || bad(s->Ts)) {
+        snprintf(why, size, "Ts must be positive and finite, got %g", s->Ts);
+        return why;
+    }
+    for (i = 0; i < 3; i++)
+        if (bad(s->W[i]) || s->W[i] < 0) {
+            snprintf(why, size, "the output weight W[%d] must be finite and >= 0, got %g", i, s->W[i]);
+            return why;
+        }
+    for (i = 0; i < 2; i++)
+        if (bad(s->L[i]) || !(s->L[i] > 0)) {
+            snprintf(why, size, "the move weight L[%d] must be finite and > 0, got %g", i, s->L[i]);
+            return why;
+        }
+    if (s->v_max != MPC_QP_V_MAX || s->omega_max != MPC_QP_OMEGA_MAX || s->u_max != MPC_QP_U_MAX ||
+        s->slack_weight != MPC_QP_SLACK_WEIGHT) {
+        snprintf(why, size,
+                 "this controller's QP has v_max = %g, omega_max = %g, u_max = %g, slack_weight = %g built in; "
+                 "generate it for others with cosim build-fmu --controller --scenario",
+                 MPC_QP_V_MAX, MPC_QP_OMEGA_MAX, MPC_QP_U_MAX, MPC_QP_SLACK_WEIGHT);
+        return why;
+    }
+    if (s->mode != MPC_TRACKING && s->mode != MPC_VELOCITY) {
+        snprintf(why, size, "mode must be 0 (tracking) or 1 (velocity), got %d", s->mode);
+        return why;
+    }
+    if (s->safe_stop_after < 0) {
+        snprintf(why, size, "safe_stop_after must be >= 0 (0: never), got %d", s->safe_stop_after);
+        return why;
+    }
+    for (i = 0; i < 11; i++)
+        if (bad(plant_pos[i]) || !(plant_pos[i] > 0)) {
+            snprintf(why, size, "plant parameter %s must be positive and finite, got %g", pos_names[i], plant_pos[i]);
+            return why;
+        }
+    for (i = 0; i < 5; i++)
+        if (bad(plant_nonneg[i]) || plant_nonneg[i] < 0) {
+            snprintf(why, size, "plant parameter %s must be finite and >= 0, got %g", nonneg_names[i],
+                     plant_nonneg[i]);
+            return why;
+        }
+    for (i = 0; i < 2; i++) {
+        const MPCAxis *a = axes[i];
+        if (a->n_terms < 0 || a->n_terms > MPC_TERMS) {
+            snprintf(why, size, "reference axis %c has %d terms; at most %d", "xy"[i], a->n_terms, MPC_TERMS);
+            return why;
+        }
+        if (bad(a->offset) || bad(a->rate)) {
+            snprintf(why, size, "reference axis %c: offset and rate must be finite", "xy"[i]);
+            return why;
+        }
+        for (k = 0; k < a->n_terms; k++)
+            if (bad(a->amp[k]) || bad(a->freq[k]) || bad(a->phase[k])) {
+                snprintf(why, size, "reference axis %c: term %d must be finite", "xy"[i], k + 1);
+                return why;
+            }
+    }
+    return NULL;
+}
+
+unsigned long mpc_work_size(void) { return (unsigned long)sizeof(MPCWork); }
+
+void mpc_init(MPCWork *w, const MPCSettings *set) {
+    int j, c;
+    memset(w, 0, sizeof *w);
+    w->set = *set;
+    w->mem.m_lin = -1.0;
+    w->lin_mass = -1.0;
+    for (j = 0; j < M_; j++)
+        for (c = 0; c < 2; c++) w->H_const[2 * j + c] = (j < M_ - 1 ? 1.0 : (double)(P_ - M_ + 1)) * set->L[c];
+    ipm_setup(&w->ipm);
+}
+
+/* -- one step ------------------------------------------------------------------------------- */
+
+/* L L' = H (NU x NU) and Rinv = (L')^-1, upper triangular: R = L' is LAPACK's dpotrf factor. */
+static int cholesky_inverse(double *H, double *Rinv) {
+    double L[NU * NU], Li[NU * NU];
+    int i, j, k;
+    memset(L, 0, sizeof L);
+    for (j = 0; j < NU; j++) {
+        double d = H[j * NU + j];
+        for (k = 0; k < j; k++) d -= L[j * NU + k] * L[j * NU + k];
+        if (!(d > 0.0) || !isfinite(d)) return 1;
+        d = sqrt(d);
+        L[j * NU + j] = d;
+        for (i = j + 1; i < NU; i++) {
+            double v = H[i * NU + j];
+            for (k = 0; k < j; k++) v -= L[i * NU + k] * L[j * NU + k];
+            L[i * NU + j] = v / d;
+        }
+    }
+    memset(Li, 0, sizeof Li);
+    for (j = 0; j < NU; j++) { /* column j of L^-1 by forward substitution */
+        Li[j * NU + j] = 1.0 / L[j * NU + j];
+        for (i = j + 1; i < NU; i++) {
+            double v = 0.0;
+            for (k = j; k < i; k++) v -= L[i * NU + k] * Li[k * NU + j];
+            Li[i * NU + j] = v / L[i * NU + i];
+        }
+    }
+    for (i = 0; i < NU; i++)
+        for (j = 0; j < NU; j++) Rinv[i * NU + j] = Li[j * NU + i];
+    return 0;
+}
+
+static double clip1(double v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : v); }
+
+/* The QP failed: the previous plan shifted by a stage (its last move repeated), else the clipped steady state. */
+static void fallback(MPCWork *w, double u[2]) {
+    MPCMemory *m = &w->mem;
+    if (m->has_plan != 0.0) {
+        memmove(m->plan, m->plan + 2, (2 * P_ - 2) * sizeof(double));
+        u[0] = clip1(m->plan[0]);
+        u[1] = clip1(m->plan[1]);
+    } else {
+        u[0] = clip1(w->u_ref[0]);
+        u[1] = clip1(w->u_ref[1]);
+    }
+}
+
+static void condense(MPCWork *w, const double z0[9]) {
+    const MPCSettings *s = &w->set;
+    const int tracking = s->mode == MPC_TRACKING, ny = tracking ? 3 : 2;
+    const double Ts = s->Ts;
+    double xa[4], xn[4], va[2 * (P_ + 1)], aa[P_ + 1], acc[2 * NU], hacc[2];
+    int i, k, r, c;
+    memcpy(xa, z0, sizeof xa);
+    va[0] = z0[4];
+    va[1] = z0[5];
+    aa[0] = z0[8];
+    for (i = 1; i <= P_; i++) { /* x_D(i) - x_ref(i) at u = 0: xa(i) = A_D xa(i-1) + d_D(i-1) */
+        const double *r0 = w->r + 2 * (i - 1), *r1 = w->r + 2 * i;
+        double cv[2];
+        for (r = 0; r < 2; r++) {
+            cv[r] = 0.0;
+            for (k = 0; k < 4; k++) cv[r] += w->Cd[r * 4 + k] * xa[k];
+        }
+        for (r = 0; r < 4; r++) {
+            double v = w->drift[r * 2] * r0[0] + w->drift[r * 2 + 1] * r0[1];
+            v -= w->x_of_ref[r * 2] * r1[0] + w->x_of_ref[r * 2 + 1] * r1[1];
+            for (k = 0; k < 4; k++) v += w->Ad[r * 4 + k] * xa[k];
+            xn[r] = v;
+        }
+        if (tracking) { /* lagged (eq. 21): vel(i) = C_D x_D(i-1) + d_V(i-1) */
+            va[2 * i] = cv[0] + r0[0] - r1[0];
+            va[2 * i + 1] = cv[1] + r0[1] - r1[1];
+            aa[i] = aa[i - 1] + Ts * va[2 * (i - 1) + 1];
+        }
+        memcpy(xa, xn, sizeof xa);
+        if (!tracking) { /* velocity mode: the outputs are C_D xa(i) */
+            for (r = 0; r < 2; r++) {
+                double v = 0.0;
+                for (k = 0; k < 4; k++) v += w->Cd[r * 4 + k] * xa[k];
+                w->hv[2 * (i - 1) + r] = v;
+                w->hy[2 * (i - 1) + r] = v;
+            }
+        }
+    }
+    if (tracking) {
+        memset(acc, 0, sizeof acc);
+        hacc[0] = z0[6];
+        hacc[1] = z0[7];
+        for (i = 1; i <= P_; i++) {
+            const int kk = i - 1;
+            const double ca = cos(w->alpha_r[kk]), sa = sin(w->alpha_r[kk]), vTs = w->r[2 * kk] * Ts;
+            const double bk[2] = {ca * Ts, sa * Ts}, ak[2] = {-vTs * sa, vTs * ca};
+            const double *vuse = kk >= 1 ? w->Vx + (2 * (kk - 1)) * NU : NULL; /* Vuse(k) = Vx(k-1), v row */
+            const double *as = w->As + kk * NU;
+            for (r = 0; r < 2; r++) {
+                for (c = 0; c < NU; c++) acc[r * NU + c] += (vuse ? bk[r] * vuse[c] : 0.0) + ak[r] * as[c];
+                hacc[r] += bk[r] * va[2 * kk] + ak[r] * aa[kk];
+                memcpy(w->Gy + (3 * kk + r) * NU, acc + r * NU, NU * sizeof(double));
+                w->hy[3 * kk + r] = hacc[r];
+            }
+            memcpy(w->Gy + (3 * kk + 2) * NU, w->As + i * NU, NU * sizeof(double));
+            w->hy[3 * kk + 2] = aa[i];
+            w->hv[2 * kk] = va[2 * i];
+            w->hv[2 * kk + 1] = va[2 * i + 1];
+        }
+    } else {
+        for (i = 1; i <= P_; i++)
+            for (r = 0; r < 2; r++) memcpy(w->Gy + (2 * (i - 1) + r) * NU, w->Vx + (2 * i + r) * NU, NU * sizeof(double));
+    }
+    /* the cost: H = Gy' diag(W) Gy + the moves' weights, g = Gy' diag(W) hy */
+    memset(w->H, 0, sizeof w->H);
+    memset(w->g, 0, sizeof w->g);
+    for (i = 0; i < ny * P_; i++) {
+        const double wt = s->W[i % ny], *row = w->Gy + i * NU;
+        if (wt == 0.0) continue;
+        for (r = 0; r < NU; r++) {
+            const double a = wt * row[r];
+            w->g[r] += a * w->hy[i];
+            for (c = 0; c <= r; c++) w->H[r * NU + c] += a * row[c];
+        }
+    }
+    for (r = 0; r < NU; r++) {
+        w->H[r * NU + r] += w->H_const[r];
+        for (c = 0; c < r; c++) w->H[c * NU + r] = w->H[r * NU + c];
+    }
+}
+
+void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag) {
+    const MPCSettings *s = &w->set;
+    MPCMemory *mem = &w->mem;
+    const double t0 = now();
+    double z0[9], ref[5], m_h, xr0[4];
+    double *param = w->param;
+    int i, j, k, r, ok, status;
+    diag->iterations = 0;
+    diag->slack_max = NAN;
+    if (mem->stopped != 0.0) {
+        u[0] = u[1] = 0.0;
+        mem->last_u[0] = mem->last_u[1] = 0.0;
+        diag->status = MPC_SAFE_STOP;
+        diag->solve_time = now() - t0;
+        return;
+    }
+    for (i = 0; i < 10; i++)
+        if (!isfinite(y[i])) break;
+    m_h = y[9] > 0.0 ? y[9] : 0.0;
+    if (i == 10 && (mem->m_lin < 0.0 || fabs(m_h - mem->m_lin) >= MASS_STEP)) set_mass(w, m_h);
+    else if (i == 10 && w->lin_mass != mem->m_lin) set_mass(w, mem->m_lin); /* a restored memory */
+    /* the reference at t + i Ts, i = 0..P, and the steady state along it */
+    for (i = 0; i <= P_; i++) {
+        mpc_reference(s, t + i * s->Ts, ref);
+        w->pos_r[2 * i] = ref[0];
+        w->pos_r[2 * i + 1] = ref[1];
+        w->alpha_r[i] = ref[2];
+        w->r[2 * i] = ref[3];
+        w->r[2 * i + 1] = ref[4];
+    }
+    for (i = 0; i < P_; i++)
+        for (r = 0; r < 2; r++) w->u_ref[2 * i + r] = w->u_of_ref[r * 2] * w->r[2 * i] + w->u_of_ref[r * 2 + 1] * w->r[2 * i + 1];
+    for (r = 0; r < 4; r++) xr0[r] = w->x_of_ref[r * 2] * w->r[0] + w->x_of_ref[r * 2 + 1] * w->r[1];
+    for (i = 0; i < 10; i++)
+        if (!isfinite(y[i])) {
+            status = MPC_BAD_INPUT;
+            goto failed;
+        }
+    for (r = 0; r < 4; r++) z0[r] = y[r] - xr0[r];
+    z0[4] = y[7] - w->r[0];
+    z0[5] = y[8] - w->r[1];
+    z0[6] = y[4] - w->pos_r[0];
+    z0[7] = y[5] - w->pos_r[1];
+    z0[8] = wrap(y[6] - w->alpha_r[0]);
+    condense(w, z0);
+    if (cholesky_inverse(w->H, w->Rinv)) {
+        status = MPC_NUMERICAL;
+        goto failed;
+    }
+    /* the parameter vector, column-major, at cvxpy's offsets */
+    for (i = 0; i < NU; i++) { /* q_w = Rinv' (2 g) */
+        double v = 0.0;
+        for (k = 0; k <= i; k++) v += w->Rinv[k * NU + i] * 2.0 * w->g[k];
+        param[MPC_QP_OFF_Q_W + i] = v;
+    }
+    for (j = 0; j < NU; j++)
+        for (i = 0; i < NU; i++) param[MPC_QP_OFF_R_INV + i + j * NU] = w->Rinv[i * NU + j];
+    for (i = 0; i < 2 * P_; i++)
+        for (j = 0; j < NU; j++) {
+            double v = 0.0;
+            for (k = 0; k <= j; k++) v += w->Gv[i * NU + k] * w->Rinv[k * NU + j];
+            param[MPC_QP_OFF_G_W + i + j * 2 * P_] = v;
+        }
+    for (i = 0; i < 2 * P_; i++) param[MPC_QP_OFF_H_V + i] = w->hv[i] + w->r[2 + i];
+    for (j = 0; j < M_; j++)
+        for (r = 0; r < 2; r++) {
+            double hi = w->u_ref[2 * j + r], lo = hi;
+            if (j == M_ - 1) /* the held last move: the tightest of its stages' bounds */
+                for (k = j; k < P_; k++) {
+                    if (w->u_ref[2 * k + r] > hi) hi = w->u_ref[2 * k + r];
+                    if (w->u_ref[2 * k + r] < lo) lo = w->u_ref[2 * k + r];
+                }
+            param[MPC_QP_OFF_U_HI + 2 * j + r] = MPC_QP_U_MAX - hi;
+            param[MPC_QP_OFF_U_LO + 2 * j + r] = -MPC_QP_U_MAX - lo;
+        }
+    param[MPC_QP_CONST_COL] = 1.0;
+    ok = ipm_solve(&w->ipm, param);
+    diag->iterations = w->ipm.iterations;
+    if (ok != 0) {
+        status = ok == 1 ? MPC_MAX_ITER : MPC_NUMERICAL;
+        goto failed;
+    }
+    {
+        const double *wv = w->ipm.x + MPC_QP_COL_W, *sl = w->ipm.x + MPC_QP_COL_S;
+        double mv[NU], smax = sl[0];
+        for (i = 0; i < NU; i++) { /* the moves u~ = Rinv w */
+            double v = 0.0;
+            for (k = i; k < NU; k++) v += w->Rinv[i * NU + k] * wv[k];
+            mv[i] = v;
+        }
+        for (i = 1; i < 2 * P_; i++)
+            if (sl[i] > smax) smax = sl[i];
+        for (i = 0; i < P_; i++) {
+            const int j2 = i < M_ - 1 ? i : M_ - 1;
+            for (r = 0; r < 2; r++) mem->plan[2 * i + r] = mv[2 * j2 + r] + w->u_ref[2 * i + r];
+        }
+        mem->has_plan = 1.0;
+        mem->failures = 0.0;
+        u[0] = clip1(mem->plan[0]);
+        u[1] = clip1(mem->plan[1]);
+        mem->last_u[0] = u[0];
+        mem->last_u[1] = u[1];
+        diag->status = MPC_SOLVED;
+        diag->slack_max = smax;
+        diag->solve_time = now() - t0;
+        return;
+    }
+failed:
+    mem->failures += 1.0;
+    if (s->safe_stop_after > 0 && mem->failures >= s->safe_stop_after) {
+        mem->stopped = 1.0;
+        u[0] = u[1] = 0.0;
+        status = MPC_SAFE_STOP;
+    } else {
+        fallback(w, u);
+    }
+    mem->last_u[0] = u[0];
+    mem->last_u[1] = u[1];
+    diag->status = status;
+    diag->solve_time = now() - t0;
+}

@@ -1,0 +1,124 @@
+/*
+ * mpc.h -- the paper's LTV MPC (eq. 27) in C: one controller step with no
+ * Python, no heap allocation and no global mutable state.
+ *
+ * A step does what cosim/mpc.py's LTVMPC.solve does in its condensed form:
+ * the reference over the horizon (a Harmonic trajectory, which every
+ * reference type of the scenarios is), the steady state along it, the
+ * prediction matrices (re-derived when the tank mass has moved 0.05 kg, as
+ * models/plant.py's mass_moved says), the condensed cost and its Cholesky
+ * factor, the QP data, the solve, saturation and the fallback (the previous
+ * plan shifted; the robot stopped after safe_stop_after failed solves).
+ *
+ * The QP itself is not written here. Its canonical data -- q, A and b of
+ * min x'Px/2 + q'x s.t. A x + s = b, s >= 0 -- are a fixed linear map of the
+ * parameter vector of the cvxpy problem in cosim/mpc.py (_condensed_problem).
+ * cosim/mpc_codegen.py extracts that map from cvxpy and writes it as
+ * constant arrays (mpc_qp.c, mpc_qp.h); ipm.c solves any QP of that form.
+ *
+ * Everything an instance changes lives in its MPCWork; the QP map is const.
+ */
+#ifndef SPRAYER_MPC_H
+#define SPRAYER_MPC_H
+
+#include "mpc_qp.h"
+
+#define MPC_TERMS 4 /* cosine terms per reference axis */
+#define MPC_NU (2 * MPC_M)
+#define MPC_NSTATE (4 + 2 * MPC_P) /* last_u (2), has_plan, failures, stopped, m_lin, plan (2P) */
+
+typedef enum { MPC_TRACKING = 0, MPC_VELOCITY = 1 } MPCMode;
+
+typedef enum {
+    MPC_SOLVED = 0,
+    MPC_MAX_ITER = 1,     /* the QP solver did not converge (e.g. infeasible): the fallback was applied */
+    MPC_NUMERICAL = 2,    /* a factorisation failed: the fallback was applied */
+    MPC_SAFE_STOP = 3,    /* stopped: duties 0 to the end of the run */
+    MPC_BAD_INPUT = 4     /* a non-finite measurement: the fallback was applied */
+} MPCStatus;
+
+/* One reference axis: offset + rate t + sum_k amp_k cos(freq_k t + phase_k). */
+typedef struct {
+    double offset, rate;
+    int n_terms;
+    double amp[MPC_TERMS], freq[MPC_TERMS], phase[MPC_TERMS];
+} MPCAxis;
+
+/* What a controller is set up from: the settings of [mpc] that are values, the prediction model's plant
+ * parameters and the reference. The bounds and the horizons are the QP's (mpc_qp.h) and are checked. */
+typedef struct {
+    int P, m, mode, safe_stop_after;
+    double Ts, W[3], L[2], v_max, omega_max, u_max, slack_weight;
+    /* plant parameters of the prediction model (models/parameters.py's names) */
+    double R_a, L_a, K_b, R_z, U_0, J_m, K_r, P_G, r_w, m_b, m_h0, J_B, L_L, L_R, K_v, K_w;
+    MPCAxis ref_x, ref_y;
+} MPCSettings;
+
+/* What an instance remembers between steps; a flat array, so that an FMU can snapshot it. */
+typedef struct {
+    double last_u[2];
+    double has_plan, failures, stopped, m_lin; /* m_lin < 0: not linearised yet */
+    double plan[2 * MPC_P];                    /* the last planned duties, stage-major (u_L, u_R) */
+} MPCMemory;
+
+typedef struct {
+    int status, iterations;
+    double slack_max, solve_time;
+} MPCDiagnostics;
+
+/* The solver's workspace (ipm.c). The columns of A are split into D, whose block of P + A'WA is diagonal
+ * whatever W (no row of A holds two of them, P couples none: here the soft bounds' slacks), and the rest R
+ * (here the moves). Rows whose R parts are equal or opposite in every parameter value (a bound's two sides)
+ * form a group with one dense R vector a_g; each row is then s a_g (s = +-1) plus at most one D entry. */
+typedef struct {
+    double x[MPC_QP_N], s[MPC_QP_ROWS], z[MPC_QP_ROWS];
+    double dx[MPC_QP_N], ds[MPC_QP_ROWS], dz[MPC_QP_ROWS], dx2[MPC_QP_N], ds2[MPC_QP_ROWS], dz2[MPC_QP_ROWS];
+    double rd[MPC_QP_N], rp[MPC_QP_ROWS], rc[MPC_QP_ROWS], w[MPC_QP_ROWS], t[MPC_QP_ROWS], r[MPC_QP_N];
+    int n_r, n_d, n_g, is_d[MPC_QP_N], col_pos[MPC_QP_N], r_cols[MPC_QP_N], d_cols[MPC_QP_N];
+    int row_d[MPC_QP_ROWS];     /* a row's D column (its position in D), or -1 */
+    int row_g[MPC_QP_ROWS];     /* a row's group, or -1 (no R entries) */
+    double row_s[MPC_QP_ROWS];  /* the row's sign in its group */
+    int g_idx[MPC_QP_ROWS * MPC_QP_N]; /* a group's R entries: their places in A's CSC values, or -1 */
+    int d_group[MPC_QP_N];      /* the one group a D column's rows touch, or -1 (then K_rd holds its coupling) */
+    double A_val[MPC_QP_A_NNZ]; /* A on its fixed pattern (CSC) */
+    double a_g[MPC_QP_ROWS * MPC_QP_N], a_d[MPC_QP_ROWS], g_w[MPC_QP_ROWS], c_d[MPC_QP_N], g_dot[MPC_QP_ROWS];
+    double K[MPC_QP_N * MPC_QP_N], K_rd[MPC_QP_N * MPC_QP_N], d[MPC_QP_N], y_r[MPC_QP_N];
+    double P_d[MPC_QP_N], P_r[MPC_QP_N * MPC_QP_N]; /* P's blocks: diagonal on D, dense on R */
+    double q[MPC_QP_N], b[MPC_QP_ROWS];
+    int iterations;
+} IPMWork;
+
+typedef struct {
+    MPCSettings set;
+    MPCMemory mem;
+    /* the prediction model at mass m_lin */
+    double lin_mass;
+    double Ad[16], Bd[8], Cd[8], x_of_ref[8], u_of_ref[4], drift[8];
+    double Mx[(MPC_P + 1) * 4 * MPC_NU], Vx[(MPC_P + 1) * 2 * MPC_NU], As[(MPC_P + 1) * MPC_NU];
+    double H_const[MPC_NU];
+    /* one step's data */
+    double r[2 * (MPC_P + 1)], alpha_r[MPC_P + 1], pos_r[2 * (MPC_P + 1)], u_ref[2 * MPC_P];
+    double Gy[3 * MPC_P * MPC_NU], hy[3 * MPC_P], Gv[2 * MPC_P * MPC_NU], hv[2 * MPC_P];
+    double H[MPC_NU * MPC_NU], g[MPC_NU], Rinv[MPC_NU * MPC_NU];
+    double param[MPC_QP_NPARAM + 1];
+    IPMWork ipm;
+} MPCWork;
+
+/* Check the settings against the QP this library was generated for; NULL if they are usable, else why not. */
+const char *mpc_check(const MPCSettings *set, char *why, int size);
+/* Set an instance up (after mpc_check); resets its memory. */
+void mpc_init(MPCWork *w, const MPCSettings *set);
+/* One controller call at time t with the measurement y = (i_L, i_R, omega_L, omega_R, x, y, alpha, v, omega, m_h):
+ * writes the duties to apply, u[2], and the diagnostics; updates w->mem. */
+void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag);
+/* The reference at t: x, y, alpha, v, omega (models/trajectories.py's reference()). */
+void mpc_reference(const MPCSettings *set, double t, double out[5]);
+
+/* sizeof(MPCWork), for callers that allocate it themselves (ctypes) */
+unsigned long mpc_work_size(void);
+
+/* ipm.c: solve the QP whose canonical data are mpc_qp.c's map of `param`. Returns 0 when solved. */
+int ipm_solve(IPMWork *w, const double *param);
+void ipm_setup(IPMWork *w);
+
+#endif /* SPRAYER_MPC_H */
