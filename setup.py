@@ -1,4 +1,4 @@
-"""Build hook: compile SprayerRobot.fmu and SprayerMPC.fmu (FMI 2.0 and 3.0) from C source into the installed ``sprayer_cosim.fmu``.
+"""Build hook: compile SprayerRobot.fmu and SprayerMPC.fmu (FMI 2.0, 3.0) into the installed ``sprayer_cosim.fmu``.
 
 All metadata lives in pyproject.toml; this file only adds the FMU build to
 ``build_py`` so that ``pip install .`` yields a ready FMU.

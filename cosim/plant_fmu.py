@@ -133,9 +133,8 @@ class FMUPlant:
                 if var is None:
                     same_kind = [n for n, v in variables.items() if v.causality == kind]
                     hint = "" if ours in self.names else f'; map it in [plant.names] ({ours} = "<its name>")'
-                    raise PlantInterfaceError(
-                        f"the {self.role} FMU {self.path.name} has no {kind} {ref}{did_you_mean(theirs, same_kind)}{hint}"
-                    )
+                    known = did_you_mean(theirs, same_kind)
+                    raise PlantInterfaceError(f"the {self.role} FMU {self.path.name} has no {kind} {ref}{known}{hint}")
                 if var.causality != kind:
                     raise PlantInterfaceError(
                         f"the {self.role} FMU {self.path.name}: {ref} is {var.causality or 'local'}, not an {kind}"

@@ -68,9 +68,9 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     SignalKind,
     SimConfig,
     _finite,
-    c_unsupported,
     _number,
     _positive,
+    c_unsupported,
     unknown_key,
 )
 from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean

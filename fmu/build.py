@@ -19,8 +19,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-import re
 import platform
+import re
 import shutil
 import subprocess
 import tempfile
@@ -37,7 +37,6 @@ from sprayer_cosim.fmu.variables import (
     PARAMETERS,
     STATES,
     UNITS,
-    VARIABLES,
     Variable,
 )
 

@@ -1,6 +1,7 @@
 """FMU conformance beyond the state table: C harnesses linked statically (valgrind, ASan/UBSan), two FMUs in
 one program, the model description, the instantiation token, logging escapes and input saturation."""
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -121,10 +122,8 @@ def test_the_token_covers_units_ranges_build_script_and_headers(monkeypatch):
     assert instantiation_token() != token
     monkeypatch.undo()
     assert instantiation_token() == token
-    changed = tuple(v if v.name != "u_L" else type(v)(**{**v.__dict__, "max": 2.0}) for v in build.VARIABLES)
-    monkeypatch.setattr(build, "VARIABLES", changed)
-    assert instantiation_token() != token
-    monkeypatch.undo()
+    changed = tuple(v if v.name != "u_L" else type(v)(**{**v.__dict__, "max": 2.0}) for v in build.PLANT.inputs)
+    assert instantiation_token(dataclasses.replace(build.PLANT, inputs=changed)) != token
     real = Path.read_bytes
     monkeypatch.setattr(Path, "read_bytes", lambda p: real(p) + (b"/**/" if p.name == "fmi2Functions.h" else b""))
     assert instantiation_token() != token

@@ -61,6 +61,13 @@ OVERRIDES = [
     ("h-int-unstable", {"sim.h_int": 0.05}, r"above the FMU's RK4 stability limit"),
     ("seed", {"seed": -1}, r"seed must be a non-negative integer"),
     ("controller", {"controller": "pid"}, r"controller must be one of"),
+    ("c-terminal", {"controller": "ltv-mpc-c", "mpc.terminal": "lqr"}, r"does not support mpc.terminal = 'lqr'"),
+    ("c-path", {"controller": "ltv-mpc-c", "path.follow": True}, r"does not support path following"),
+    (
+        "c-disturbance",
+        {"controller": "ltv-mpc-c", "estimator.type": "kf"},
+        r"does not support disturbance estimates; set estimator.disturbance = false",
+    ),
     ("mpc-P", {"mpc.P": 0}, r"mpc.P must be an integer >= 1"),
     ("mpc-P-max", {"mpc.P": 501}, r"mpc.P must be at most 500"),
     ("mpc-m", {"mpc.m": 0}, r"mpc.m must be an integer >= 1"),

@@ -1,6 +1,7 @@
 /*
  * harness.c -- create, step, serialize, restore and free SprayerRobot N times,
  * for valgrind / AddressSanitizer. Usage: harness path/to/SprayerRobot.so GUID N
+ * (or SprayerMPC.so, built with its interface: harness.h)
  * Exits non-zero on any FMI status other than OK.
  */
 #include "harness.h"
@@ -17,9 +18,9 @@ int main(int argc, char **argv) {
     void *lib;
     int k, n;
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    const fmi2ValueReference in[] = {1, 2, 3, 4, 5}, out[] = {10, 11, 12, 13, 14, 19};
-    const fmi2Real u[] = {0.7, 0.4, 1.0, 0.1, 1.0};
-    fmi2Real y[6], y2[6];
+    const fmi2ValueReference in[] = {HARNESS_INPUTS}, out[] = {HARNESS_OUTPUTS};
+    const fmi2Real u[] = {HARNESS_VALUES};
+    fmi2Real y[COUNT(out)], y2[COUNT(out)];
     if (argc != 4) return 2;
     n = atoi(argv[3]);
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
@@ -57,19 +58,19 @@ int main(int argc, char **argv) {
             CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0))
             CHECK(fmi2EnterInitializationMode(c))
             CHECK(fmi2ExitInitializationMode(c))
-            CHECK(fmi2SetReal(c, in, 5, u))
+            CHECK(fmi2SetReal(c, in, COUNT(in), u))
             CHECK(fmi2DoStep(c, 0.0, 0.1, fmi2True))
             CHECK(fmi2GetFMUstate(c, &s1))
             CHECK(fmi2SerializedFMUstateSize(c, s1, &size))
             buf = (char *)malloc(size);
             CHECK(fmi2SerializeFMUstate(c, s1, buf, size))
             CHECK(fmi2DoStep(c, 0.1, 0.1, fmi2True))
-            CHECK(fmi2GetReal(c, out, 6, y))
+            CHECK(fmi2GetReal(c, out, COUNT(out), y))
             CHECK(fmi2DeSerializeFMUstate(c, buf, size, &s2))
             CHECK(fmi2SetFMUstate(c, s2))
             CHECK(fmi2DoStep(c, 0.1, 0.1, fmi2True))
-            CHECK(fmi2GetReal(c, out, 6, y2))
-            for (i = 0; i < 6; i++)
+            CHECK(fmi2GetReal(c, out, COUNT(out), y2))
+            for (i = 0; i < (int)COUNT(out); i++)
                 if (y[i] != y2[i]) {
                     fprintf(stderr, "iteration %d: restored run differs in output %d\n", k, i);
                     return 1;

@@ -21,4 +21,13 @@
         return 1;                                               \
     }
 
+/* The FMU's interface the harness drives: the plant's, unless the build defines another
+ * (-DHARNESS_INPUTS=... -DHARNESS_VALUES=... -DHARNESS_OUTPUTS=..., value references and input values). */
+#ifndef HARNESS_INPUTS
+#define HARNESS_INPUTS 1, 2, 3, 4, 5
+#define HARNESS_VALUES 0.7, 0.4, 1.0, 0.1, 1.0
+#define HARNESS_OUTPUTS 10, 11, 12, 13, 14, 19
+#endif
+#define COUNT(a) (sizeof(a) / sizeof((a)[0]))
+
 #endif /* HARNESS_H */

@@ -15,9 +15,9 @@ static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
 int main(int argc, char **argv) {
     void *lib;
     int k, n;
-    const fmi3ValueReference in[] = {1, 2, 3, 4, 5}, out[] = {0, 10, 11, 12, 13, 14, 19};
-    const fmi3Float64 u[] = {0.7, 0.4, 1.0, 0.1, 1.0};
-    fmi3Float64 y[7], y2[7], last = 0.0;
+    const fmi3ValueReference in[] = {HARNESS_INPUTS}, out[] = {0, HARNESS_OUTPUTS};
+    const fmi3Float64 u[] = {HARNESS_VALUES};
+    fmi3Float64 y[COUNT(out)], y2[COUNT(out)], last = 0.0;
     fmi3Boolean event, stop, early;
     if (argc != 4) return 2;
     n = atoi(argv[3]);
@@ -62,19 +62,19 @@ int main(int argc, char **argv) {
             CHECK(fmi3SetDebugLogging(c, fmi3True, 0, NULL))
             CHECK(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0))
             CHECK(fmi3ExitInitializationMode(c))
-            CHECK(fmi3SetFloat64(c, in, 5, u, 5))
+            CHECK(fmi3SetFloat64(c, in, COUNT(in), u, COUNT(in)))
             CHECK(fmi3DoStep(c, 0.0, 0.1, fmi3True, &event, &stop, &early, &last))
             CHECK(fmi3GetFMUState(c, &s1))
             CHECK(fmi3SerializedFMUStateSize(c, s1, &size))
             buf = (fmi3Byte *)malloc(size);
             CHECK(fmi3SerializeFMUState(c, s1, buf, size))
             CHECK(fmi3DoStep(c, 0.1, 0.1, fmi3True, &event, &stop, &early, &last))
-            CHECK(fmi3GetFloat64(c, out, 7, y, 7))
+            CHECK(fmi3GetFloat64(c, out, COUNT(out), y, COUNT(out)))
             CHECK(fmi3DeserializeFMUState(c, buf, size, &s2))
             CHECK(fmi3SetFMUState(c, s2))
             CHECK(fmi3DoStep(c, 0.1, 0.1, fmi3True, &event, &stop, &early, &last))
-            CHECK(fmi3GetFloat64(c, out, 7, y2, 7))
-            for (i = 0; i < 7; i++)
+            CHECK(fmi3GetFloat64(c, out, COUNT(out), y2, COUNT(out)))
+            for (i = 0; i < (int)COUNT(out); i++)
                 if (y[i] != y2[i]) {
                     fprintf(stderr, "iteration %d: restored run differs in output %d\n", k, i);
                     return 1;
