@@ -16,11 +16,11 @@ EXAMPLES = {
     "scenarios": "cosim scenarios",
     "show": "cosim show circle --set reference.radius=2 > my-circle.toml",
     "verify": "cosim verify --json",
-    "build-fmu": "cosim build-fmu --out dist --fmi 3",
+    "build-fmu": "cosim build-fmu --out dist --fmi 3\n  cosim build-fmu --controller --scenario velocity-step",
     "report": "cosim report results",
     "batch": "cosim batch sweep.toml --workers 2 --out batch/mass",
     "review": "cosim review circle-feasible --set estimator.type=ekf",
-    "export-ssp": "cosim export-ssp circle-disturbed --out exchange",
+    "export-ssp": "cosim export-ssp circle-feasible --out exchange\n  cosim export-ssp eight --plant-only --out ex",
     "export-crosscheck": "cosim export-crosscheck exchange/cross-check",
 }
 
@@ -59,8 +59,21 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_build_fmu(args: argparse.Namespace) -> int:
     from sprayer_cosim.fmu.build import build_fmu
 
-    path = build_fmu(args.out, fmi_version=args.fmi)
-    print(path)
+    if args.scenario and not args.controller:
+        raise CLIError("--scenario sets the controller's QP and start values; add --controller")
+    if not args.controller:
+        print(build_fmu(args.out, fmi_version=args.fmi))
+        return 0
+    from sprayer_cosim.cosim.config import c_unsupported
+    from sprayer_cosim.cosim.mpc_c import controller_fmu, controller_parameters
+    from sprayer_cosim.cosim.scenario import load_scenario
+
+    sc = load_scenario(args.scenario or "circle-feasible")
+    why = c_unsupported(sc.mpc)
+    if why:
+        raise CLIError(f"--controller: SprayerMPC.fmu does not support {why}")
+    starts = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    print(controller_fmu(sc.mpc, args.fmi, out=args.out, starts=starts if args.scenario else None))
     return 0
 
 
@@ -177,7 +190,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.scenario import load_scenario
 
     sc = load_scenario(args.scenario)  # validated before anything is written
-    path, notes = export_ssp(sc, Path(args.out), fmi_version=args.fmi)
+    path, notes = export_ssp(sc, Path(args.out), fmi_version=args.fmi, plant_only=args.plant_only)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     print(path)
@@ -275,9 +288,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--ts", type=float, default=0.1, help="sample time of the discrete models [s] (default 0.1)")
 
-    p = add("build-fmu", "rebuild SprayerRobot.fmu from its C source", _cmd_build_fmu)
+    p = add("build-fmu", "rebuild SprayerRobot.fmu (or SprayerMPC.fmu) from its C source", _cmd_build_fmu)
     p.add_argument("--out", default=".", help="output directory (default: .)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version, 2 or 3 (default 2)")
+    p.add_argument("--controller", action="store_true", help="build SprayerMPC.fmu, the MPC in C")
+    p.add_argument(
+        "--scenario",
+        help="with --controller: the QP of this scenario's [mpc] (generated from cvxpy) and its values as start values",
+    )
 
     p = add("report", "rebuild the report from saved results without re-running", _cmd_report)
     p.add_argument("directory", help="a directory written by `cosim reproduce` or `cosim batch`")
@@ -287,10 +305,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
-    p = add("export-ssp", "write SCENARIO.ssp: the FMU with the scenario's parameter set (SSP 1.0)", _cmd_export_ssp)
+    p = add(
+        "export-ssp",
+        "write SCENARIO.ssp: the closed loop, plant and MPC FMUs with the scenario's parameter sets (SSP 1.0)",
+        _cmd_export_ssp,
+    )
     p.add_argument("scenario", help="built-in scenario name or a TOML file")
     p.add_argument("--out", default=".", help="output directory (default: .)")
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMU inside (default 2)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMUs inside (default 2)")
+    p.add_argument("--plant-only", action="store_true", help="the plant alone, its outputs as the system's")
 
     p = add(
         "export-crosscheck",

@@ -47,6 +47,8 @@ PLANT_PARAMETERS = (*Parameters.__dataclass_fields__, "x0", "y0", "alpha0", "h_i
 PLANT_NAMES = (*PLANT_INPUTS, *PLANT_OUTPUTS, *PLANT_PARAMETERS)
 MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 2m, P x P) stop being small
 CONTROLLERS = ("ltv-mpc", "kanayama-pi", "ltv-mpc-c")
+#: how the master orders the data exchange (the engines' orders: docs/fmu.md, "Exchange order")
+EXCHANGES = ("zero-delay", "one-step-late", "one-step-late-zero-start")
 MEASURABLE = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "v", "omega", "m_h")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
 #: the keys of each kind of input signal (besides ``type``)
@@ -164,10 +166,14 @@ class SimConfig:
     record_step: float = 0.01
     h_int: float = 1e-3
     fmi_version: int = 2  # which SprayerRobot.fmu the master drives: FMI 2.0 or 3.0
+    # the order of the data exchange, as the co-simulation engines run it (docs/fmu.md, "Exchange order")
+    exchange: str = "zero-delay"
 
     def validate(self, Ts: float) -> None:
         if self.fmi_version not in (2, 3):
             raise ScenarioError(f"sim.fmi_version must be 2 or 3, got {self.fmi_version!r}")
+        if self.exchange not in EXCHANGES:
+            raise ScenarioError(f"sim.exchange must be one of {', '.join(EXCHANGES)}, got {self.exchange!r}")
         _positive("sim.record_step", self.record_step)
         _positive("sim.h_int", self.h_int)
         n = Ts / self.record_step

@@ -1,11 +1,15 @@
-"""Handing the plant to other tools: an SSP package per scenario, and the FMI Cross-Check layout.
+"""Handing the plant and its controller to other tools: an SSP package per scenario, and the FMI Cross-Check layout.
 
-- :func:`export_ssp` writes ``<scenario>.ssp``: ``SystemStructure.ssd`` (one
-  component, the FMU, with its outputs as connectors), the FMU under
-  ``resources/`` and the scenario's parameter set as an SSV file bound to
-  the component: the parameters, the start pose, h_int, and the constant
-  input signals as start values. libcosim, Ecos and FMPy load and run it
-  (``docs/fmu.md`` says what each applies and how to call it).
+- :func:`export_ssp` writes ``<scenario>.ssp``: the closed loop by default,
+  ``SystemStructure.ssd`` with two components -- ``robot``
+  (SprayerRobot.fmu) and ``mpc`` (SprayerMPC.fmu, the MPC in C) -- wired
+  output to input by name, both FMUs under ``resources/``, and a parameter
+  set per component as an SSV file bound to it: the plant's parameters,
+  start pose, h_int and constant input signals; the controller's [mpc]
+  values, reference and prediction-model parameters. With ``plant_only``
+  the system is the plant alone, its outputs as connectors. libcosim, Ecos
+  and FMPy load and run both (``docs/fmu.md`` says what each applies, how
+  to call it and in which order each exchanges the data).
 
   What the engines accept shapes the file. The SSP standard allows
   connectors on the system and connections from them to a component;
@@ -16,7 +20,9 @@
   component holds names relative to that component (``alpha0``, not
   ``robot.alpha0``): libcosim and Ecos apply them so, as the standard
   says; FMPy applies no binding and takes a ``parameter_set`` whose names
-  carry the component's name.
+  carry the component's name. The closed loop lists the plant's F_d, T_d
+  and spray as no connectors for the same reason (their SSV start values
+  hold).
 - :func:`export_crosscheck` writes the FMI Cross-Check layout
   ``fmus/<fmi version>/cs/<platform>/<tool>/<version>/SprayerRobot/`` for FMI
   2.0 and 3.0: the FMU, ``SprayerRobot_in.csv`` (input signals),
@@ -40,9 +46,11 @@ import numpy as np
 
 from sprayer_cosim.analysis.files import umask_mode
 from sprayer_cosim.cosim import __version__
+from sprayer_cosim.cosim.config import ScenarioError, c_unsupported
 from sprayer_cosim.cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
 from sprayer_cosim.cosim.scenario import Scenario, load_scenario
 from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
+from sprayer_cosim.fmu import mpc_variables as controller_fmu
 from sprayer_cosim.fmu.build import platform_folder, platform_folder_fmi3
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import body_velocity, initial_state
@@ -55,6 +63,9 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
 COMPONENT = "robot"
+CONTROLLER = "mpc"
+#: the controller's outputs the closed loop lists (the duties are wired; the diagnostics are there to record)
+CONTROLLER_OUTPUTS = ("u_L", "u_R", "status", "iterations", "slack_max")
 
 
 def _ns() -> str:
@@ -76,25 +87,53 @@ def ssv_text(name: str, parameters: dict[str, float], prefix: str = "") -> str:
 """
 
 
-def ssd_text(sc: Scenario, ssv: str) -> str:
-    connectors = "\n".join(
-        f'          <ssd:Connector name="{n}" kind="output"><ssc:Real/></ssd:Connector>' for n in OUTPUT_NAMES
+def _component(name: str, fmu: str, ssv: str, connectors: list[tuple[str, str]]) -> str:
+    rows = "\n".join(
+        f'          <ssd:Connector name="{n}" kind="{kind}"><ssc:Real/></ssd:Connector>' for n, kind in connectors
     )
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<ssd:SystemStructureDescription {_ns()} version="1.0" name={quoteattr(sc.name)}
-    generationTool="{TOOL} {__version__}">
-  <ssd:System name="SprayerRobotSystem" description={quoteattr(sc.description)}>
-    <ssd:Elements>
-      <ssd:Component name="{COMPONENT}" source="resources/{MODEL_IDENTIFIER}.fmu"
+    return f"""      <ssd:Component name="{name}" source="resources/{fmu}.fmu"
           type="application/x-fmu-sharedlibrary">
         <ssd:Connectors>
-{connectors}
+{rows}
         </ssd:Connectors>
         <ssd:ParameterBindings>
           <ssd:ParameterBinding source="resources/{ssv}"/>
         </ssd:ParameterBindings>
-      </ssd:Component>
-    </ssd:Elements>
+      </ssd:Component>"""
+
+
+def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
+    """The SSD: the plant alone, or (with ``controller_ssv``) the closed loop of plant and controller."""
+    if controller_ssv is None:
+        system, connections = "SprayerRobotSystem", ""
+        elements = _component(COMPONENT, MODEL_IDENTIFIER, ssv, [(n, "output") for n in OUTPUT_NAMES])
+    else:
+        system = "SprayerClosedLoop"
+        measured = controller_fmu.MEASURED
+        duties = ("u_L", "u_R")
+        plant = _component(
+            COMPONENT, MODEL_IDENTIFIER, ssv, [(n, "input") for n in duties] + [(n, "output") for n in measured]
+        )
+        mpc = _component(
+            CONTROLLER,
+            controller_fmu.MODEL_IDENTIFIER,
+            controller_ssv,
+            [(n, "input") for n in measured] + [(n, "output") for n in CONTROLLER_OUTPUTS],
+        )
+        elements = f"{plant}\n{mpc}"
+        wires = [(COMPONENT, n, CONTROLLER, n) for n in measured] + [(CONTROLLER, n, COMPONENT, n) for n in duties]
+        rows = "\n".join(
+            f'      <ssd:Connection startElement="{a}" startConnector="{x}" endElement="{b}" endConnector="{y}"/>'
+            for a, x, b, y in wires
+        )
+        connections = f"\n    <ssd:Connections>\n{rows}\n    </ssd:Connections>"
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription {_ns()} version="1.0" name={quoteattr(sc.name)}
+    generationTool="{TOOL} {__version__}">
+  <ssd:System name="{system}" description={quoteattr(sc.description)}>
+    <ssd:Elements>
+{elements}
+    </ssd:Elements>{connections}
   </ssd:System>
   <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.duration!r}"/>
 </ssd:SystemStructureDescription>
@@ -123,15 +162,40 @@ def ssp_parameters(sc: Scenario) -> tuple[dict[str, float], list[str]]:
     return values, notes
 
 
-def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) -> tuple[Path, list[str]]:
-    """Write ``out/<scenario>.ssp`` holding the FMU and the scenario's parameters; return its path and notes.
+def closed_loop_refusal(sc: Scenario) -> str | None:
+    """Why ``sc`` has no closed-loop SSP (None when it has): its controller must be the one in C."""
+    if sc.controller == "kanayama-pi":
+        return "the closed-loop SSP carries the MPC (SprayerMPC.fmu), not the kanayama-pi baseline"
+    why = c_unsupported(sc.mpc)
+    if why is None and sc.path.follow:
+        why = "path following (path.follow)"
+    if why is None and sc.estimator.type != "none":
+        why = "an estimator (SprayerMPC.fmu reads the plant's outputs)"
+    if why is None and (sc.measurement.noise or sc.measurement.delay):
+        why = "measurement noise or delay (SSP 1.0 carries neither)"
+    return None if why is None else f"the closed-loop SSP's controller, SprayerMPC.fmu, does not support {why}"
 
-    The notes name what the SSP could not carry (:func:`ssp_parameters`).
+
+def export_ssp(
+    scenario: str | Scenario, out: str | Path, fmi_version: int = 2, plant_only: bool = False
+) -> tuple[Path, list[str]]:
+    """Write ``out/<scenario>.ssp``: the closed loop (or with ``plant_only`` the plant alone) set from the scenario.
+
+    Returns its path and the notes that name what the SSP could not carry
+    (:func:`ssp_parameters`). A scenario whose controller SprayerMPC.fmu
+    cannot be (:func:`closed_loop_refusal`) is refused unless ``plant_only``.
     """
+    from sprayer_cosim.cosim.mpc_c import controller_fmu as controller_fmu_for
+    from sprayer_cosim.cosim.mpc_c import controller_parameters
+
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    why = None if plant_only else closed_loop_refusal(sc)
+    if why:
+        raise ScenarioError(f"{why}; export the plant alone with --plant-only")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ssv = f"{sc.name}.ssv"
+    ssv = f"{sc.name}.ssv" if plant_only else f"{COMPONENT}.ssv"
+    controller_ssv = None if plant_only else f"{CONTROLLER}.ssv"
     target = out / f"{sc.name}.ssp"
     values, notes = ssp_parameters(sc)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=out)
@@ -139,9 +203,14 @@ def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) 
     os.close(fd)
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv))
+            zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv, controller_ssv))
             zf.write(fmu_path(fmi_version), f"resources/{MODEL_IDENTIFIER}.fmu")
             zf.writestr(f"resources/{ssv}", ssv_text(sc.name, values))
+            if controller_ssv:  # the packaged controller, or one generated for the scenario's QP structure
+                mpc_fmu = controller_fmu_for(sc.mpc, fmi_version)
+                zf.write(mpc_fmu, f"resources/{controller_fmu.MODEL_IDENTIFIER}.fmu")
+                mpc_values = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+                zf.writestr(f"resources/{controller_ssv}", ssv_text(sc.name, mpc_values))
         os.replace(tmp, target)
     except BaseException:
         os.unlink(tmp)
@@ -150,20 +219,25 @@ def export_ssp(scenario: str | Scenario, out: str | Path, fmi_version: int = 2) 
 
 
 def fmpy_parameter_set(ssp: str | Path):
-    """The SSP's bound parameter set as FMPy's ``simulate_ssp(parameter_set=...)`` wants it.
+    """The SSP's bound parameter sets as FMPy's ``simulate_ssp(parameter_set=...)`` wants them: one set.
 
     FMPy applies no parameter binding of the SSD; given a parameter set, it
     matches names that start with the component's name. Ours are relative to
     the component (as the standard says), so the component's name is put in
-    front.
+    front, and the components' sets are merged.
     """
     from fmpy.ssp.ssd import read_ssd, read_ssv
 
-    component = read_ssd(str(ssp)).system.elements[0]
-    params = read_ssv(str(ssp), resource=component.parameterBindings[0].source)
-    for p in params.parameters:
-        p.name = f"{component.name}.{p.name}"
-    return params
+    merged = None
+    for component in read_ssd(str(ssp)).system.elements:  # one set per component, its names prefixed
+        params = read_ssv(str(ssp), resource=component.parameterBindings[0].source)
+        for p in params.parameters:
+            p.name = f"{component.name}.{p.name}"
+        if merged is None:
+            merged = params
+        else:
+            merged.parameters += params.parameters
+    return merged
 
 
 # -- FMI Cross-Check ---------------------------------------------------------------------------------

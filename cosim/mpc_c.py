@@ -13,6 +13,7 @@ is refused when the scenario is read, with the setting to change.
 
 from __future__ import annotations
 
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -83,6 +84,36 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
     return {k: float(v) for k, v in values.items()}
 
 
+def _qp_structure(config: MPCConfig) -> tuple:
+    """What the generated QP is made of (cosim.mpc.structure_key without the parts C refuses)."""
+    c = config
+    return (c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight)
+
+
+def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | None = None, starts=None) -> Path:
+    """A SprayerMPC.fmu whose QP is ``config``'s: the packaged one for the default structure (P = 10, m = 5, the
+    paper's bounds), else one generated from cvxpy and compiled (cached by its sources' hash; gcc needed).
+
+    With ``out`` the FMU is built there, with ``starts`` (parameter name -> value) as its start values.
+    """
+    from sprayer_cosim.cosim.mpc_codegen import write
+    from sprayer_cosim.fmu import _cache_dir
+    from sprayer_cosim.fmu.build import build_fmu, controller_spec, instantiation_token
+
+    default = _qp_structure(config) == _qp_structure(MPCConfig())
+    if default and out is None:
+        return fmu_path(fmi_version, controller=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        qp_dir = None if default else write(tmp, config)[0].parent
+        spec = controller_spec(qp_dir, starts)
+        if out is not None:
+            return build_fmu(out, fmi_version=fmi_version, spec=spec)
+        target = _cache_dir() / "controllers" / instantiation_token(spec).strip("{}") / f"fmi{fmi_version}"
+        if not (target / "SprayerMPC.fmu").exists():
+            build_fmu(target, fmi_version=fmi_version, spec=spec)
+        return target / "SprayerMPC.fmu"
+
+
 _CACHE = threading.local()  # per thread: one loaded controller FMU per file, re-initialised for every run
 
 
@@ -116,15 +147,23 @@ class CompiledMPC:
         if why:
             raise ScenarioError(f"controller = 'ltv-mpc-c' does not support {why}")
         self.config = config
-        self.fmu = _loaded(Path(path) if path else fmu_path(fmi_version, controller=True), fmi_version)
+        self.fmu = _loaded(Path(path) if path else controller_fmu(config, fmi_version), fmi_version)
         self.fmu.initialize(controller_parameters(config, params, mode, reference))
         self.t = 0.0
         self.iterations = 0
 
     def solve(self, meas, ref=None) -> Plan:
+        """The duties at the controller's time from ``meas`` (the master's zero-delay order)."""
+        return self.solve_late(meas, None)
+
+    def solve_late(self, meas, then=None) -> Plan:
+        """The duties from ``meas``; then, if given, ``then`` is set before the step, as an engine that reads the
+        outputs before it sets the inputs does (the FMU commits the solve from the inputs it steps with)."""
         t0 = time.perf_counter()
         self.fmu.set_inputs([meas[n] for n in MEASURED])
         out = self.fmu.outputs()
+        if then is not None and then is not meas:
+            self.fmu.set_inputs([then[n] for n in MEASURED])
         self.fmu.do_step(self.t, self.config.Ts)
         self.t += self.config.Ts
         code = int(out[2])

@@ -26,7 +26,7 @@ from sprayer_cosim.cosim import __version__
 from sprayer_cosim.cosim.errors import PlantInterfaceError, RunDiverged, ScenarioError
 from sprayer_cosim.cosim.governor import ProgressGovernor, lateral_error
 from sprayer_cosim.cosim.identity import run_identity
-from sprayer_cosim.cosim.mpc import LTVMPC
+from sprayer_cosim.cosim.mpc import LTVMPC, Plan
 from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
 from sprayer_cosim.cosim.scenario import Scenario, load_scenario
 from sprayer_cosim.models.parameters import SPECS
@@ -156,6 +156,35 @@ class Sensor:
         return self._queue[0]
 
 
+def exchange_input(exchange: str, k: int, meas: dict, meas_prev: dict | None) -> dict:
+    """What the controller computes the duties of step k from, under ``sim.exchange``.
+
+    - ``zero-delay``: the plant outputs at t_k (the Python master's own order);
+    - ``one-step-late``: those of t_(k-1), and at t_0 those of t_0 (an initial
+      exchange): libcosim's and Ecos's order, and an FMU container's in
+      parallel mode;
+    - ``one-step-late-zero-start``: the same, but the inputs start at 0, so
+      the duties of the first step are 0 and those of the second come from
+      zeros: FMPy's ``simulate_ssp``, whose connections all start at 0.
+
+    docs/fmu.md ("Exchange order") shows how each was found.
+    """
+    if exchange == "zero-delay" or (k == 0 and exchange == "one-step-late"):
+        return meas
+    if k <= 1 and exchange == "one-step-late-zero-start":
+        return dict.fromkeys(meas, 0.0)
+    return meas_prev
+
+
+def _call(ctrl, exchange: str, meas_used: dict, meas: dict, ref):
+    """One controller call. A controller FMU (``solve_late``) reads ``meas_used`` and then gets ``meas`` before
+    its step, as an engine sets its inputs after reading its outputs; any other controller reads ``meas_used``."""
+    late = getattr(ctrl, "solve_late", None)
+    if exchange != "zero-delay" and late is not None:
+        return late(meas_used, meas)
+    return ctrl.solve(meas_used, ref)
+
+
 def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> RunResult:
     """Run scenario ``sc`` in closed loop over the FMU and return the recorded result.
 
@@ -175,6 +204,7 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
     est = make_estimator(sc)
     out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
     u_prev = None
+    meas_prev = None  # what the controller read at the instant before (the one-step-late exchanges)
     own_plant = plant is None
     plant = plant or make_plant(sc)
     if plant.fmi_version != sc.sim.fmi_version and (not sc.plant.fmu or "sim.fmi_version" in sc.set_keys):
@@ -240,13 +270,16 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                     e = np.array([y[out_index[n]] - meas[n] for n in est.names[:7]])
                     e[6] = wrap_angle(e[6])
                     nees[row] = float(e @ np.linalg.solve(est.P[:7, :7], e))
+            meas_used, meas_prev = exchange_input(sc.sim.exchange, k, meas, meas_prev), meas
             if governor is None:
-                plan = ctrl.solve(meas, ReferencePoint(*(a[k] for a in ref_rows)))
+                plan = _call(ctrl, sc.sim.exchange, meas_used, meas, ReferencePoint(*(a[k] for a in ref_rows)))
             else:
                 s_ctrl[k] = s_path
                 ref_k = governor.horizon(s_path, P)  # the plan assumes the robot keeps up
                 error = math.hypot(meas["x"] - float(ref_k.x[0]), meas["y"] - float(ref_k.y[0]))
-                plan = ctrl.solve(meas, ref_k)
+                plan = _call(ctrl, sc.sim.exchange, meas_used, meas, ref_k)
+            if sc.sim.exchange == "one-step-late-zero-start" and k == 0:  # the duties' start values act first
+                plan = Plan(np.zeros(2), np.zeros((2, P)), "start values (zero-start exchange)", plan.solve_time, 0.0)
             u_prev = np.asarray(plan.u, float)
             solve_time[row] = plan.solve_time
             status[row] = plan.status

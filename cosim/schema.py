@@ -29,7 +29,13 @@ TOP: list[Row] = [
     ("mode", "string", "", "tracking, velocity", "tracking: the 9-state error model; velocity: the 4-state model"),
     ("duration", "float", "s", "> 0, a whole number of mpc.Ts", "simulated time"),
     ("seed", "int", "", ">= 0", "seeds the measurement noise (and noise inputs)"),
-    ("controller", "string", "", "ltv-mpc, kanayama-pi", "the paper's MPC, or the classical baseline"),
+    (
+        "controller",
+        "string",
+        "",
+        "ltv-mpc, kanayama-pi, ltv-mpc-c",
+        "the paper's MPC, the classical baseline, or the MPC compiled to C (SprayerMPC.fmu)",
+    ),
 ]
 
 MPC: dict[str, tuple[str, str, str, str]] = {
@@ -76,6 +82,14 @@ SIM: dict[str, tuple[str, str, str, str]] = {
     "record_step": ("float", "s", "> 0, divides mpc.Ts", "grid of the recorded time series (sub-steps of Ts)"),
     "h_int": ("float", "s", "> 0, <= RK4's limit (14 ms at the defaults)", "the FMU's largest RK4 substep"),
     "fmi_version": ("int", "", "2, 3", "which SprayerRobot.fmu the master drives"),
+    "exchange": (
+        "string",
+        "",
+        "zero-delay, one-step-late, one-step-late-zero-start",
+        "the order of the data exchange: the controller reads the plant at the same instant (zero-delay), or "
+        "its duties come from the plant outputs of the instant before, after an initial exchange (one-step-late: "
+        "libcosim, Ecos) or from inputs starting at 0 (one-step-late-zero-start: FMPy's simulate_ssp)",
+    ),
 }
 
 START: list[Row] = [

@@ -108,19 +108,27 @@ PLANT = FmuSpec(
 )
 
 
-def controller_spec(qp_dir: str | Path | None = None) -> FmuSpec:
-    """SprayerMPC.fmu's spec, for the QP in ``qp_dir`` (default: the committed one, P = 10, m = 5)."""
+def controller_spec(qp_dir: str | Path | None = None, starts: dict[str, float] | None = None) -> FmuSpec:
+    """SprayerMPC.fmu's spec, for the QP in ``qp_dir`` (default: the committed one, P = 10, m = 5), with
+    ``starts`` (parameter name -> value: a scenario's) as the parameters' start values instead of the defaults."""
     qp = Path(qp_dir) if qp_dir is not None else MPC_QP_DIR
     header = (qp / "mpc_qp.h").read_text()
     found = re.search(r"#define MPC_P (\d+)", header)
     if not found:
         raise BuildError(f"{qp / 'mpc_qp.h'} does not define MPC_P: not a generated controller QP")
     plan = tuple(f"plan_{name}_{i}" for i in range(int(found.group(1))) for name in ("u_L", "u_R"))
+    starts = dict(starts or {})
+    unknown = sorted(set(starts) - {v.name for v in mpc_variables.PARAMETERS})
+    if unknown:
+        raise BuildError(f"SprayerMPC.fmu has no parameter {unknown[0]!r}")
+    parameters = tuple(
+        dataclasses.replace(v, start=float(starts[v.name])) if v.name in starts else v for v in mpc_variables.PARAMETERS
+    )
     return FmuSpec(
         mpc_variables.MODEL_IDENTIFIER,
         mpc_variables.INPUTS,
         mpc_variables.OUTPUTS,
-        mpc_variables.PARAMETERS,
+        parameters,
         mpc_variables.STATES + plan,
         mpc_variables.DESCRIPTION,
         ("core.c", "serialize.c", "mpc/controller.c", "mpc/mpc.c", "mpc/ipm.c", "mpc/mpc_qp.c"),

@@ -1,10 +1,11 @@
-"""SprayerRobot.fmu and our SSP in independent co-simulation engines: libcosim (OSP) and Ecos, against FMPy.
+"""Our FMUs and SSPs in independent co-simulation engines: libcosim (OSP), Ecos, FMPy and an FMU container.
 
 Each engine runs in its own process (they log to stdout and load native libraries of their own). The FMU:
 the same inputs, the same start heading (a parameter, so the parameter path is tested too), 20 steps of
 0.1 s. The SSP that ``cosim export-ssp`` writes: each engine loads it from the file alone and applies its
 parameter set, which changes the outputs (mass, heading, a constant force); 20 steps against the FMU driven
-directly with the same values.
+directly with the same values. The closed-loop SSP (plant and SprayerMPC.fmu): each engine runs it from the
+file alone, against the Python master run in that engine's order of the data exchange.
 """
 
 import importlib.util
@@ -14,9 +15,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sprayer_cosim.cosim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.runner import run_scenario
 from sprayer_cosim.fmu import fmu_path
 
 INPUTS = {"u_L": 0.8, "u_R": 0.6, "spray": 1.0}
@@ -174,7 +177,7 @@ def test_every_engine_runs_our_ssp_and_applies_its_parameters(tmp_path, engine, 
 
     _need(module)
     sc = load_scenario("circle-disturbed", SSP_OVERRIDES)  # spray on (a constant), F_d a constant 20 N
-    ssp, notes = export_ssp(sc, tmp_path, fmi_version=version)
+    ssp, notes = export_ssp(sc, tmp_path, fmi_version=version, plant_only=True)
     assert notes == []  # every input of this scenario is constant: the SSP holds the whole plant's setting
     code = {"libcosim": SSP_LIBCOSIM, "ecos": SSP_ECOS, "fmpy": SSP_FMPY}[engine]
     got = _run([code, str(ssp), sc.name, ",".join(OUT)])
@@ -195,3 +198,145 @@ def test_export_ssp_notes_an_input_signal_that_ssp_cannot_carry(tmp_path, capsys
     assert err == [
         "note: inputs.F_d is a step signal; the SSP holds its value at t = 0 (0): SSP 1.0 has no signal sources"
     ]
+
+
+# -- the closed loop: SprayerRobot.fmu and SprayerMPC.fmu in one system --------------------------------------
+LOOP_LIBCOSIM = """
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+log_output_level(CosimLogLevel.ERROR)
+ex = CosimExecution.from_ssp_file(ssp_path=sys.argv[1], step_size=100_000_000)  # ns
+obs = CosimObserver.create_last_value()
+ex.add_observer(observer=obs)
+idx = ex.slave_index_from_instance_name("robot")
+vr = {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=idx)}
+rows = []
+for k in range(int(sys.argv[2])):
+    ex.step()
+    rows.append(obs.last_real_values(slave_index=idx, variable_references=[vr[n] for n in sys.argv[3].split(",")]))
+print("RESULT", json.dumps(rows))
+"""
+
+LOOP_ECOS = """
+import json, sys
+from ecospy.EcosSimulation import EcosSimulation
+sim = EcosSimulation(ssp_path=sys.argv[1], step_size=0.1)
+sim.init(parameter_set=sys.argv[4])  # both components' SSVs carry the scenario's name
+rows = []
+for k in range(int(sys.argv[2])):
+    sim.step(1)
+    rows.append([sim.get_real(f"robot::{n}") for n in sys.argv[3].split(",")])
+print("RESULT", json.dumps(rows))
+sim.terminate()
+sim.free()
+"""
+
+LOOP_FMPY = """
+import json, sys
+from fmpy.ssp.simulation import simulate_ssp
+from sprayer_cosim.cosim.exchange import fmpy_parameter_set
+n = int(sys.argv[2])
+res = simulate_ssp(sys.argv[1], stop_time=0.1 * n - 1e-9, step_size=0.1, parameter_set=fmpy_parameter_set(sys.argv[1]))
+# a row holds the outputs after the step that starts at its time
+print("RESULT", json.dumps([[float(r[f"robot.{c}"]) for c in sys.argv[3].split(",")] for r in res]))
+"""
+
+LOOP_OUT = ("x", "y", "v", "omega", "alpha")
+# each engine's order of the data exchange, found by running it (docs/fmu.md, "Exchange order")
+ORDER = {"libcosim": "one-step-late", "ecos": "one-step-late", "fmpy": "one-step-late-zero-start"}
+
+
+def _master(name: str, exchange: str, controller: str = "ltv-mpc-c") -> tuple[np.ndarray, int]:
+    """The Python master's run at the control instants t_1..t_N: (rows of LOOP_OUT, N)."""
+    r = run_scenario(name, {"controller": controller, "sim.exchange": exchange})
+    ts = r.timeseries
+    n_sub = int(round(r.scenario.mpc.Ts / r.scenario.sim.record_step))
+    rows = ts[list(LOOP_OUT)].to_numpy()[n_sub::n_sub]
+    return rows, len(rows)
+
+
+@pytest.mark.parametrize(
+    "engine, module, version",
+    [("libcosim", "libcosimpy", 2), ("ecos", "ecospy", 2), ("ecos", "ecospy", 3), ("fmpy", "fmpy", 2)],
+    ids=["libcosim-fmi2", "ecos-fmi2", "ecos-fmi3", "fmpy-fmi2"],
+)
+@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
+def test_every_engine_runs_the_closed_loop_ssp_as_the_python_master_in_its_exchange_order(
+    tmp_path, engine, module, version, name
+):
+    from sprayer_cosim.cosim.exchange import export_ssp
+
+    _need(module)
+    ssp, notes = export_ssp(name, tmp_path, fmi_version=version)
+    assert notes == []
+    want, n = _master(name, ORDER[engine])
+    code = {"libcosim": LOOP_LIBCOSIM, "ecos": LOOP_ECOS, "fmpy": LOOP_FMPY}[engine]
+    got = np.array(_run([code, str(ssp), str(n), ",".join(LOOP_OUT), name]))
+    assert got.shape == want.shape
+    # measured: 2e-12 m (libcosim, Ecos) and 4e-11 m (FMPy); the target is 1e-4 m and 1e-4 m/s
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    # the loop really is closed by the MPC the scenario sets: it tracks (velocity-step: v -> 1 m/s)
+    if name == "velocity-step":
+        assert abs(got[-1, 2] - 1.0) < 0.02 and abs(got[-1, 3] - 1.0) < 0.02
+    # against the other orders the same engine differs by far more than the tolerance: the order matters
+    other = "zero-delay"
+    assert np.abs(_master(name, other)[0] - got).max() > 1e-3
+
+
+@pytest.mark.parametrize(
+    "exchange, atol",
+    # measured (x, y, v): 2.6e-8 zero-delay; 3.0e-5 one-step-late; 7.6e-6 zero-start. The two solvers stop within
+    # 1e-8 of the optimum (duties apart by 6e-7), and the loop that acts a step late amplifies that ~100-fold
+    [("zero-delay", 1e-6), ("one-step-late", 1e-4), ("one-step-late-zero-start", 1e-4)],
+)
+def test_the_python_mpc_and_the_c_mpc_close_the_same_loop_in_every_exchange_order(exchange, atol):
+    c, _ = _master("circle-feasible", exchange)
+    py, _ = _master("circle-feasible", exchange, controller="ltv-mpc")
+    np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=atol)  # x, y [m] and v [m/s]
+
+
+@pytest.mark.parametrize("sequential, order", [(False, "one-step-late"), (True, "zero-delay")])
+def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequential, order):
+    """fmu-manipulation-toolbox's container: in parallel mode it exchanges as libcosim does, in sequential mode
+    (the plant first) as the Python master does. Its parameters are the scenario's, as start values."""
+    from fmpy import simulate_fmu
+
+    from sprayer_cosim.cosim.exchange import ssp_parameters
+    from sprayer_cosim.cosim.mpc_c import controller_parameters
+    from sprayer_cosim.cosim.scenario import load_scenario
+    from sprayer_cosim.fmu.mpc_variables import MEASURED
+
+    sc = load_scenario("circle-feasible")
+    (tmp_path / "SprayerRobot.fmu").write_bytes(fmu_path(2).read_bytes())
+    (tmp_path / "SprayerMPC.fmu").write_bytes(fmu_path(2, controller=True).read_bytes())
+    plant, _ = ssp_parameters(sc)
+    mpc = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    links = [["SprayerRobot.fmu", n, "SprayerMPC.fmu", n] for n in MEASURED]
+    links += [["SprayerMPC.fmu", n, "SprayerRobot.fmu", n] for n in ("u_L", "u_R")]
+    spec = {
+        "name": "Loop.fmu",
+        "step_size": 0.1,
+        "sequential": sequential,
+        "auto_link": False,
+        "fmu": ["SprayerRobot.fmu", "SprayerMPC.fmu"],
+        "link": links,
+        "output": [["SprayerRobot.fmu", n, n] for n in LOOP_OUT],
+        "start": [["SprayerRobot.fmu", k, v] for k, v in plant.items()]
+        + [["SprayerMPC.fmu", k, v] for k, v in mpc.items()],
+    }
+    (tmp_path / "loop.json").write_text(json.dumps(spec))
+    tool = Path(sys.executable).parent / "fmucontainer"
+    proc = subprocess.run(
+        [str(tool), "-container", "loop.json", "-fmu-directory", str(tmp_path)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0 and (tmp_path / "Loop.fmu").exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
+    res = simulate_fmu(str(tmp_path / "Loop.fmu"), stop_time=10.0, step_size=0.1, output_interval=0.1)
+    got = np.array([[r[n] for n in LOOP_OUT] for r in res])[1:]
+    want, n = _master("circle-feasible", order)
+    np.testing.assert_allclose(got[:n], want, rtol=0, atol=1e-9)  # measured: equal to the last bit

@@ -66,7 +66,7 @@ def test_ssp_package_is_valid_ssp_with_component_relative_parameters(tmp_path):
     """
     from fmpy.ssp.ssd import read_ssd, read_ssv
 
-    ssp, _ = export_ssp("circle-disturbed", tmp_path)
+    ssp, _ = export_ssp("circle-disturbed", tmp_path, plant_only=True)
     ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
     assert ssd.system.connectors == [] and ssd.system.connections == []  # libcosim: component-to-component only
     (robot,) = ssd.system.elements
@@ -81,6 +81,44 @@ def test_ssp_package_is_valid_ssp_with_component_relative_parameters(tmp_path):
     assert values["m_b"] == sc.parameters.m_b and values["alpha0"] == sc.start[2]  # relative to the component
     assert values["spray"] == 1.0 and values["F_d"] == 0.0  # constant spray; the step's value at t = 0
     assert set(values) == set(sc.fmu_parameters()) | {"F_d", "T_d", "spray"}
+
+
+def test_the_closed_loop_ssp_wires_plant_and_controller_by_name_and_binds_each_its_own_set(tmp_path):
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    from sprayer_cosim.fmu.mpc_variables import MEASURED
+
+    ssp, notes = export_ssp("velocity-step", tmp_path)
+    ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
+    assert ssd.system.connectors == []  # libcosim: component-to-component connections only
+    robot, mpc = ssd.system.elements
+    assert (robot.name, robot.source, mpc.name, mpc.source) == (
+        "robot",
+        "resources/SprayerRobot.fmu",
+        "mpc",
+        "resources/SprayerMPC.fmu",
+    )
+    wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
+    assert wires == {("robot", n, "mpc", n) for n in MEASURED} | {("mpc", n, "robot", n) for n in ("u_L", "u_R")}
+    # every connector listed is wired or an output (FMPy's simulate_ssp fails on an unconnected input)
+    assert {c.name for c in robot.connectors if c.kind == "input"} == {"u_L", "u_R"}
+    sets = {e.name: read_ssv(str(ssp), resource=e.parameterBindings[0].source) for e in (robot, mpc)}
+    assert {p.name for p in sets.values()} == {"velocity-step"}  # Ecos applies both with init(parameter_set=...)
+    values = {p.name: float(p.value) for p in sets["mpc"].parameters}
+    assert values["mode"] == 1.0 and values["ref_x_rate"] == 0.0 and values["mpc_Ts"] == 0.1
+    assert notes == []
+
+
+def test_a_scenario_the_c_controller_cannot_run_has_no_closed_loop_ssp(tmp_path, capsys):
+    from sprayer_cosim.cosim.cli import main
+
+    f = tmp_path / "lqr.toml"
+    f.write_text('base = "circle-feasible"\n\n[mpc]\nterminal = "lqr"\n')
+    assert main(["export-ssp", str(f), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "does not support mpc.terminal = 'lqr'" in err and "--plant-only" in err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+    assert main(["export-ssp", str(f), "--plant-only", "--out", str(tmp_path / "out")]) == 0
 
 
 def test_ssp_of_an_unknown_scenario_is_refused(tmp_path):
