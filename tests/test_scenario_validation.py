@@ -61,6 +61,7 @@ OVERRIDES = [
     ("h-int-unstable", {"sim.h_int": 0.05}, r"above the FMU's RK4 stability limit"),
     ("seed", {"seed": -1}, r"seed must be a non-negative integer"),
     ("controller", {"controller": "pid"}, r"controller must be one of"),
+    ("sim-exchange", {"sim.exchange": "gauss-seidel"}, r"sim.exchange must be one of zero-delay, one-step-late"),
     ("c-terminal", {"controller": "ltv-mpc-c", "mpc.terminal": "lqr"}, r"does not support mpc.terminal = 'lqr'"),
     ("c-path", {"controller": "ltv-mpc-c", "path.follow": True}, r"does not support path following"),
     (
