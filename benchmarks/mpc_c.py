@@ -115,17 +115,25 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=40)
     args = ap.parse_args()
     h = c_harness(args.repeats)
-    print(f"C step alone ({h['steps']} steps): median {h['median_us']:.1f} us, p95 {h['p95_us']:.1f} us, "
-          f"{h['iterations']:.1f} interior-point iterations")  # fmt: skip
+    print(
+        f"C step alone ({h['steps']} steps): median {h['median_us']:.1f} us, p95 {h['p95_us']:.1f} us, "
+        f"{h['iterations']:.1f} interior-point iterations"
+    )
     f = through_fmpy()
-    print(f"through FMPy: the master's call median {f['call_median_us']:.1f} us, p95 {f['call_p95_us']:.1f} us; "
-          f"the FMU's own solve_time median {f['fmu_solve_median_us']:.1f} us, p95 {f['fmu_solve_p95_us']:.1f} us")  # fmt: skip
+    print(
+        f"through FMPy: the master's call median {f['call_median_us']:.1f} us, p95 {f['call_p95_us']:.1f} us; "
+        f"the FMU's own solve_time median {f['fmu_solve_median_us']:.1f} us, p95 {f['fmu_solve_p95_us']:.1f} us"
+    )
     loops = closed_loops(args.repeats)
-    print(f"10 s closed loop (circle-feasible), median of {args.repeats}: ltv-mpc-c {loops['ltv-mpc-c']:.1f} ms, "
-          f"ltv-mpc {loops['ltv-mpc']:.1f} ms ({loops['ltv-mpc'] / loops['ltv-mpc-c']:.2f}x)")  # fmt: skip
+    print(
+        f"10 s closed loop (circle-feasible), median of {args.repeats}: ltv-mpc-c {loops['ltv-mpc-c']:.1f} ms, "
+        f"ltv-mpc {loops['ltv-mpc']:.1f} ms ({loops['ltv-mpc'] / loops['ltv-mpc-c']:.2f}x)"
+    )
     rates = batches(max(1, args.repeats // 2), args.runs)
-    print(f"batch, 2 local workers, {args.runs} runs of 10 s: ltv-mpc-c {rates['ltv-mpc-c']:.0f} runs/min, "
-          f"ltv-mpc {rates['ltv-mpc']:.0f} runs/min ({rates['ltv-mpc-c'] / rates['ltv-mpc']:.2f}x)")  # fmt: skip
+    print(
+        f"batch, 2 local workers, {args.runs} runs of 10 s: ltv-mpc-c {rates['ltv-mpc-c']:.0f} runs/min, "
+        f"ltv-mpc {rates['ltv-mpc']:.0f} runs/min ({rates['ltv-mpc-c'] / rates['ltv-mpc']:.2f}x)"
+    )
 
 
 if __name__ == "__main__":
