@@ -148,10 +148,12 @@ class MPCConfig:
 
 def c_unsupported(config: MPCConfig) -> str | None:
     """Why the C MPC (``controller = "ltv-mpc-c"``) cannot run ``config`` (None if it can): what it leaves to Python."""
-    if config.terminal != "none":
-        return "mpc.terminal = 'lqr' (its Riccati solution is not in C yet); set mpc.terminal = 'none'"
-    if any(config.du_weight) or config.du_max > 0:
-        return "mpc.du_weight and mpc.du_max (not in C yet); leave them 0"
+    W = config.W
+    if config.terminal == "lqr" and len(W) == 3 and W[0] != W[1]:
+        return (
+            "mpc.terminal = 'lqr' with W_x != W_y (its Riccati equation turns with the heading: not in C yet); "
+            "make W_x = W_y or set mpc.terminal = 'none'"
+        )
     if config.corridor > 0:
         return "mpc.corridor (not in C yet); leave it 0"
     if config.velocity_model != "lagged":

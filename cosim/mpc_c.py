@@ -67,6 +67,11 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
         "mpc_u_max": config.u_max,
         "mpc_slack_weight": config.slack_weight,
         "mpc_safe_stop_after": float(config.safe_stop_after),
+        "mpc_terminal": 1.0 if config.terminal == "lqr" else 0.0,
+        "mpc_du_weight_L": config.du_weight[0],
+        "mpc_du_weight_R": config.du_weight[1],
+        "mpc_du_max": config.du_max,
+        "mpc_du_soft": 1.0 if config.du_max > 0 and config.du_bound == "soft" else 0.0,
     }
     for name, ax in (("x", reference.x), ("y", reference.y)):
         if len(ax.terms) > TERMS:
@@ -87,7 +92,7 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
 def _qp_structure(config: MPCConfig) -> tuple:
     """What the generated QP is made of (cosim.mpc.structure_key without the parts C refuses)."""
     c = config
-    return (c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight)
+    return (c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_max > 0 and c.du_bound == "soft")
 
 
 def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | None = None, starts=None) -> Path:

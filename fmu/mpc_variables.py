@@ -6,8 +6,9 @@ the solve's diagnostics. Parameters are the scenario's ``[mpc]`` values, the
 reference (as the Harmonic trajectory every reference type is) and the
 plant parameters of the prediction model, under the plant's names.
 
-The defaults are ``MPCConfig()``'s and the reference of the built-in
-``circle-feasible`` scenario (x = cos t, y = sin t); a test holds them to
+The defaults are ``MPCConfig()``'s but for the terminal weight (none), that is
+the built-in ``circle-feasible`` scenario's, with its reference (x = cos t,
+y = sin t); a test holds them to
 the Python code (this module is standard library only: the FMU is built
 before numpy is installed). Value references: inputs 1-10, outputs 20-25,
 plant parameters from 100 in the plant's order, MPC settings from 200, the
@@ -88,6 +89,42 @@ _SETTINGS = (
     Variable("mpc_omega_max", 210, "parameter", "rad/s", 1.2, "soft bound on |omega| (structural)", rule="positive"),
     Variable("mpc_u_max", 211, "parameter", "1", 1.0, "hard bound on |duty| (structural)", rule="positive"),
     Variable("mpc_slack_weight", 212, "parameter", "1", 1e4, "weight of the slacks (structural)", rule="positive"),
+    Variable(
+        "mpc_terminal",
+        214,
+        "parameter",
+        "1",
+        0.0,
+        "1: the LQR cost-to-go as terminal weight (needs W_x = W_y); 0: none",
+    ),
+    Variable(
+        "mpc_du_weight_L",
+        215,
+        "parameter",
+        "1",
+        0.0,
+        "weight of the left duty's increment per step",
+        rule="nonnegative",
+    ),
+    Variable(
+        "mpc_du_weight_R",
+        216,
+        "parameter",
+        "1",
+        0.0,
+        "weight of the right duty's increment per step",
+        rule="nonnegative",
+    ),
+    Variable(
+        "mpc_du_max",
+        217,
+        "parameter",
+        "1",
+        0.0,
+        "bound on |duty increment| per step, 0: none (structural)",
+        rule="nonnegative",
+    ),
+    Variable("mpc_du_soft", 218, "parameter", "1", 0.0, "1: that bound with a slack (structural)"),
     Variable(
         "mpc_safe_stop_after",
         213,

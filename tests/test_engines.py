@@ -117,7 +117,8 @@ def test_ecos_runs_the_fmu_with_fmpys_results(version):
     assert got == _fmpy(version)
 
 
-SSP_LIBCOSIM = """
+# an SSP loaded in libcosim, the robot's variables by name
+LIBCOSIM_SSP = """
 import json, sys
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimObserver import CosimObserver
@@ -128,10 +129,16 @@ obs = CosimObserver.create_last_value()
 ex.add_observer(observer=obs)
 idx = ex.slave_index_from_instance_name("robot")
 vr = {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=idx)}
+"""
+
+SSP_LIBCOSIM = (
+    LIBCOSIM_SSP
+    + """
 ex.simulate_until(target_time=2_000_000_000)
 refs = [vr[n] for n in sys.argv[3].split(",")]
 print("RESULT", json.dumps(obs.last_real_values(slave_index=idx, variable_references=refs)))
 """
+)
 
 SSP_ECOS = """
 import json, sys
@@ -201,23 +208,16 @@ def test_export_ssp_notes_an_input_signal_that_ssp_cannot_carry(tmp_path, capsys
 
 
 # -- the closed loop: SprayerRobot.fmu and SprayerMPC.fmu in one system --------------------------------------
-LOOP_LIBCOSIM = """
-import json, sys
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-log_output_level(CosimLogLevel.ERROR)
-ex = CosimExecution.from_ssp_file(ssp_path=sys.argv[1], step_size=100_000_000)  # ns
-obs = CosimObserver.create_last_value()
-ex.add_observer(observer=obs)
-idx = ex.slave_index_from_instance_name("robot")
-vr = {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=idx)}
+LOOP_LIBCOSIM = (
+    LIBCOSIM_SSP
+    + """
 rows = []
 for k in range(int(sys.argv[2])):
     ex.step()
     rows.append(obs.last_real_values(slave_index=idx, variable_references=[vr[n] for n in sys.argv[3].split(",")]))
 print("RESULT", json.dumps(rows))
 """
+)
 
 LOOP_ECOS = """
 import json, sys

@@ -112,11 +112,11 @@ def test_the_closed_loop_ssp_wires_plant_and_controller_by_name_and_binds_each_i
 def test_a_scenario_the_c_controller_cannot_run_has_no_closed_loop_ssp(tmp_path, capsys):
     from sprayer_cosim.cosim.cli import main
 
-    f = tmp_path / "lqr.toml"
-    f.write_text('base = "circle-feasible"\n\n[mpc]\nterminal = "lqr"\n')
+    f = tmp_path / "corridor.toml"
+    f.write_text('base = "circle-feasible"\n\n[mpc]\ncorridor = 0.2\n')
     assert main(["export-ssp", str(f), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "does not support mpc.terminal = 'lqr'" in err and "--plant-only" in err
+    assert err.count("\n") == 0 and "does not support mpc.corridor" in err and "--plant-only" in err
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
     assert main(["export-ssp", str(f), "--plant-only", "--out", str(tmp_path / "out")]) == 0
 

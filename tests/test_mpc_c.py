@@ -24,7 +24,6 @@ from sprayer_cosim.fmu.mpc_variables import BY_NAME, MEASURED
 from sprayer_cosim.models.parameters import Parameters
 
 ROOT = Path(__file__).resolve().parents[1]
-TRAJECTORY = ["x", "y", "alpha", "v", "omega"]
 
 
 def test_the_committed_qp_map_is_what_cvxpy_gives_now():
@@ -37,15 +36,29 @@ def test_the_committed_qp_map_is_what_cvxpy_gives_now():
         )
 
 
-@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
-def test_the_c_controller_runs_the_closed_loop_of_the_python_one(name):
-    py = run_scenario(name).timeseries
-    c = run_scenario(name, {"controller": "ltv-mpc-c"})
+@pytest.mark.parametrize(
+    "name, overrides",
+    [
+        ("circle-feasible", {}),
+        ("velocity-step", {}),
+        ("eight", {"mpc.terminal": "lqr"}),  # the terminal weight: a Riccati equation per (v_r, omega_r)
+        ("velocity-step", {"mpc.terminal": "lqr"}),
+        ("circle-feasible", {"mpc.terminal": "lqr", "mpc.du_weight": [1.0, 0.5]}),  # the tail carries the move
+        ("circle-feasible", {"mpc.du_max": 0.1, "mpc.du_bound": "soft"}),  # a QP generated for this structure
+        ("paper-unbounded", {}),  # bounds other than the default: a QP generated for them too
+    ],
+    ids=["circle-feasible", "velocity-step", "eight-lqr", "velocity-lqr", "lqr-du-weight", "du-max-soft", "unbounded"],
+)
+def test_the_c_controller_runs_the_closed_loop_of_the_python_one(name, overrides):
+    py = run_scenario(name, overrides).timeseries
+    c = run_scenario(name, {**overrides, "controller": "ltv-mpc-c"})
     assert c.meta["controller"] == "LTVMPC-C"
     ts = c.timeseries
-    # the two interior-point solvers stop within 1e-8 of the same optimum; measured: duties 3e-6, positions 4e-8
-    np.testing.assert_allclose(ts[["u_L", "u_R"]].to_numpy(), py[["u_L", "u_R"]].to_numpy(), atol=2e-5)
-    np.testing.assert_allclose(ts[TRAJECTORY].to_numpy(), py[TRAJECTORY].to_numpy(), atol=1e-6)
+    # the two interior-point solvers stop within 1e-8 of the same optimum; measured: duties within 1.1e-5 (eight),
+    # positions within 9e-7 m
+    np.testing.assert_allclose(ts[["u_L", "u_R"]].to_numpy(), py[["u_L", "u_R"]].to_numpy(), atol=5e-5)
+    np.testing.assert_allclose(ts[["x", "y", "alpha"]].to_numpy(), py[["x", "y", "alpha"]].to_numpy(), atol=1e-6)
+    np.testing.assert_allclose(ts[["v", "omega"]].to_numpy(), py[["v", "omega"]].to_numpy(), atol=1e-5)  # 2.5e-6
     assert set(ts["solver_status"].dropna()) <= {"optimal", ""}
 
 
@@ -115,6 +128,9 @@ def _second(fmu: FMUController, sc) -> CompiledMPC:
         ("mode", 2.0, "mode must be 0 (tracking) or 1 (velocity)"),
         ("mpc_P", 10.5, "mpc_P must be an integer"),
         ("ref_x_terms", 5.0, "at most 4"),
+        ("mpc_terminal", 2.0, "terminal must be 0 (none) or 1"),
+        ("mpc_du_max", 0.2, "du_max = 0 (soft: 0) built in"),
+        ("mpc_du_weight_L", -1.0, "mpc_du_weight_L must be non-negative"),
         ("R_a", -4.0, "R_a must be positive"),
     ],
 )
@@ -164,8 +180,10 @@ def test_the_controller_holds_its_memory_in_the_fmu_state():
 
 
 def test_scenarios_the_c_controller_cannot_run_are_refused_with_the_setting_to_change():
-    with pytest.raises(ScenarioError, match="mpc.terminal = 'lqr'.*set mpc.terminal = 'none'"):
-        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.terminal": "lqr"})
+    with pytest.raises(ScenarioError, match="W_x != W_y.*make W_x = W_y or set mpc.terminal = 'none'"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.terminal": "lqr", "mpc.W": [10, 5, 10]})
+    with pytest.raises(ScenarioError, match="velocity_model"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.velocity_model": "current"})
     with pytest.raises(ScenarioError, match="mpc.corridor"):
         load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.corridor": 0.2})
     with pytest.raises(ScenarioError, match="path following"):

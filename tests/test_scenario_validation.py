@@ -62,7 +62,11 @@ OVERRIDES = [
     ("seed", {"seed": -1}, r"seed must be a non-negative integer"),
     ("controller", {"controller": "pid"}, r"controller must be one of"),
     ("sim-exchange", {"sim.exchange": "gauss-seidel"}, r"sim.exchange must be one of zero-delay, one-step-late"),
-    ("c-terminal", {"controller": "ltv-mpc-c", "mpc.terminal": "lqr"}, r"does not support mpc.terminal = 'lqr'"),
+    (
+        "c-terminal",
+        {"controller": "ltv-mpc-c", "mpc.terminal": "lqr", "mpc.W": [10.0, 5.0, 10.0]},
+        r"does not support mpc.terminal = 'lqr' with W_x != W_y",
+    ),
     ("c-path", {"controller": "ltv-mpc-c", "path.follow": True}, r"does not support path following"),
     (
         "c-disturbance",

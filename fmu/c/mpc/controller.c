@@ -59,7 +59,8 @@ CoreStatus model_setup(CoreInstance *inst) {
     char why[300];
     if (!integer(inst, "mpc_P", v[IDX_mpc_P]) || !integer(inst, "mpc_m", v[IDX_mpc_m]) ||
         !integer(inst, "mode", v[IDX_mode]) || !integer(inst, "mpc_safe_stop_after", v[IDX_mpc_safe_stop_after]) ||
-        !integer(inst, "ref_x_terms", v[IDX_ref_x_terms]) || !integer(inst, "ref_y_terms", v[IDX_ref_y_terms]))
+        !integer(inst, "ref_x_terms", v[IDX_ref_x_terms]) || !integer(inst, "ref_y_terms", v[IDX_ref_y_terms]) ||
+        !integer(inst, "mpc_terminal", v[IDX_mpc_terminal]) || !integer(inst, "mpc_du_soft", v[IDX_mpc_du_soft]))
         return CORE_ERROR;
     memset(&s, 0, sizeof s);
     s.P = (int)v[IDX_mpc_P];
@@ -76,6 +77,11 @@ CoreStatus model_setup(CoreInstance *inst) {
     s.omega_max = v[IDX_mpc_omega_max];
     s.u_max = v[IDX_mpc_u_max];
     s.slack_weight = v[IDX_mpc_slack_weight];
+    s.terminal = (int)v[IDX_mpc_terminal];
+    s.du_weight[0] = v[IDX_mpc_du_weight_L];
+    s.du_weight[1] = v[IDX_mpc_du_weight_R];
+    s.du_max = v[IDX_mpc_du_max];
+    s.du_soft = (int)v[IDX_mpc_du_soft];
     s.R_a = v[IDX_R_a];
     s.L_a = v[IDX_L_a];
     s.K_b = v[IDX_K_b];

@@ -86,6 +86,23 @@ static void group_rows(IPMWork *w) {
     }
 }
 
+int mpc_cholesky(double *K, int n) {
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double d = K[j * n + j];
+        for (k = 0; k < j; k++) d -= K[j * n + k] * K[j * n + k];
+        if (!(d > 0.0) || !isfinite(d)) return 1;
+        d = sqrt(d);
+        K[j * n + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double v = K[i * n + j];
+            for (k = 0; k < j; k++) v -= K[i * n + k] * K[j * n + k];
+            K[i * n + j] = v / d;
+        }
+    }
+    return 0;
+}
+
 void ipm_setup(IPMWork *w) {
     int j, k, e, r;
     /* D, greedily from the last column: no off-diagonal P entry, no row shared with a column already in D */
@@ -227,19 +244,7 @@ static int factor(IPMWork *w, const double *wt) {
             for (j = 0; j <= i; j++) row[j] -= vi * v[j];
         }
     }
-    for (j = 0; j < nr; j++) {
-        double d = K[j * nr + j];
-        for (k = 0; k < j; k++) d -= K[j * nr + k] * K[j * nr + k];
-        if (!(d > 0.0) || !isfinite(d)) return 1;
-        d = sqrt(d);
-        K[j * nr + j] = d;
-        for (i = j + 1; i < nr; i++) {
-            double v = K[i * nr + j];
-            for (k = 0; k < j; k++) v -= K[i * nr + k] * K[j * nr + k];
-            K[i * nr + j] = v / d;
-        }
-    }
-    return 0;
+    return mpc_cholesky(K, nr);
 }
 
 /* A D column's coupling to R: c_d a_g, or its row of K_rd. */

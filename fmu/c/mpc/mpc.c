@@ -216,6 +216,7 @@ static void set_mass(MPCWork *w, double m_h) {
                    NU * sizeof(double));
     w->lin_mass = m_h;
     w->mem.m_lin = m_h;
+    w->tail_state = 0; /* the terminal weight depends on the model */
 }
 
 /* -- set-up -------------------------------------------------------------------------------- */
@@ -262,6 +263,28 @@ const char *mpc_check(const MPCSettings *s, char *why, int size) {
                  MPC_QP_V_MAX, MPC_QP_OMEGA_MAX, MPC_QP_U_MAX, MPC_QP_SLACK_WEIGHT);
         return why;
     }
+    if (s->terminal != 0 && s->terminal != 1) {
+        snprintf(why, size, "terminal must be 0 (none) or 1 (the LQR cost-to-go), got %d", s->terminal);
+        return why;
+    }
+    if (s->terminal && s->mode == MPC_TRACKING && s->W[0] != s->W[1]) {
+        snprintf(why, size, "the terminal weight needs W_x = W_y here (got %g, %g); or set terminal = 0", s->W[0],
+                 s->W[1]);
+        return why;
+    }
+    for (i = 0; i < 2; i++)
+        if (bad(s->du_weight[i]) || s->du_weight[i] < 0) {
+            snprintf(why, size, "the increment weight du_weight[%d] must be finite and >= 0, got %g", i,
+                     s->du_weight[i]);
+            return why;
+        }
+    if (s->du_max != MPC_QP_DU_MAX || s->du_soft != MPC_QP_DU_SOFT) {
+        snprintf(why, size,
+                 "this controller's QP has du_max = %g (soft: %d) built in; generate it for others with "
+                 "cosim build-fmu --controller --scenario",
+                 MPC_QP_DU_MAX, MPC_QP_DU_SOFT);
+        return why;
+    }
     if (s->mode != MPC_TRACKING && s->mode != MPC_VELOCITY) {
         snprintf(why, size, "mode must be 0 (tracking) or 1 (velocity), got %d", s->mode);
         return why;
@@ -302,14 +325,27 @@ const char *mpc_check(const MPCSettings *s, char *why, int size) {
 
 unsigned long mpc_work_size(void) { return (unsigned long)sizeof(MPCWork); }
 
+static int hold(int i) { return i < M_ - 1 ? i : M_ - 1; } /* the move stage i applies */
+
 void mpc_init(MPCWork *w, const MPCSettings *set) {
-    int j, c;
+    int i, j, c, r;
     memset(w, 0, sizeof *w);
     w->set = *set;
     w->mem.m_lin = -1.0;
     w->lin_mass = -1.0;
+    /* the moves' weights (each move counted for the stages that hold it) ... */
     for (j = 0; j < M_; j++)
-        for (c = 0; c < 2; c++) w->H_const[2 * j + c] = (j < M_ - 1 ? 1.0 : (double)(P_ - M_ + 1)) * set->L[c];
+        for (c = 0; c < 2; c++)
+            w->H_const[(2 * j + c) * NU + 2 * j + c] = (j < M_ - 1 ? 1.0 : (double)(P_ - M_ + 1)) * set->L[c];
+    /* ... and the increments': delta(i) = u(i) - u(i-1) = Dflat u + delta0, weighted by du_weight */
+    for (i = 0; i < P_; i++)
+        for (c = 0; c < 2; c++) {
+            double *row = w->Dflat + (2 * i + c) * NU;
+            row[2 * hold(i) + c] += 1.0;
+            if (i > 0) row[2 * hold(i - 1) + c] -= 1.0;
+            for (j = 0; j < NU; j++)
+                for (r = 0; r < NU; r++) w->H_const[j * NU + r] += set->du_weight[c] * row[j] * row[r];
+        }
     ipm_setup(&w->ipm);
 }
 
@@ -319,19 +355,8 @@ void mpc_init(MPCWork *w, const MPCSettings *set) {
 static int cholesky_inverse(double *H, double *Rinv) {
     double L[NU * NU], Li[NU * NU];
     int i, j, k;
-    memset(L, 0, sizeof L);
-    for (j = 0; j < NU; j++) {
-        double d = H[j * NU + j];
-        for (k = 0; k < j; k++) d -= L[j * NU + k] * L[j * NU + k];
-        if (!(d > 0.0) || !isfinite(d)) return 1;
-        d = sqrt(d);
-        L[j * NU + j] = d;
-        for (i = j + 1; i < NU; i++) {
-            double v = H[i * NU + j];
-            for (k = 0; k < j; k++) v -= L[i * NU + k] * L[j * NU + k];
-            L[i * NU + j] = v / d;
-        }
-    }
+    memcpy(L, H, sizeof L);
+    if (mpc_cholesky(L, NU)) return 1;
     memset(Li, 0, sizeof Li);
     for (j = 0; j < NU; j++) { /* column j of L^-1 by forward substitution */
         Li[j * NU + j] = 1.0 / L[j * NU + j];
@@ -359,6 +384,193 @@ static void fallback(MPCWork *w, double u[2]) {
         u[0] = clip1(w->u_ref[0]);
         u[1] = clip1(w->u_ref[1]);
     }
+}
+
+/* -- the terminal weight: the LQR cost-to-go of the tail (LTVMPC.terminal_weight, W_x = W_y) ------------ */
+
+/* C = A B for n x n row-major matrices (or A' B with ta). */
+static void matmul(int n, const double *A, const double *B, double *C, int ta) {
+    int i, j, k;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) {
+            double v = 0.0;
+            for (k = 0; k < n; k++) v += (ta ? A[k * n + i] : A[i * n + k]) * B[k * n + j];
+            C[i * n + j] = v;
+        }
+}
+
+/* X = M^-1 Y (n x n each) by Gauss-Jordan elimination with partial pivoting; M is destroyed. 0 on success. */
+static int solve_n(int n, double *M, double *Y) {
+    int i, j, k;
+    for (k = 0; k < n; k++) {
+        int p = k;
+        double piv;
+        for (i = k + 1; i < n; i++)
+            if (fabs(M[i * n + k]) > fabs(M[p * n + k])) p = i;
+        if (!(fabs(M[p * n + k]) > 1e-300)) return 1;
+        if (p != k)
+            for (j = 0; j < n; j++) {
+                double t = M[k * n + j];
+                M[k * n + j] = M[p * n + j];
+                M[p * n + j] = t;
+                t = Y[k * n + j];
+                Y[k * n + j] = Y[p * n + j];
+                Y[p * n + j] = t;
+            }
+        piv = M[k * n + k];
+        for (j = 0; j < n; j++) {
+            M[k * n + j] /= piv;
+            Y[k * n + j] /= piv;
+        }
+        for (i = 0; i < n; i++)
+            if (i != k && M[i * n + k] != 0.0) {
+                const double f = M[i * n + k];
+                for (j = 0; j < n; j++) {
+                    M[i * n + j] -= f * M[k * n + j];
+                    Y[i * n + j] -= f * Y[k * n + j];
+                }
+            }
+    }
+    return 0;
+}
+
+/* The stabilising solution of P = Q + A'PA - (A'PB + S)(R + B'PB)^-1 (B'PA + S') for a diagonal R, by the
+ * structure-preserving doubling algorithm on (A - B R^-1 S', B R^-1 B', Q - S R^-1 S'). 0 when it converged. */
+static int dare(int n, const double *A, const double *B, const double *Q, const double *R, const double *S,
+                double *P) {
+    double Ak[MPC_TAIL * MPC_TAIL], G[MPC_TAIL * MPC_TAIL], H[MPC_TAIL * MPC_TAIL], M[MPC_TAIL * MPC_TAIL];
+    double T1[MPC_TAIL * MPC_TAIL], T2[MPC_TAIL * MPC_TAIL], X[MPC_TAIL * MPC_TAIL];
+    int i, j, k, it;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) {
+            double a = A[i * n + j], g = 0.0, h = Q[i * n + j];
+            for (k = 0; k < 2; k++) {
+                a -= B[i * 2 + k] * S[j * 2 + k] / R[k];
+                g += B[i * 2 + k] * B[j * 2 + k] / R[k];
+                h -= S[i * 2 + k] * S[j * 2 + k] / R[k];
+            }
+            Ak[i * n + j] = a;
+            G[i * n + j] = g;
+            H[i * n + j] = h;
+        }
+    for (it = 0; it < 80; it++) {
+        double change = 0.0, size = 0.0;
+        matmul(n, G, H, M, 0); /* M = I + G H */
+        for (i = 0; i < n; i++) M[i * n + i] += 1.0;
+        memcpy(T1, Ak, n * n * sizeof *T1);
+        memcpy(X, M, n * n * sizeof *X);
+        if (solve_n(n, X, T1)) return 1; /* T1 = M^-1 A */
+        memcpy(T2, G, n * n * sizeof *T2);
+        memcpy(X, M, n * n * sizeof *X);
+        if (solve_n(n, X, T2)) return 1; /* T2 = M^-1 G */
+        matmul(n, H, T1, X, 0);          /* H_next = H + A' H M^-1 A */
+        matmul(n, Ak, X, M, 1);
+        for (i = 0; i < n * n; i++) {
+            change = fmax(change, fabs(M[i]));
+            H[i] += M[i];
+            size = fmax(size, fabs(H[i]));
+        }
+        matmul(n, Ak, T2, X, 0); /* G_next = G + A M^-1 G A' */
+        for (i = 0; i < n; i++)
+            for (j = 0; j < n; j++) {
+                double v = 0.0;
+                for (k = 0; k < n; k++) v += X[i * n + k] * Ak[j * n + k];
+                G[i * n + j] += v;
+            }
+        matmul(n, Ak, T1, X, 0); /* A_next = A M^-1 A */
+        memcpy(Ak, X, n * n * sizeof *X);
+        if (!isfinite(size)) return 1;
+        if (change <= 1e-13 * size) {
+            for (i = 0; i < n; i++)
+                for (j = 0; j < n; j++) P[i * n + j] = 0.5 * (H[i * n + j] + H[j * n + i]);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* The tail's weight in the reference's frame at (v_r, omega_r): W0 = P - Q on the error states. 0 if none. */
+static int tail_weight(MPCWork *w, double v_r, double om_r) {
+    const MPCSettings *s = &w->set;
+    const int tracking = s->mode == MPC_TRACKING, n = tracking ? 9 : 4;
+    const int du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
+    double A[MPC_TAIL * MPC_TAIL], B[MPC_TAIL * 2], Q[MPC_TAIL * MPC_TAIL], S[MPC_TAIL * 2], R[2];
+    const double Ts = s->Ts, c = cos(om_r * Ts), sn = sin(om_r * Ts);
+    int i, j, k;
+    memset(A, 0, sizeof A);
+    memset(B, 0, sizeof B);
+    memset(Q, 0, sizeof Q);
+    memset(S, 0, sizeof S);
+    for (i = 0; i < 4; i++) {
+        for (j = 0; j < 4; j++) A[i * nt + j] = w->Ad[i * 4 + j];
+        for (j = 0; j < 2; j++) B[i * 2 + j] = w->Bd[i * 2 + j];
+    }
+    if (tracking) { /* eq. 21 at heading 0 (the frame's), the frame turning by omega_r Ts a step */
+        double rows[2][MPC_TAIL];
+        for (i = 0; i < 2; i++)
+            for (j = 0; j < 4; j++) A[(4 + i) * nt + j] = w->Cd[i * 4 + j];
+        A[6 * nt + 4] = Ts;
+        A[8 * nt + 5] = Ts;
+        A[6 * nt + 6] = A[7 * nt + 7] = A[8 * nt + 8] = 1.0;
+        A[7 * nt + 8] = v_r * Ts;
+        for (j = 0; j < nt; j++) {
+            rows[0][j] = c * A[6 * nt + j] + sn * A[7 * nt + j];
+            rows[1][j] = -sn * A[6 * nt + j] + c * A[7 * nt + j];
+        }
+        for (j = 0; j < nt; j++) {
+            A[6 * nt + j] = rows[0][j];
+            A[7 * nt + j] = rows[1][j];
+        }
+        for (i = 0; i < 3; i++) Q[(6 + i) * nt + 6 + i] = s->W[i]; /* W_x = W_y: the same in any frame */
+    } else {                                                         /* the outputs (v, omega) = C_D x_D */
+        for (i = 0; i < 4; i++)
+            for (j = 0; j < 4; j++)
+                for (k = 0; k < 2; k++) Q[i * nt + j] += w->Cd[k * 4 + i] * s->W[k] * w->Cd[k * 4 + j];
+    }
+    for (k = 0; k < 2; k++) {
+        R[k] = s->L[k] + s->du_weight[k];
+        if (du) { /* the previous move as a state: u_p+ = u; the cost adds (u - u_p)' du (u - u_p) */
+            B[(n + k) * 2 + k] = 1.0;
+            S[(n + k) * 2 + k] = -s->du_weight[k];
+            Q[(n + k) * nt + n + k] = s->du_weight[k];
+        }
+    }
+    if (dare(nt, A, B, Q, R, S, w->W0)) return 0;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) w->W0[i * nt + j] -= Q[i * nt + j]; /* the stage-P cost is in the sum already */
+    return 1;
+}
+
+/* The terminal weight in the world frame at the horizon's end, into Wt (nt x nt); 0 when there is none. */
+static int terminal_weight(MPCWork *w, double *Wt) {
+    const MPCSettings *s = &w->set;
+    const int tracking = s->mode == MPC_TRACKING, n = tracking ? 9 : 4;
+    const int du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
+    const double v_r = w->r[2 * P_], om_r = w->r[2 * P_ + 1], a = w->alpha_r[P_];
+    /* as LTVMPC's cache: per (v_r, omega_r) rounded to 1e-6, computed at the first values seen */
+    const double key[2] = {round(v_r * 1e6) / 1e6, round(om_r * 1e6) / 1e6};
+    int i, j;
+    if (w->tail_state == 0 || key[0] != w->tail_key[0] || key[1] != w->tail_key[1]) {
+        w->tail_state = tail_weight(w, v_r, om_r) ? 1 : -1;
+        w->tail_key[0] = key[0];
+        w->tail_key[1] = key[1];
+    }
+    if (w->tail_state < 0) return 0;
+    memcpy(Wt, w->W0, nt * nt * sizeof *Wt);
+    if (tracking) { /* T' W0 T, T rotating the position errors into the frame at the heading a */
+        const double ca = cos(a), sa = sin(a);
+        for (i = 0; i < nt; i++) { /* columns 6, 7: W0 T */
+            const double x = Wt[i * nt + 6], y = Wt[i * nt + 7];
+            Wt[i * nt + 6] = x * ca - y * sa;
+            Wt[i * nt + 7] = x * sa + y * ca;
+        }
+        for (j = 0; j < nt; j++) { /* rows 6, 7: T' (W0 T) */
+            const double x = Wt[6 * nt + j], y = Wt[7 * nt + j];
+            Wt[6 * nt + j] = ca * x - sa * y;
+            Wt[7 * nt + j] = sa * x + ca * y;
+        }
+    }
+    return 1;
 }
 
 static void condense(MPCWork *w, const double z0[9]) {
@@ -437,8 +649,49 @@ static void condense(MPCWork *w, const double z0[9]) {
         }
     }
     for (r = 0; r < NU; r++) {
-        w->H[r * NU + r] += w->H_const[r];
         for (c = 0; c < r; c++) w->H[c * NU + r] = w->H[r * NU + c];
+        for (c = 0; c < NU; c++) w->H[r * NU + c] += w->H_const[r * NU + c];
+    }
+    /* the increments' linear term: Dflat' diag(du_weight) delta0 */
+    for (i = 0; i < 2 * P_; i++) {
+        const double f = s->du_weight[i % 2] * w->delta0[i], *row = w->Dflat + i * NU;
+        if (f != 0.0)
+            for (c = 0; c < NU; c++) w->g[c] += row[c] * f;
+    }
+    if (s->terminal) { /* z(P)' W z(P), z(P) = GzP u + hzP: the state at stage P (and the move before) */
+        double GzP[MPC_TAIL * NU], hzP[MPC_TAIL], Wt[MPC_TAIL * MPC_TAIL], WG[MPC_TAIL * NU], Wh[MPC_TAIL];
+        const int n = tracking ? 9 : 4, du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
+        if (terminal_weight(w, Wt)) {
+            memset(GzP, 0, sizeof GzP);
+            memcpy(GzP, w->Mx + P_ * 4 * NU, 4 * NU * sizeof(double));
+            memcpy(hzP, xa, sizeof xa);
+            if (tracking) {
+                memcpy(GzP + 4 * NU, w->Vx + (P_ - 1) * 2 * NU, 2 * NU * sizeof(double));
+                memcpy(GzP + 6 * NU, w->Gy + 3 * (P_ - 1) * NU, 3 * NU * sizeof(double));
+                hzP[4] = va[2 * P_];
+                hzP[5] = va[2 * P_ + 1];
+                for (r = 0; r < 3; r++) hzP[6 + r] = w->hy[3 * (P_ - 1) + r];
+            }
+            if (du) /* the tail's state carries the last move, u~(P-1) */
+                for (r = 0; r < 2; r++) {
+                    GzP[(n + r) * NU + 2 * (M_ - 1) + r] = 1.0;
+                    hzP[n + r] = 0.0;
+                }
+            for (i = 0; i < nt; i++) {
+                Wh[i] = 0.0;
+                for (c = 0; c < NU; c++) WG[i * NU + c] = 0.0;
+                for (k = 0; k < nt; k++) {
+                    const double v = Wt[i * nt + k];
+                    Wh[i] += v * hzP[k];
+                    for (c = 0; c < NU; c++) WG[i * NU + c] += v * GzP[k * NU + c];
+                }
+            }
+            for (r = 0; r < NU; r++) {
+                for (i = 0; i < nt; i++) w->g[r] += GzP[i * NU + r] * Wh[i];
+                for (c = 0; c < NU; c++)
+                    for (i = 0; i < nt; i++) w->H[r * NU + c] += GzP[i * NU + r] * WG[i * NU + c];
+            }
+        }
     }
 }
 
@@ -486,6 +739,8 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
     z0[6] = y[4] - w->pos_r[0];
     z0[7] = y[5] - w->pos_r[1];
     z0[8] = wrap(y[6] - w->alpha_r[0]);
+    for (i = 0; i < 2 * P_; i++) /* the increments of u_ref, the first from the duty applied last */
+        w->delta0[i] = w->u_ref[i] - (i < 2 ? mem->last_u[i] : w->u_ref[i - 2]);
     condense(w, z0);
     if (cholesky_inverse(w->H, w->Rinv)) {
         status = MPC_NUMERICAL;
@@ -517,6 +772,16 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
             param[MPC_QP_OFF_U_HI + 2 * j + r] = MPC_QP_U_MAX - hi;
             param[MPC_QP_OFF_U_LO + 2 * j + r] = -MPC_QP_U_MAX - lo;
         }
+#ifdef MPC_QP_OFF_D_W /* a bound on the increments: D_w = Dflat Rinv, and delta0 */
+    for (i = 0; i < 2 * P_; i++) {
+        for (j = 0; j < NU; j++) {
+            double v = 0.0;
+            for (k = 0; k <= j; k++) v += w->Dflat[i * NU + k] * w->Rinv[k * NU + j];
+            param[MPC_QP_OFF_D_W + i + j * 2 * P_] = v;
+        }
+        param[MPC_QP_OFF_DELTA0 + i] = w->delta0[i];
+    }
+#endif
     param[MPC_QP_CONST_COL] = 1.0;
     ok = ipm_solve(&w->ipm, param);
     diag->iterations = w->ipm.iterations;

@@ -2,7 +2,8 @@
  * mpc.h -- the paper's LTV MPC (eq. 27) in C: one controller step with no
  * Python, no heap allocation and no global mutable state.
  *
- * A step does what cosim/mpc.py's LTVMPC.solve does in its condensed form:
+ * A step does what cosim/mpc.py's LTVMPC.solve does in its condensed form
+ * (with eq. 21's lagged velocity model; the terminal weight with W_x = W_y):
  * the reference over the horizon (a Harmonic trajectory, which every
  * reference type of the scenarios is), the steady state along it, the
  * prediction matrices (re-derived when the tank mass has moved 0.05 kg, as
@@ -26,6 +27,7 @@
 #define MPC_TERMS 4 /* cosine terms per reference axis */
 #define MPC_NU (2 * MPC_M)
 #define MPC_NSTATE (4 + 2 * MPC_P) /* last_u (2), has_plan, failures, stopped, m_lin, plan (2P) */
+#define MPC_TAIL 11                /* the tail's state: the 9 errors and the move before (du_weight) */
 
 typedef enum { MPC_TRACKING = 0, MPC_VELOCITY = 1 } MPCMode;
 
@@ -49,6 +51,9 @@ typedef struct {
 typedef struct {
     int P, m, mode, safe_stop_after;
     double Ts, W[3], L[2], v_max, omega_max, u_max, slack_weight;
+    int terminal;                     /* 1: the LQR cost-to-go of the tail as terminal weight; 0: none (eq. 27) */
+    double du_weight[2], du_max;      /* weights on the duty increments; their bound per step (0: none) */
+    int du_soft;                      /* the bound with a slack (structural, as du_max) */
     /* plant parameters of the prediction model (models/parameters.py's names) */
     double R_a, L_a, K_b, R_z, U_0, J_m, K_r, P_G, r_w, m_b, m_h0, J_B, L_L, L_R, K_v, K_w;
     MPCAxis ref_x, ref_y;
@@ -95,9 +100,13 @@ typedef struct {
     double lin_mass;
     double Ad[16], Bd[8], Cd[8], x_of_ref[8], u_of_ref[4], drift[8];
     double Mx[(MPC_P + 1) * 4 * MPC_NU], Vx[(MPC_P + 1) * 2 * MPC_NU], As[(MPC_P + 1) * MPC_NU];
-    double H_const[MPC_NU];
+    double H_const[MPC_NU * MPC_NU];   /* the moves' and the increments' weights: constant */
+    double Dflat[2 * MPC_P * MPC_NU]; /* the duty increments' map of the moves, stage by stage */
+    /* the terminal weight, in the reference's frame, for the last (v_r, omega_r) it was computed at */
+    double tail_key[2], W0[MPC_TAIL * MPC_TAIL];
+    int tail_state; /* 0: not computed; 1: W0 holds it; -1: none exists there (no stabilising solution) */
     /* one step's data */
-    double r[2 * (MPC_P + 1)], alpha_r[MPC_P + 1], pos_r[2 * (MPC_P + 1)], u_ref[2 * MPC_P];
+    double r[2 * (MPC_P + 1)], alpha_r[MPC_P + 1], pos_r[2 * (MPC_P + 1)], u_ref[2 * MPC_P], delta0[2 * MPC_P];
     double Gy[3 * MPC_P * MPC_NU], hy[3 * MPC_P], Gv[2 * MPC_P * MPC_NU], hv[2 * MPC_P];
     double H[MPC_NU * MPC_NU], g[MPC_NU], Rinv[MPC_NU * MPC_NU];
     double param[MPC_QP_NPARAM + 1];
@@ -117,6 +126,8 @@ void mpc_reference(const MPCSettings *set, double t, double out[5]);
 /* sizeof(MPCWork), for callers that allocate it themselves (ctypes) */
 unsigned long mpc_work_size(void);
 
+/* ipm.c: K = L L' in place (the lower triangle of an n x n row-major K, read and overwritten); 0 on success. */
+int mpc_cholesky(double *K, int n);
 /* ipm.c: solve the QP whose canonical data are mpc_qp.c's map of `param`. Returns 0 when solved. */
 int ipm_solve(IPMWork *w, const double *param);
 void ipm_setup(IPMWork *w);

@@ -18,10 +18,12 @@
 #define MPC_QP_OFF_H_V 210
 #define MPC_QP_OFF_U_LO 340
 #define MPC_QP_OFF_U_HI 330
+#define MPC_QP_DU_SOFT 0
 #define MPC_QP_V_MAX 1.2
 #define MPC_QP_OMEGA_MAX 1.2
 #define MPC_QP_U_MAX 1.0
 #define MPC_QP_SLACK_WEIGHT 10000.0
+#define MPC_QP_DU_MAX 0.0
 
 extern const int mpc_qp_q_ptr[];
 extern const int mpc_qp_q_col[];
