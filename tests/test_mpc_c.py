@@ -248,3 +248,60 @@ def test_1000_instantiate_run_free_cycles_under_valgrind(tmp_path, version):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "1000 iterations OK" in proc.stdout
     assert "ERROR SUMMARY: 0 errors" in proc.stderr
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmpy_rebuilds_the_controller_from_its_sources_and_it_runs_the_same_loop(tmp_path, version):
+    """The sources and the build description inside are enough: FMPy's builder (cmake) makes a binary that
+    closes the loop as the packaged one does."""
+    if not shutil.which("cmake"):
+        pytest.skip("cmake is not installed")
+    from fmpy.build import build_platform_binary
+
+    packaged = fmu_path(version, controller=True)
+    unzip = tmp_path / "unzipped"
+    with zipfile.ZipFile(packaged) as zf:
+        zf.extractall(unzip)
+    for so in (unzip / "binaries").rglob("*.so"):
+        so.unlink()
+    (tmp_path / "build").mkdir()
+    build_platform_binary(unzip, build_dir=tmp_path / "build")
+    rebuilt = tmp_path / "SprayerMPC.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as zf:
+        for f in unzip.rglob("*"):
+            if f.is_file():
+                zf.write(f, f.relative_to(unzip).as_posix())
+    sc = load_scenario("circle-feasible", {"duration": 2.0, "sim.fmi_version": version})
+    runs = []
+    for path in (packaged, rebuilt):
+        ctl = CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, fmi_version=version, path=path)
+        from sprayer_cosim.cosim.runner import simulate
+
+        runs.append(simulate(sc, controller=ctl).timeseries[["x", "y", "u_L", "u_R"]].to_numpy())
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-12)  # the same C, another compiler invocation
+
+
+def test_cosim_build_fmu_controller_for_a_scenario_sets_its_start_values(tmp_path, capsys):
+    from sprayer_cosim.cosim.cli import main
+
+    assert main(["build-fmu", "--controller", "--scenario", "velocity-step", "--out", str(tmp_path)]) == 0
+    path = Path(capsys.readouterr().out.strip())
+    assert path == tmp_path / "SprayerMPC.fmu" and not list(tmp_path.glob(".*partial"))
+    md = read_model_description(str(path))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    sc = load_scenario("velocity-step")
+    assert start == pytest.approx(controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference), abs=0)
+    assert start["mode"] == 1.0 and start["ref_x_rate"] == 0.0
+    # run with no parameter set: the start values alone close velocity-step's loop
+    ctl = CompiledMPC.__new__(CompiledMPC)
+    ctl.config, ctl.t, ctl.iterations = sc.mpc, 0.0, 0
+    ctl.fmu = FMUController(path, "mpc", 2)
+    ctl.fmu.initialize({})
+    from sprayer_cosim.cosim.runner import simulate
+
+    got = simulate(sc, controller=ctl).timeseries
+    want = run_scenario("velocity-step", {"controller": "ltv-mpc-c"}).timeseries
+    np.testing.assert_array_equal(got[["v", "omega"]].to_numpy(), want[["v", "omega"]].to_numpy())
+    ctl.fmu.close()
+    assert main(["build-fmu", "--scenario", "velocity-step", "--out", str(tmp_path)]) == 2
+    assert "add --controller" in capsys.readouterr().err
