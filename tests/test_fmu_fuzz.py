@@ -1,4 +1,4 @@
-"""SprayerRobot.fmu under random call sequences (hypothesis' stateful testing), for FMI 2.0 and 3.0.
+"""SprayerRobot.fmu and SprayerMPC.fmu under random call sequences (hypothesis' stateful testing), FMI 2.0 and 3.0.
 
 Each sequence mixes re-initialisation with random parameters, inputs in and out of range (and non-finite ones),
 steps of random sizes, snapshots, restores and serialized round trips. Whatever the FMU does, it must not crash
@@ -120,3 +120,155 @@ def test_random_call_sequences_never_break_the_fmu(version):
     test("runTest").runTest()
     # the sequences did reach the FMU (measured: 70-100 sequences, 400-700 steps, 50-150 restores per version)
     assert counts["sequences"] >= EXAMPLES and counts["step"] > 200 and counts["restore"] > 20, counts
+
+
+# -- SprayerMPC.fmu ------------------------------------------------------------------------------------------------
+CONTROLLER_RANGES = {
+    "mpc_W_x": (0.0, 50.0),
+    "mpc_W_alpha": (0.0, 50.0),
+    "mpc_L_u_L": (0.01, 5.0),
+    "mpc_du_weight_R": (0.0, 3.0),
+    "ref_x_amp1": (-3.0, 3.0),
+    "ref_y_freq1": (-2.0, 2.0),
+    "m_b": (5.0, 80.0),
+}
+MEASURED_RANGES = [
+    (-20, 20),
+    (-20, 20),
+    (-300, 300),
+    (-300, 300),
+    (-50, 50),
+    (-50, 50),
+    (-30, 30),
+    (-5, 5),
+    (-5, 5),
+    (0, 20),
+]
+
+
+def controller_machine(version: int, counts: dict):
+    from sprayer_cosim.cosim.mpc_c import FMUController
+    from sprayer_cosim.fmu import fmu_path
+
+    path = fmu_path(version, controller=True)
+    diagnostics = ["u_L", "u_R", "status", "iterations", "slack_max"]  # not solve_time: a wall time
+
+    class ControllerSequences(RuleBasedStateMachine):
+        def __init__(self):
+            super().__init__()
+            counts["sequences"] = counts.get("sequences", 0) + 1
+            self.fmu = FMUController(path, "mpc", version)
+            self.snapshots: list[tuple] = []
+            self.ok = False
+            self.t = 0.0
+
+        def teardown(self):
+            for state, _ in self.snapshots:
+                self.fmu.free_state(state)
+            self.fmu.close()
+
+        @initialize(
+            params=st.dictionaries(st.sampled_from(sorted(CONTROLLER_RANGES)), st.floats(0, 1), max_size=3),
+            mode=st.integers(0, 1),
+            terminal=st.integers(0, 1),
+        )
+        def start(self, params, mode, terminal):
+            self.reinit(params, mode, terminal)
+
+        @rule(
+            params=st.dictionaries(st.sampled_from(sorted(CONTROLLER_RANGES)), st.floats(0, 1), max_size=3),
+            mode=st.integers(0, 1),
+            terminal=st.integers(0, 1),
+        )
+        def reinit(self, params, mode, terminal):
+            counts["reinit"] = counts.get("reinit", 0) + 1
+            for state, _ in self.snapshots:
+                self.fmu.free_state(state)
+            self.snapshots.clear()
+            values = {k: lo + f * (hi - lo) for k, f in params.items() for lo, hi in [CONTROLLER_RANGES[k]]}
+            values |= {"mode": float(mode), "mpc_terminal": float(terminal)}
+            if terminal and "mpc_W_x" in values:
+                values["mpc_W_y"] = values["mpc_W_x"]  # the terminal weight needs W_x = W_y
+            self.fmu.initialize(values)
+            self.ok, self.t = True, 0.0
+
+        @precondition(lambda self: self.ok)
+        @rule(
+            f=st.lists(st.floats(0, 1), min_size=10, max_size=10),
+            bad=st.sampled_from([None, math.nan, math.inf, -math.inf]),
+            which=st.integers(0, 9),
+        )
+        def inputs(self, f, bad, which):
+            y = [lo + v * (hi - lo) for v, (lo, hi) in zip(f, MEASURED_RANGES, strict=True)]
+            if bad is not None:
+                y[which] = bad
+            try:
+                self.fmu.set_inputs(y)
+            except FMUError as exc:
+                assert bad is not None, exc
+                self.ok = False
+                return
+            assert bad is None, "a non-finite measurement was accepted"
+
+        @precondition(lambda self: self.ok)
+        @rule(off=st.sampled_from([0.0, 0.0, 0.0, 1e-3, -0.05, 0.1, math.nan, -0.2]))
+        def step(self, off):
+            counts["step"] = counts.get("step", 0) + 1
+            try:
+                self.fmu.do_step(self.t, 0.1 + off)
+            except FMUError:
+                assert off != 0.0, "a step of Ts was refused"
+                self.ok = False
+                return
+            assert off == 0.0, f"a step of {0.1 + off} s (Ts = 0.1 s) was accepted"
+            self.t += 0.1
+
+        @precondition(lambda self: self.ok and len(self.snapshots) < 4)
+        @rule()
+        def snapshot(self):
+            self.snapshots.append((self.fmu.get_state(), (self.t, self.fmu.get_real(diagnostics))))
+
+        @precondition(lambda self: self.ok and self.snapshots)
+        @rule(k=st.integers(0, 3), through_bytes=st.booleans(), cut=st.integers(0, 40))
+        def restore(self, k, through_bytes, cut):
+            counts["restore"] = counts.get("restore", 0) + 1
+            state, (t, outputs) = self.snapshots[k % len(self.snapshots)]
+            if through_bytes:
+                blob = self.fmu.serialize_state(state)
+                if cut:  # a truncated state is refused, and nothing is restored
+                    with pytest.raises(FMUError):
+                        self.fmu.deserialize_state(blob[: len(blob) - cut])
+                    self.ok = False
+                    return
+                copy = self.fmu.deserialize_state(blob)
+                self.fmu.set_state(copy)
+                self.fmu.free_state(copy)
+            else:
+                self.fmu.set_state(state)
+            assert self.fmu.get_real(diagnostics) == outputs  # the same solve, bit for bit
+            self.t = t
+
+        @precondition(lambda self: self.ok)
+        @invariant()
+        def sane(self):
+            u_L, u_R, status, iterations, slack = self.fmu.get_real(diagnostics)
+            assert -1.0 <= u_L <= 1.0 and -1.0 <= u_R <= 1.0
+            assert status in (0, 1, 2, 3, 4) and 0 <= iterations <= 60
+            assert slack > -1e-6 if status == 0 else slack == -1.0  # an interior point: S >= 0 within tolerance
+
+    return ControllerSequences
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_random_call_sequences_never_break_the_controller_fmu(version):
+    counts: dict = {}
+    test = controller_machine(version, counts).TestCase
+    test.settings = settings(
+        max_examples=EXAMPLES // 2,
+        stateful_step_count=40,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=list(HealthCheck),
+    )
+    test("runTest").runTest()
+    assert counts["sequences"] >= EXAMPLES // 2 and counts["step"] > 100 and counts["restore"] > 10, counts

@@ -435,7 +435,16 @@ CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapsh
     }
     inst->snap = *state;
 #ifdef MODEL_DISCRETE
+    /* the workspace follows the restored parameters (a state may come from an instance set otherwise) */
     inst->outputs_stale = 1;
+    inst->ready = 0;
+    if (!(inst->snap.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION))) {
+        if (model_setup(inst) != CORE_OK) {
+            core_log(inst, CORE_ERROR, "%s: the state's parameters are not usable", function);
+            return core_fail(inst);
+        }
+        inst->ready = 1;
+    }
 #endif
     return CORE_OK;
 }
