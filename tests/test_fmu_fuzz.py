@@ -272,3 +272,25 @@ def test_random_call_sequences_never_break_the_controller_fmu(version):
     )
     test("runTest").runTest()
     assert counts["sequences"] >= EXAMPLES // 2 and counts["step"] > 100 and counts["restore"] > 10, counts
+
+
+@pytest.mark.parametrize("fmu", ["SprayerRobot", "SprayerMPC"])
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_random_c_call_sequences_under_asan_and_ubsan(tmp_path, fmu, version):
+    """tests/c/fuzz2.c and fuzz3.c, linked with each FMU's sources under AddressSanitizer and UBSan, 3000
+    sequences (``python benchmarks/fuzz.py`` runs as many as asked: its figures are in the README)."""
+    import shutil
+    import sys
+    from pathlib import Path
+
+    if not shutil.which("gcc"):
+        pytest.skip("gcc is not installed")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    try:
+        import fuzz
+    finally:
+        sys.path.pop(0)
+    exe, token = fuzz.build(fuzz._specs()[fmu], version, tmp_path)
+    counts = fuzz.run(exe, token, 3000, seed=1)  # seed 1 found non-finite outputs that a state could not restore
+    assert counts["sequences"] == 3000 and counts["calls"] > 50_000
+    assert 0.2 < counts["refused"] / counts["calls"] < 0.9  # the hostile calls reach the FMU and are refused

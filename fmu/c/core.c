@@ -387,9 +387,26 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
             }
         }
     }
-    memcpy(s->states, x, sizeof x);
+    {
+        /* the outputs of the new state, on a copy: a non-finite one (from finite but extreme parameters or
+         * inputs) discards the step as a non-finite state does */
+        double values[N_VARIABLES];
+        memcpy(values, s->values, sizeof values);
+        model_outputs(values, x);
+        for (i = 0; i < N_VARIABLES; i++) {
+            if (model_variables[i].causality == CAUSALITY_OUTPUT && !isfinite(values[i])) {
+                core_log(inst, CORE_DISCARD,
+                         "doStep: output %s became non-finite at t = %.17g; the FMU state is as before this step "
+                         "(t = %.17g): roll back, reset or terminate",
+                         model_variables[i].name, current_time + step_size, s->time);
+                s->mode = MODE_STEP_FAILED;
+                return CORE_DISCARD;
+            }
+        }
+        memcpy(s->states, x, sizeof x);
+        memcpy(s->values, values, sizeof values);
+    }
     s->time = current_time + step_size;
-    model_outputs(s->values, s->states);
     return CORE_OK;
 #endif
 }

@@ -13,7 +13,9 @@
  *   mode                   int32
  *
  * A buffer is accepted only if every one of these matches this build and
- * every restored number is finite and the mode is one the core knows.
+ * every restored number is finite (but outputs: derived, they may not be, as
+ * extreme parameters can make them before initialization ends) and the mode
+ * is one the core knows.
  */
 #include "core.h"
 
@@ -110,8 +112,9 @@ static CoreStatus read_state(CoreInstance *inst, const char *function, const cha
     p = get(p, &out->time, sizeof out->time);
     get(p, &mode, 4);
     if (!known_mode(mode)) return refuse(inst, function, "the saved mode is not one the FMU has");
-    for (k = 0; k < N_VARIABLES; k++)
-        if (!isfinite(out->values[k])) return refuse(inst, function, "it holds a non-finite value");
+    for (k = 0; k < N_VARIABLES; k++) /* an output is derived: extreme parameters can make it non-finite */
+        if (model_variables[k].causality != CAUSALITY_OUTPUT && !isfinite(out->values[k]))
+            return refuse(inst, function, "it holds a non-finite value");
     for (k = 0; k < N_STATES; k++)
         if (!isfinite(out->states[k])) return refuse(inst, function, "it holds a non-finite state");
     if (!isfinite(out->time)) return refuse(inst, function, "it holds a non-finite time");
