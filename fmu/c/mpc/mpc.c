@@ -74,6 +74,10 @@ static void expm6(const double *M, double *E) {
         for (j = 0; j < 6; j++) row += fabs(M[i * 6 + j]);
         if (row > norm) norm = row;
     }
+    if (!isfinite(norm)) { /* extreme parameters: no exponential; the step's factorisation then fails */
+        for (i = 0; i < 36; i++) E[i] = NAN;
+        return;
+    }
     while (norm > 0.5) {
         norm *= 0.5;
         s++;
@@ -371,7 +375,8 @@ static int cholesky_inverse(double *H, double *Rinv) {
     return 0;
 }
 
-static double clip1(double v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : v); }
+/* Saturation to [-1, 1]; a NaN (a model that extreme parameters broke) gives 0: the motors brake. */
+static double clip1(double v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : (v == v ? v : 0.0)); }
 
 /* The QP failed: the previous plan shifted by a stage (its last move repeated), else the clipped steady state. */
 static void fallback(MPCWork *w, double u[2]) {
