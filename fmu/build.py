@@ -521,12 +521,22 @@ def build_fmu(out_dir: str | Path, name: str | None = None, fmi_version: int = 2
         (root / "binaries" / folder).mkdir(parents=True)
         binary = root / "binaries" / folder / f"{spec.identifier}.so"
         compile_binary(root / "sources", binary, fmi_version=fmi_version, spec=spec)
-        partial = out_dir / f".{name}.partial"
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
-            for path in sorted(root.rglob("*")):
-                if path.is_file():
-                    zf.write(path, path.relative_to(root).as_posix())
-        os.replace(partial, target)
+        # a name of its own: concurrent builds of one FMU (two test or batch workers) each write theirs, then rename
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{name}.", suffix=".partial", dir=out_dir)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.fchmod(fd, 0o666 & ~mask)  # as an ordinary new file (mkstemp's are private)
+        os.close(fd)
+        partial = Path(tmp_name)
+        try:
+            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+                for path in sorted(root.rglob("*")):
+                    if path.is_file():
+                        zf.write(path, path.relative_to(root).as_posix())
+            os.replace(partial, target)
+        except BaseException:
+            partial.unlink(missing_ok=True)
+            raise
     return target
 
 

@@ -149,7 +149,7 @@ REFERENCE_KEYS: dict[str, dict[str, tuple[str, Any, str, str]]] = {
         "start": ("triple", (0.0, 0.0, 0.0), "m, m, rad", "start pose (x, y, alpha) of the reference"),
     },
     "harmonic": {
-        "x": ("table", None, "m", "x(t) = offset + rate t + sum of amp sin(freq t + phase): offset, rate, terms"),
+        "x": ("table", None, "m", "x(t) = offset + rate t + sum of amp cos(freq t + phase): offset, rate, terms"),
         "y": ("table", None, "m", "y(t), as x"),
     },
 }
@@ -193,8 +193,9 @@ def from_mapping(spec: Mapping[str, Any]) -> Harmonic:
         if key not in keys:
             close = difflib.get_close_matches(key, list(keys), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
+            article = "an" if kind[0] in "aeiou" else "a"
             raise TrajectoryError(
-                f"unknown key 'reference.{key}' for a {kind} reference{hint} (known: {', '.join(keys)})"
+                f"unknown key 'reference.{key}' for {article} {kind} reference{hint} (known: {', '.join(keys)})"
             )
     values = {k: _check_value(keys[k][0], k, v) for k, v in spec.items()}
     if kind == "circle":
