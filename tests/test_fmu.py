@@ -390,22 +390,28 @@ def test_fmucontainer_around_our_fmi2_fmu_gives_same_outputs(fmu2_file, tmp_path
     np.testing.assert_allclose(np.array(got), direct, rtol=1e-9, atol=1e-12)
 
 
-def test_fmpy_rebuilds_binary_from_sources_with_identical_outputs(fmu_file, tmp_path):
-    if not shutil.which("cmake"):
-        pytest.skip("cmake is not installed")
+def rebuild_from_sources(fmu_file: Path, target: Path) -> Path:
+    """``target``: ``fmu_file`` with its binary removed and built again by FMPy's builder from its ``sources/``."""
     from fmpy.build import build_platform_binary
 
-    unzip = tmp_path / "unzipped"
+    unzip = target.parent / f"{target.stem}-unzipped"
     with zipfile.ZipFile(fmu_file) as zf:
         zf.extractall(unzip)
-    (unzip / _binary(fmu_file)).unlink()
-    (tmp_path / "build").mkdir()
-    build_platform_binary(unzip, build_dir=tmp_path / "build")
-    rebuilt = tmp_path / "rebuilt.fmu"
-    with zipfile.ZipFile(rebuilt, "w") as zf:
+    for so in (unzip / "binaries").rglob("*.so"):
+        so.unlink()
+    (target.parent / f"{target.stem}-build").mkdir()
+    build_platform_binary(unzip, build_dir=target.parent / f"{target.stem}-build")
+    with zipfile.ZipFile(target, "w") as zf:
         for f in unzip.rglob("*"):
             if f.is_file():
                 zf.write(f, f.relative_to(unzip).as_posix())
+    return target
+
+
+def test_fmpy_rebuilds_binary_from_sources_with_identical_outputs(fmu_file, tmp_path):
+    if not shutil.which("cmake"):
+        pytest.skip("cmake is not installed")
+    rebuilt = rebuild_from_sources(fmu_file, tmp_path / "rebuilt.fmu")
     rng = np.random.default_rng(3)
     inputs = [[rng.uniform(-1, 1), rng.uniform(-1, 1), 0.5, 0.0, 1.0] for _ in range(20)]
     np.testing.assert_array_equal(_run_direct(rebuilt, inputs), _run_direct(fmu_file, inputs))

@@ -256,21 +256,10 @@ def test_fmpy_rebuilds_the_controller_from_its_sources_and_it_runs_the_same_loop
     closes the loop as the packaged one does."""
     if not shutil.which("cmake"):
         pytest.skip("cmake is not installed")
-    from fmpy.build import build_platform_binary
+    from test_fmu import rebuild_from_sources
 
     packaged = fmu_path(version, controller=True)
-    unzip = tmp_path / "unzipped"
-    with zipfile.ZipFile(packaged) as zf:
-        zf.extractall(unzip)
-    for so in (unzip / "binaries").rglob("*.so"):
-        so.unlink()
-    (tmp_path / "build").mkdir()
-    build_platform_binary(unzip, build_dir=tmp_path / "build")
-    rebuilt = tmp_path / "SprayerMPC.fmu"
-    with zipfile.ZipFile(rebuilt, "w") as zf:
-        for f in unzip.rglob("*"):
-            if f.is_file():
-                zf.write(f, f.relative_to(unzip).as_posix())
+    rebuilt = rebuild_from_sources(packaged, tmp_path / "SprayerMPC.fmu")
     sc = load_scenario("circle-feasible", {"duration": 2.0, "sim.fmi_version": version})
     runs = []
     for path in (packaged, rebuilt):
