@@ -29,6 +29,13 @@ def main() -> None:
     ap.add_argument("module", help="the module to mutate, as a path in the checkout (analysis/metrics.py)")
     ap.add_argument("tests", nargs="+", help="the test files to run against each mutant")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder (to browse the mutants)")
+    ap.add_argument(
+        "--deselect",
+        action="append",
+        default=[],
+        metavar="NODEID",
+        help="a test to leave out (one that reads the module's own source, which mutmut rewrites)",
+    )
     args = ap.parse_args()
     mutmut = Path(sys.executable).parent / "mutmut"
     if not mutmut.exists():
@@ -44,14 +51,19 @@ def main() -> None:
         for folder in FOLDERS:
             shutil.copytree(ROOT / folder, pkg / folder, ignore=shutil.ignore_patterns("__pycache__"))
         shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
+        for extra in ("docs", "examples", "benchmarks"):  # what some tests read (the scenario reference page, ...)
+            shutil.copytree(ROOT / extra, work / extra, ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copy2(ROOT / "README.md", work / "README.md")
         target = Path("sprayer_cosim") / module
         others = [str(p.relative_to(work)) for p in (pkg / module.parts[0]).rglob("*.py") if p != work / target]
         tests = ", ".join(f'"{t}"' for t in args.tests)
+        deselect = ", ".join(f'"--deselect", "{d}"' for d in args.deselect)
         (work / "pyproject.toml").write_text(
             "[tool.mutmut]\n"
             f'source_paths = ["{target.parent}"]\n'
-            'also_copy = ["tests", "sprayer_cosim"]\n'
+            'also_copy = ["tests", "sprayer_cosim", "docs", "examples", "benchmarks", "README.md"]\n'
             f"pytest_add_cli_args_test_selection = [{tests}]\n"
+            f"pytest_add_cli_args = [{deselect}]\n"
             f"do_not_mutate = [{', '.join(repr(o).replace(chr(39), chr(34)) for o in others)}]\n"
         )
         subprocess.run([str(mutmut), "run", "--max-children", "2"], cwd=work, capture_output=True, check=False)
