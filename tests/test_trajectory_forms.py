@@ -168,3 +168,33 @@ def test_each_bad_reference_is_refused_with_its_reason(spec, said):
     with pytest.raises(TrajectoryError) as err:
         from_mapping(spec)
     assert said in str(err.value)
+
+
+def test_an_axis_on_whole_seconds_and_by_default_its_position():
+    ax = Axis(1.0, 0.5, ((1.0, 1.0, 0.0),))
+    t = np.arange(4)  # integers: the rate must not be truncated to one
+    np.testing.assert_allclose(ax.value(t, 1), 0.5 - np.sin(t), rtol=1e-15)
+    np.testing.assert_array_equal(ax.value(T), ax.value(T, 0))  # the default order is the position
+
+
+def test_the_built_in_references_are_named():
+    names = [figure_eight().name, straight_line().name, velocity_arc(1.0, 1.0).name, circle().name]
+    assert names == ["figure eight", "straight line", "velocity arc", "circle"]
+
+
+def test_a_turn_rate_of_1e_12_already_makes_an_arc():
+    assert velocity_arc(1.0, 1e-12).name == "velocity arc" and velocity_arc(1.0, 0.99e-12).name == "straight line"
+
+
+def test_a_reference_without_a_type_is_refused_with_the_types():
+    with pytest.raises(TrajectoryError, match="reference.type must be one of"):
+        from_mapping({"radius": 1.0})
+
+
+def test_standing_still_warns_of_nothing():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a division by zero or an invalid value would raise here
+        r = reference(Harmonic(Axis(1.0), Axis(2.0)), T)
+    assert np.all(r.omega == 0.0)
