@@ -146,3 +146,33 @@ def test_the_rhs_saturates_and_drains_as_the_fmu_does():
     const = simulate(ODD, s, (0.0, 0.3), np.array([0.5, 0.2, 0, 0, 1.0]), t_eval=[0.3])
     func = simulate(ODD, s, (0.0, 0.3), lambda t: np.array([0.5, 0.2, 0, 0, 1.0]), t_eval=[0.3])
     np.testing.assert_array_equal(const.y, func.y)
+
+
+def test_the_step_limit_holds_for_the_empty_tank_where_a_light_robot_is_fastest():
+    light = Parameters().replace(L_a=2.0, m_b=0.5, m_h0=30.0, J_m=1e-5, J_B=3.0, K_v=400.0, K_w=0.5)
+    empty = np.linalg.eigvals(linear_matrices(light, 0.0)[0])
+    full = np.linalg.eigvals(linear_matrices(light, light.m_h0)[0])
+    assert np.max(np.abs(empty)) > 10 * np.max(np.abs(full))  # the empty tank sets the limit here
+    lim = rk4_step_limit(light)
+    assert lim.h_max == pytest.approx(2.785293563405282 / np.max(np.abs(empty)), rel=1e-6)  # a real pole
+
+
+def test_the_linear_model_is_named_and_the_start_is_at_rest_at_the_origin():
+    assert linear_model(ODD).name == "sprayer_dynamics"
+    assert list(initial_state(ODD)) == [0, 0, 0, 0, 0, 0, 0, ODD.m_h0]
+
+
+def test_both_duties_saturate_on_both_sides_and_a_nearly_empty_tank_still_drains():
+    s = initial_state(ODD)
+    for u, at in [((-3.0, 3.0), (-1.0, 1.0)), ((3.0, -3.0), (1.0, -1.0))]:
+        np.testing.assert_array_equal(rhs(s, np.array([*u, 0, 0, 0]), ODD), rhs(s, np.array([*at, 0, 0, 0]), ODD))
+    low = s.copy()
+    low[7] = 0.4
+    assert rhs(low, np.array([0, 0, 0, 0, 1.0]), ODD)[7] == -ODD.spray_rate
+
+
+def test_an_input_that_changes_in_time_is_read_at_each_time():
+    s = initial_state(ODD)
+    ramp = simulate(ODD, s, (0.0, 0.4), lambda t: np.array([1.25 * t, 0.0, 0, 0, 0]), t_eval=[0.4])
+    held = simulate(ODD, s, (0.0, 0.4), np.array([0.5, 0.0, 0, 0, 0]), t_eval=[0.4])
+    assert 0.0 < ramp.y[2, -1] < held.y[2, -1]  # the ramp reaches the held duty only at its end: slower
