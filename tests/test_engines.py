@@ -298,7 +298,8 @@ def test_the_python_mpc_and_the_c_mpc_close_the_same_loop_in_every_exchange_orde
 
 
 @pytest.mark.parametrize("sequential, order", [(False, "one-step-late"), (True, "zero-delay")])
-def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequential, order):
+@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
+def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequential, order, name):
     """fmu-manipulation-toolbox's container: in parallel mode it exchanges as libcosim does, in sequential mode
     (the plant first) as the Python master does. Its parameters are the scenario's, as start values."""
     from fmpy import simulate_fmu
@@ -308,7 +309,7 @@ def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequent
     from sprayer_cosim.cosim.scenario import load_scenario
     from sprayer_cosim.fmu.mpc_variables import MEASURED
 
-    sc = load_scenario("circle-feasible")
+    sc = load_scenario(name)
     (tmp_path / "SprayerRobot.fmu").write_bytes(fmu_path(2).read_bytes())
     (tmp_path / "SprayerMPC.fmu").write_bytes(fmu_path(2, controller=True).read_bytes())
     plant, _ = ssp_parameters(sc)
@@ -336,7 +337,7 @@ def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequent
         timeout=300,
     )
     assert proc.returncode == 0 and (tmp_path / "Loop.fmu").exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
-    res = simulate_fmu(str(tmp_path / "Loop.fmu"), stop_time=10.0, step_size=0.1, output_interval=0.1)
+    res = simulate_fmu(str(tmp_path / "Loop.fmu"), stop_time=sc.duration, step_size=0.1, output_interval=0.1)
     got = np.array([[r[n] for n in LOOP_OUT] for r in res])[1:]
-    want, n = _master("circle-feasible", order)
+    want, n = _master(name, order)
     np.testing.assert_allclose(got[:n], want, rtol=0, atol=1e-9)  # measured: equal to the last bit
