@@ -706,7 +706,7 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
     const double t0 = now();
     double z0[9], ref[5], m_h, xr0[4];
     double *param = w->param;
-    int i, j, k, r, ok, status;
+    int i, j, k, r, ok, status, finite = 1;
     diag->iterations = 0;
     diag->slack_max = NAN;
     if (mem->stopped != 0.0) {
@@ -716,11 +716,10 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
         diag->solve_time = now() - t0;
         return;
     }
-    for (i = 0; i < 10; i++)
-        if (!isfinite(y[i])) break;
+    for (i = 0; i < 10; i++) finite &= isfinite(y[i]) != 0;
     m_h = y[9] > 0.0 ? y[9] : 0.0;
-    if (i == 10 && (mem->m_lin < 0.0 || fabs(m_h - mem->m_lin) >= MASS_STEP)) set_mass(w, m_h);
-    else if (i == 10 && w->lin_mass != mem->m_lin) set_mass(w, mem->m_lin); /* a restored memory */
+    if (finite && (mem->m_lin < 0.0 || fabs(m_h - mem->m_lin) >= MASS_STEP)) set_mass(w, m_h);
+    else if (finite && w->lin_mass != mem->m_lin) set_mass(w, mem->m_lin); /* a restored memory */
     /* the reference at t + i Ts, i = 0..P, and the steady state along it */
     for (i = 0; i <= P_; i++) {
         mpc_reference(s, t + i * s->Ts, ref);
@@ -733,11 +732,10 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
     for (i = 0; i < P_; i++)
         for (r = 0; r < 2; r++) w->u_ref[2 * i + r] = w->u_of_ref[r * 2] * w->r[2 * i] + w->u_of_ref[r * 2 + 1] * w->r[2 * i + 1];
     for (r = 0; r < 4; r++) xr0[r] = w->x_of_ref[r * 2] * w->r[0] + w->x_of_ref[r * 2 + 1] * w->r[1];
-    for (i = 0; i < 10; i++)
-        if (!isfinite(y[i])) {
-            status = MPC_BAD_INPUT;
-            goto failed;
-        }
+    if (!finite) { /* after the reference: the fallback may need the steady state */
+        status = MPC_BAD_INPUT;
+        goto failed;
+    }
     for (r = 0; r < 4; r++) z0[r] = y[r] - xr0[r];
     z0[4] = y[7] - w->r[0];
     z0[5] = y[8] - w->r[1];

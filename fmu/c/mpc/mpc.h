@@ -26,7 +26,6 @@
 
 #define MPC_TERMS 4 /* cosine terms per reference axis */
 #define MPC_NU (2 * MPC_M)
-#define MPC_NSTATE (4 + 2 * MPC_P) /* last_u (2), has_plan, failures, stopped, m_lin, plan (2P) */
 #define MPC_TAIL 11                /* the tail's state: the 9 errors and the move before (du_weight) */
 
 typedef enum { MPC_TRACKING = 0, MPC_VELOCITY = 1 } MPCMode;
