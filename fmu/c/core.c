@@ -317,18 +317,10 @@ static void rk4(const double *values, double *x, double h) {
 }
 #endif
 
-CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_size) {
-    Snapshot *s = &inst->snap;
-#ifdef MODEL_DISCRETE
-    double h_int = 0.0;
-#else
-    double h_int = s->values[IDX_H_INT];
-#endif
-    double tol = 1e-9 * (1.0 + fabs(s->time));
-    double x[N_STATES], n_real, h;
-    long n, k;
-    int i;
-
+/* What every doStep checks, whatever the model: the step, the communication point and the stop time. */
+static CoreStatus check_step(CoreInstance *inst, double current_time, double step_size) {
+    const Snapshot *s = &inst->snap;
+    const double tol = 1e-9 * (1.0 + fabs(s->time));
     if (!(step_size > 0) || !isfinite(step_size)) {
         core_log(inst, CORE_ERROR, "doStep: communicationStepSize must be positive and finite, got %g", step_size);
         return core_fail(inst);
@@ -344,23 +336,30 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
                  current_time + step_size, inst->stop_time);
         return core_fail(inst);
     }
+    return CORE_OK;
+}
+
 #ifdef MODEL_DISCRETE
-    (void)h_int;
-    (void)x;
-    (void)n_real;
-    (void)h;
-    (void)n;
-    (void)k;
-    (void)i;
+CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_size) {
+    if (check_step(inst, current_time, step_size) != CORE_OK) return CORE_ERROR;
     if (inst->outputs_stale) {
         model_update(inst);
         inst->outputs_stale = 0;
     }
     if (model_step(inst, current_time, step_size) != CORE_OK) return core_fail(inst);
-    s->time = current_time + step_size;
+    inst->snap.time = current_time + step_size;
     inst->outputs_stale = 1;
     return CORE_OK;
+}
 #else
+CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_size) {
+    Snapshot *s = &inst->snap;
+    double h_int = s->values[IDX_H_INT];
+    double x[N_STATES], n_real, h;
+    long n, k;
+    int i;
+
+    if (check_step(inst, current_time, step_size) != CORE_OK) return CORE_ERROR;
     /* n equal substeps, none longer than h_int: n = ceil(step / h_int), within a stated cap. */
     n_real = ceil(step_size / h_int * (1.0 - 1e-12));
     if (n_real < 1.0) n_real = 1.0;
@@ -408,8 +407,8 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
     }
     s->time = current_time + step_size;
     return CORE_OK;
-#endif
 }
+#endif
 
 /* -- mode changes both front ends share --------------------------------------------------- */
 
