@@ -96,9 +96,9 @@ def test_two_instances_side_by_side_do_not_interfere():
     try:
         alone_a = run([(CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, path=a.path), 1)])[0]
         together = run(
-            [(CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, path=a.path), 1), (_second(b, other), 2)]
+            [(CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, path=a.path), 1), (_over(b, other), 2)]
         )
-        alone_b = run([(_second(b, other), 2)])[0]
+        alone_b = run([(_over(b, other), 2)])[0]
     finally:
         a.close()
         b.close()
@@ -107,11 +107,14 @@ def test_two_instances_side_by_side_do_not_interfere():
     assert np.abs(alone_a - alone_b).max() > 1e-3  # they do differ: the test could see a mix-up
 
 
-def _second(fmu: FMUController, sc) -> CompiledMPC:
-    """A CompiledMPC over its own FMU instance (not the per-thread one)."""
+def _over(fmu: FMUController, sc, parameters: dict | None = None) -> CompiledMPC:
+    """A CompiledMPC over an FMU instance of its own (not the per-thread one), initialised with ``parameters``
+    (default: the scenario's)."""
     ctl = CompiledMPC.__new__(CompiledMPC)
     ctl.config, ctl.fmu, ctl.t, ctl.iterations = sc.mpc, fmu, 0.0, 0
-    fmu.initialize(controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference))
+    if parameters is None:
+        parameters = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    fmu.initialize(parameters)
     return ctl
 
 
@@ -282,10 +285,7 @@ def test_cosim_build_fmu_controller_for_a_scenario_sets_its_start_values(tmp_pat
     assert start == pytest.approx(controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference), abs=0)
     assert start["mode"] == 1.0 and start["ref_x_rate"] == 0.0
     # run with no parameter set: the start values alone close velocity-step's loop
-    ctl = CompiledMPC.__new__(CompiledMPC)
-    ctl.config, ctl.t, ctl.iterations = sc.mpc, 0.0, 0
-    ctl.fmu = FMUController(path, "mpc", 2)
-    ctl.fmu.initialize({})
+    ctl = _over(FMUController(path, "mpc", 2), sc, parameters={})
     from sprayer_cosim.cosim.runner import simulate
 
     got = simulate(sc, controller=ctl).timeseries
