@@ -1,48 +1,169 @@
-"""Mutation score of one module against its tests, measured by mutmut (``pip install mutmut``).
+"""Mutation scores of the project's modules against their tests, measured by mutmut (``pip install mutmut``).
 
-    python benchmarks/mutation.py analysis/metrics.py tests/test_metrics.py [more test files]
+    python benchmarks/mutation.py                       # every module of SUITES, one after the other
+    python benchmarks/mutation.py models/plant.py       # one of them, with its tests from SUITES
+    python benchmarks/mutation.py analysis/metrics.py tests/test_metrics.py   # any module, against given tests
+    python benchmarks/mutation.py --page > docs/mutation.md                   # the equivalent mutants' page
 
 mutmut copies the source into ``mutants/`` and imports it from there; this project's folders install as
 ``sprayer_cosim.<folder>`` (an editable install maps that name to the checkout), so the script first copies the
 checkout into a temporary folder laid out as the installed package (``sprayer_cosim/analysis/...``), points
-mutmut at the one module, runs the given tests against every mutant, and prints the counts and the score: killed
-over all mutants, and killed over the mutants that the tests reach. The survivors are listed by function.
+mutmut at the one module (or at some of its functions), runs the tests against every mutant, and prints the
+counts and three scores: killed (the tests failed, hung or crashed) over all mutants, over the mutants the tests
+reach, and over the mutants that are not equivalent. A mutant is equivalent when no input can tell it from the
+original; ``mutation_equivalent.toml`` lists those, each with why. Every survivor that is not listed there is
+printed with its change: a test to write, or a mutant to judge. A listed mutant that the tests now kill is printed
+too (the list is stale).
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import fnmatch
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 FOLDERS = ("models", "fmu", "cosim", "analysis")
+EQUIVALENT = Path(__file__).with_name("mutation_equivalent.toml")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("module", help="the module to mutate, as a path in the checkout (analysis/metrics.py)")
-    ap.add_argument("tests", nargs="+", help="the test files to run against each mutant")
-    ap.add_argument("--keep", action="store_true", help="keep the temporary folder (to browse the mutants)")
-    ap.add_argument(
-        "--deselect",
-        action="append",
-        default=[],
-        metavar="NODEID",
-        help="a test to leave out (one that reads the module's own source, which mutmut rewrites)",
-    )
-    args = ap.parse_args()
-    mutmut = Path(sys.executable).parent / "mutmut"
-    if not mutmut.exists():
-        sys.exit("mutmut is not installed here: pip install mutmut")
-    module = Path(args.module)
-    if module.parts[0] not in FOLDERS or not (ROOT / module).is_file():
-        sys.exit(f"{module}: not a module of {', '.join(FOLDERS)}")
+@dataclass(frozen=True)
+class Suite:
+    module: str
+    tests: tuple[str, ...]
+    functions: tuple[str, ...] = ()  # only these functions' mutants (fnmatch patterns on "Class.method"); all if ()
+    deselect: tuple[str, ...] = ()  # tests to leave out (one that reads the module's own source, which mutmut rewrites)
+
+
+#: What the project measures, and against which tests. The condensing is the part of cosim/mpc.py that builds the
+#: QP's data each step from the model (the rest, the terminal weight among it, has oracles of its own in test_mpc).
+SUITES = (
+    Suite("models/error_model.py", ("tests/test_error_model.py",)),
+    Suite("models/parameters.py", ("tests/test_parameters.py",)),
+    Suite("models/plant.py", ("tests/test_plant.py", "tests/test_plant_oracles.py")),
+    Suite("models/trajectories.py", ("tests/test_trajectories.py", "tests/test_trajectory_forms.py")),
+    Suite("models/verify.py", ("tests/test_verify.py", "tests/test_error_model.py")),
+    Suite("analysis/metrics.py", ("tests/test_metrics.py",)),
+    Suite("analysis/tables.py", ("tests/test_tables.py",)),
+    Suite("analysis/consistency.py", ("tests/test_report_text.py",)),
+    Suite("analysis/findings.py", ("tests/test_report_text.py",)),
+    Suite("analysis/gaps.py", ("tests/test_report_text.py",)),
+    Suite("analysis/files.py", ("tests/test_report_text.py",)),
+    Suite("analysis/settings.py", ("tests/test_report_settings.py",)),
+    Suite("analysis/document.py", ("tests/test_document.py",)),
+    Suite("analysis/sweep.py", ("tests/test_sweep_views.py",)),
+    Suite("analysis/paper_figures.py", ("tests/test_paper_figures.py",)),
+    Suite(
+        "cosim/scenario.py",
+        ("tests/test_scenario_validation.py", "tests/test_schema.py", "tests/test_settings_check.py"),
+        deselect=("tests/test_scenario_validation.py::test_every_refusal_of_the_scenario_code_has_a_case_here",),
+    ),
+    Suite(
+        "cosim/mpc.py",
+        ("tests/test_mpc.py", "tests/test_mpc_c.py::test_the_committed_qp_map_is_what_cvxpy_gives_now"),
+        functions=(
+            "_condensed_problem",
+            "_hold_matrix",
+            "LTVMPC._build_condensed",
+            "LTVMPC.prediction",
+            "LTVMPC._precompute_dynamics",
+            "LTVMPC._set_condensed",
+        ),
+    ),
+)
+
+
+#: Appended to the copied tests/conftest.py. mutmut forks each mutant's run from a process that has already run
+#: the tests once, so a problem that cosim/mpc.py compiled and cached there (one per structure) would be reused,
+#: and a mutant of the code that builds it would never run: every test starts from an empty cache instead.
+FRESH_CACHES = """
+
+@pytest.fixture(autouse=True)
+def _no_problem_compiled_before_the_fork():
+    from sprayer_cosim.cosim import mpc
+
+    mpc._CACHE.__dict__.clear()
+"""
+
+
+#: mutmut's outcomes in which the tests noticed the mutant: they failed, hung (mutmut stops them after a time) or
+#: crashed; every other outcome (survived, no tests, ...) is a mutant not killed
+DETECTED = ("killed", "timeout", "segfault", "caught by type check")
+
+
+def display_name(key: str) -> tuple[str, int]:
+    """mutmut's key ``pkg.mod.xǁClassǁmethod__mutmut_12`` as ("Class.method", 12); ``x_func`` as ("func", n)."""
+    head, number = key.rsplit("__mutmut_", 1)
+    name = head.rsplit(".", 1)[-1]
+    name = ".".join(p for p in name.removeprefix("x").split("ǁ") if p) if "ǁ" in name else name.removeprefix("x_")
+    return name, int(number)
+
+
+def equivalents() -> dict[str, dict[tuple[str, int], dict]]:
+    """The equivalent mutants by module, keyed by (function, number)."""
+    out: dict[str, dict[tuple[str, int], dict]] = collections.defaultdict(dict)
+    for entry in tomllib.loads(EQUIVALENT.read_text())["mutant"]:
+        for n in entry["numbers"]:
+            out[entry["module"]][(entry["function"], n)] = entry
+    return out
+
+
+def page() -> str:
+    """docs/mutation.md: the equivalent mutants, a line each, by module."""
+    data = tomllib.loads(EQUIVALENT.read_text())
+    lines = [
+        "# Mutation testing: the survivors judged equivalent",
+        "",
+        "<!-- generated by `python benchmarks/mutation.py --page` from benchmarks/mutation_equivalent.toml -->",
+        "",
+        "`python benchmarks/mutation.py` runs mutmut (3.10) over each module the project measures against its tests",
+        "and prints three scores per module: killed over all mutants, over those the tests reach, and over those that",
+        "are not equivalent. The README's reliability section has the figures. A survivor is either a test that is",
+        "missing (then a test is added, and the survivor is gone) or an **equivalent** mutant: one that no input can",
+        "tell from the original. These are the equivalent ones, a line each, with why. `--keep` keeps the mutants'",
+        "folder, where `mutmut show NAME` shows each one.",
+    ]
+    by_module = collections.defaultdict(list)
+    for entry in data["mutant"]:
+        by_module[entry["module"]].append(entry)
+    for module in data.get("module", {}):
+        by_module.setdefault(module, [])
+    for module, entries in by_module.items():
+        count = sum(len(e["numbers"]) for e in entries)
+        lines += ["", f"## `{module}` ({count} equivalent)", ""]
+        if module in data.get("module", {}):
+            lines += [data["module"][module]["note"].strip(), ""]
+        if not entries:
+            continue
+        lines += ["| mutant | the change | why no input can tell |", "| --- | --- | --- |"]
+        for e in entries:
+            numbers = ", ".join(str(n) for n in e["numbers"])
+            lines.append(f"| `{e['function']}` {numbers} | {e['change']} | {e['why']} |")
+    return "\n".join(lines) + "\n"
+
+
+def change_of(mutmut: Path, work: Path, key: str) -> str:
+    """The lines a mutant changes, from `mutmut show`, in one line."""
+    diff = subprocess.run([str(mutmut), "show", key], cwd=work, capture_output=True, text=True).stdout
+    changed = [
+        line[1:].strip()
+        for line in diff.splitlines()
+        if line[:1] in "+-" and not line.startswith(("+++", "---")) and line[1:].strip()
+    ]
+    minus = [line for line in changed if not line.startswith("+")]
+    return " | ".join(changed) if len(changed) <= 4 else f"{len(changed)} lines changed, first: {minus[:1]}"
+
+
+def run_suite(suite: Suite, mutmut: Path, keep: bool) -> dict:
+    module = Path(suite.module)
     work = Path(tempfile.mkdtemp(prefix="mutation-"))
     try:
         pkg = work / "sprayer_cosim"
@@ -54,10 +175,12 @@ def main() -> None:
         for extra in ("docs", "examples", "benchmarks"):  # what some tests read (the scenario reference page, ...)
             shutil.copytree(ROOT / extra, work / extra, ignore=shutil.ignore_patterns("__pycache__"))
         shutil.copy2(ROOT / "README.md", work / "README.md")
+        with (work / "tests" / "conftest.py").open("a") as f:
+            f.write(FRESH_CACHES)
         target = Path("sprayer_cosim") / module
         others = [str(p.relative_to(work)) for p in (pkg / module.parts[0]).rglob("*.py") if p != work / target]
-        tests = ", ".join(f'"{t}"' for t in args.tests)
-        deselect = ", ".join(f'"--deselect", "{d}"' for d in args.deselect)
+        tests = ", ".join(f'"{t}"' for t in suite.tests)
+        deselect = ", ".join(f'"--deselect", "{d}"' for d in suite.deselect)
         (work / "pyproject.toml").write_text(
             "[tool.mutmut]\n"
             f'source_paths = ["{target.parent}"]\n'
@@ -66,34 +189,110 @@ def main() -> None:
             f"pytest_add_cli_args = [{deselect}]\n"
             f"do_not_mutate = [{', '.join(repr(o).replace(chr(39), chr(34)) for o in others)}]\n"
         )
-        subprocess.run([str(mutmut), "run", "--max-children", "2"], cwd=work, capture_output=True, check=False)
+        dotted = ".".join(target.with_suffix("").parts)
+        patterns = [f"{dotted}.{_mangle(f)}__mutmut_*" for f in suite.functions]
+        subprocess.run([str(mutmut), "run", "--max-children", "2", *patterns], cwd=work, capture_output=True)
         out = subprocess.run([str(mutmut), "results", "--all", "true"], cwd=work, capture_output=True, text=True)
-        status = collections.Counter()
-        survivors = collections.Counter()
+        status: dict[str, str] = {}
         for line in out.stdout.splitlines():
-            m = re.match(r"\s*(\S+)__mutmut_\d+: (.+)", line)
-            if m:
-                status[m.group(2)] += 1
-                if m.group(2) != "killed":
-                    survivors[m.group(1).rsplit(".", 1)[-1].removeprefix("x_")] += 1
-        total = sum(status.values())
-        if not total:
-            sys.exit(f"mutmut produced no results:\n{out.stdout[-2000:]}{out.stderr[-2000:]}")
-        killed, untested = status["killed"], status["no tests"]
-        print(
-            f"{module} against {' '.join(args.tests)}: {total} mutants, "
-            + ", ".join(f"{v} {k}" for k, v in status.items())
-        )
-        print(
-            f"score: {100 * killed / total:.1f} % of all mutants, {100 * killed / (total - untested):.1f} % of those "
-            "the tests reach"
-        )
-        print("not killed, by function: " + ", ".join(f"{f} {n}" for f, n in survivors.most_common()))
+            m = re.match(r"\s*(\S+__mutmut_\d+): (.+)", line)
+            if m and (not patterns or any(fnmatch.fnmatch(m.group(1), p) for p in patterns)):
+                status[m.group(1)] = m.group(2)
+        if not status:
+            sys.exit(f"{module}: mutmut produced no results:\n{out.stdout[-2000:]}{out.stderr[-2000:]}")
+        known = equivalents().get(suite.module, {})
+        survivors = {k: s for k, s in status.items() if s not in DETECTED}
+        unsorted = {k: s for k, s in survivors.items() if display_name(k) not in known}
+        killed_now = {display_name(k) for k, s in status.items() if s in DETECTED}
+        stale = sorted(f"{f} {n}" for (f, n) in known if (f, n) in killed_now)
+        counts = collections.Counter(status.values())
+        total, killed = len(status), sum(counts[s] for s in DETECTED)
+        equivalent = len(survivors) - len(unsorted)
+        result = {
+            "module": suite.module + (" (" + ", ".join(suite.functions) + ")" if suite.functions else ""),
+            "tests": suite.tests,
+            "total": total,
+            "killed": killed,
+            "counts": dict(counts),
+            "equivalent": equivalent,
+            "all": 100 * killed / total,
+            "reached": 100 * killed / max(1, total - counts["no tests"]),
+            "non_equivalent": 100 * killed / max(1, total - equivalent),
+            "unsorted": {k: (s, change_of(mutmut, work, k)) for k, s in sorted(unsorted.items(), key=_order)},
+            "stale": stale,
+        }
+        report(result)
+        return result
     finally:
-        if args.keep:
+        if keep:
             print(f"kept: {work}")
         else:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def _mangle(function: str) -> str:
+    """ "Class.method" as mutmut names it (``xǁClassǁmethod``); "func" as ``x_func``."""
+    if "." in function:
+        cls, meth = function.split(".")
+        return f"xǁ{cls}ǁ{meth}"
+    return f"x_{function}"
+
+
+def _order(item: tuple[str, str]) -> tuple[str, int]:
+    return display_name(item[0])
+
+
+def report(r: dict) -> None:
+    print(f"\n## {r['module']} against {' '.join(r['tests'])}")
+    print(f"{r['total']} mutants: " + ", ".join(f"{v} {k}" for k, v in r["counts"].items()))
+    print(
+        f"killed: {r['all']:.1f} % of all, {r['reached']:.1f} % of those the tests reach, "
+        f"{r['non_equivalent']:.1f} % of the {r['total'] - r['equivalent']} not equivalent "
+        f"({r['equivalent']} listed equivalent)"
+    )
+    if r["unsorted"]:
+        print(f"not killed and not listed equivalent ({len(r['unsorted'])}):")
+        for key, (state, change) in r["unsorted"].items():
+            name, n = display_name(key)
+            print(f"  {name} {n} [{state}]: {change}")
+    if r["stale"]:
+        print("listed equivalent but killed now (remove from the list): " + ", ".join(r["stale"]))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("module", nargs="?", help="the module to mutate, as a path in the checkout (analysis/metrics.py)")
+    ap.add_argument("tests", nargs="*", help="the test files to run against each mutant (default: its suite's)")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary folder (to browse the mutants)")
+    ap.add_argument("--deselect", action="append", default=[], metavar="NODEID", help="a test to leave out")
+    ap.add_argument("--page", action="store_true", help="print docs/mutation.md (the equivalent mutants) and stop")
+    args = ap.parse_args()
+    if args.page:
+        sys.stdout.write(page())
+        return
+    mutmut = Path(sys.executable).parent / "mutmut"
+    if not mutmut.exists():
+        sys.exit("mutmut is not installed here: pip install mutmut")
+    configured = {s.module: s for s in SUITES}
+    if args.module is None:
+        suites = list(SUITES)
+    elif not ((ROOT / args.module).is_file() and Path(args.module).parts[0] in FOLDERS):
+        sys.exit(f"{args.module}: not a module of {', '.join(FOLDERS)}")
+    elif args.tests:
+        suites = [Suite(args.module, tuple(args.tests), deselect=tuple(args.deselect))]
+    elif args.module in configured:
+        suites = [configured[args.module]]
+    else:
+        sys.exit(f"{args.module}: no tests configured for it in SUITES; name them after the module")
+    results = [run_suite(s, mutmut, args.keep) for s in suites]
+    print("\n| module | its tests | mutants | killed | of those the tests reach | of those not equivalent |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for r in results:
+        tests = ", ".join(f"`{t}`" for t in r["tests"])
+        print(
+            f"| `{r['module']}` | {tests} | {r['total']} | {r['all']:.1f} % | {r['reached']:.1f} % | "
+            f"{r['non_equivalent']:.1f} % |"
+        )
 
 
 if __name__ == "__main__":

@@ -67,3 +67,15 @@ def test_every_block_of_the_page_runs_as_written(page, tmp_path):
         assert proc.returncode == 0, (
             f"{page.name}: this block failed:\n{code}\n{proc.stdout[-2000:]}{proc.stderr[-3000:]}"
         )
+
+
+def test_the_equivalent_mutants_page_is_generated_from_its_list():
+    """docs/mutation.md is what `benchmarks/mutation.py --page` makes of benchmarks/mutation_equivalent.toml."""
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "mutation.py"), "--page"], capture_output=True, text=True, check=True
+    ).stdout
+    page = (ROOT / "docs" / "mutation.md").read_text()
+    assert out == page, "regenerate it: python benchmarks/mutation.py --page > docs/mutation.md"
+    data = tomllib.loads((ROOT / "benchmarks" / "mutation_equivalent.toml").read_text())
+    for entry in data["mutant"]:  # every listed module is one the script measures, and every entry says why
+        assert (ROOT / entry["module"]).is_file() and entry["why"] and entry["change"] and entry["numbers"]

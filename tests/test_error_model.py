@@ -81,3 +81,22 @@ def test_the_kinematic_blocks_are_eq_21s():
     assert A2.shape == (2, 3, 3) and B2.shape == (2, 3, 2)
     np.testing.assert_allclose(A2[0], want_A, atol=1e-15)
     assert A2[1, 1, 2] == pytest.approx(2 * v * np.cos(-a) * Ts) and B2[1, 1, 0] == pytest.approx(np.sin(-a) * Ts)
+
+
+def test_the_augmented_state_space_is_discrete_at_ts_and_at_its_own_mass():
+    from scipy.signal import cont2discrete
+
+    from sprayer_cosim.models.error_model import augmented_statespace, kinematic_blocks
+
+    Ts, m_h, v, a = 0.1, 4.0, 0.6, 0.3
+    ss = augmented_statespace(P, Ts, v, a, m_h)
+    assert ss.isdtime(strict=True) and ss.dt == Ts  # sampled at Ts, not continuous nor of unspecified rate
+    A, B, C = linear_matrices(P, m_h)
+    Ad, Bd, *_ = cont2discrete((A, B, C, np.zeros((2, 2))), Ts, method="zoh")
+    np.testing.assert_allclose(ss.A[:4, :4], Ad, rtol=1e-12, atol=1e-14)  # the tank mass reaches the model
+    np.testing.assert_allclose(ss.B[:4], Bd, rtol=1e-12, atol=1e-14)
+    A_K, B_K = kinematic_blocks(v, a, Ts)
+    np.testing.assert_array_equal(ss.A[6:, 6:], A_K)
+    np.testing.assert_array_equal(ss.A[6:, 4:6], B_K)
+    np.testing.assert_array_equal(ss.C, np.hstack([np.zeros((3, 6)), np.eye(3)]))
+    np.testing.assert_array_equal(ss.D, np.zeros((3, 2)))

@@ -186,3 +186,124 @@ def test_signal_metrics_are_json_ready_with_their_reasons():
     assert m["steady_state_error"] == pytest.approx(np.exp(-t[t >= 9.5]).mean()) and m["max_abs"] == 1.0
     assert list(m) == ["IAE", "ISE", "ITSE", "ITAE", "rise_time", "settling_time", "peak_time", "overshoot_pct",
                        "steady_state_error", "max_abs"]  # fmt: skip
+
+
+def test_a_repeated_time_stamp_and_a_non_finite_value_are_refused_by_name():
+    with pytest.raises(MetricError, match=r"^time vector must be strictly increasing$"):
+        integral_indices([0.0, 1.0, 1.0, 2.0], [0.0, 0.0, 0.0, 0.0])  # equal stamps are not increasing
+    with pytest.raises(MetricError, match=r"^time series holds non-finite values$"):
+        integral_indices([0.0, 1.0], [0.0, np.inf])
+
+
+def test_integer_signals_are_evaluated_as_floats():
+    t = np.arange(3)
+    e = np.array([10**10, 10**10, 10**10], dtype=np.int64)  # e^2 = 1e20 overflows int64
+    m = integral_indices(t, e)
+    assert m["ISE"] == pytest.approx(2e20) and m["ITSE"] == pytest.approx(2e20)
+    assert signal_metrics(t, np.array([-128, 5, 0], dtype=np.int8))["max_abs"] == 128.0  # |-128| overflows int8
+
+
+def test_the_first_crossing_interpolates_between_the_samples_that_straddle_it():
+    from sprayer_cosim.analysis.metrics import _first_crossing
+
+    t = np.array([0.0, 1.0, 3.0, 4.0])
+    assert _first_crossing(t, np.array([0.0, 0.05, 0.45, 1.0]), 0.1) == pytest.approx(1.25)  # 1 + 0.05 / 0.4 x 2
+    assert _first_crossing(t, np.array([0.0, 0.5, 0.6, 1.0]), 0.1) == pytest.approx(0.2)  # between the first two
+    assert _first_crossing(t, np.array([0.2, 0.3, 0.6, 1.0]), 0.1) == 0.0  # beyond the level from the start
+    assert _first_crossing(t, np.array([0.0, 0.1, 0.1, 0.5]), 0.1) == 1.0  # reached exactly at a sample, then held
+    assert math.isnan(_first_crossing(t, np.array([0.0, 0.01, 0.02, 0.03]), 0.1))
+    # through step_info: a rise on an uneven grid, from a value given as the initial one
+    info = step_info(t, np.array([0.0, 0.05, 0.45, 1.0]), final=1.0, initial=0.0)
+    t90 = 3.0 + (0.9 - 0.45) / 0.55 * 1.0
+    assert info.rise_time == pytest.approx(t90 - 1.25)
+
+
+def test_the_settling_time_is_the_sample_after_the_last_one_outside_the_band():
+    t = np.linspace(0, 10, 1001)
+    info = step_info(t, 1 - np.exp(-t), final=1.0, initial=0.0)
+    assert info.settling_time == pytest.approx(t[np.flatnonzero(np.exp(-t) > 0.02)[-1] + 1])  # 3.92, past ln 50
+    assert info.settling_time == pytest.approx(3.92)
+    # a sample exactly on the band's edge is inside it
+    y = np.array([0.0, 0.5, 0.75, 0.75, 0.75])
+    assert step_info(np.arange(5.0), y, final=1.0, initial=0.0, band=0.25).settling_time == 2.0
+
+
+@pytest.mark.parametrize(
+    ("at", "settled"),
+    [(195, None), (194, 195.0), (190, 191.0)],
+    ids=["on-the-tail-edge", "just-before-it", "well-before-it"],
+)
+def test_the_last_twentieth_of_a_run_not_starting_at_zero(at, settled):
+    t = np.arange(100.0, 201.0)  # the last 5 % are t >= 195
+    y = np.ones_like(t)
+    y[0] = 0.0
+    y[t == at] = 0.5  # one excursion out of the band
+    info = step_info(t, y, final=1.0, initial=0.0)
+    if settled is None:
+        assert math.isnan(info.settling_time)
+        assert info.notes == {
+            "settling_time": "the signal leaves the band within the last 5 % of the run: it does not settle"
+        }
+    else:
+        assert info.settling_time == settled and not info.notes
+
+
+def test_the_notes_say_which_end_is_outside_the_band():
+    t = np.arange(10.0)
+    y = np.array([0.0, 1, 1, 1, 1, 1, 1, 1, 1, 0.5])  # outside at the very end
+    assert step_info(t, y, final=1.0, initial=0.0).notes == {
+        "settling_time": "the signal is outside the 2 % band at the end of the run"
+    }
+    t = np.arange(100.0)
+    y = np.ones_like(t)
+    y[0], y[-2] = 0.0, 0.5  # outside one sample before the end: back in, but within the last 5 %
+    assert "within the last 5 %" in step_info(t, y, final=1.0, initial=0.0).notes["settling_time"]
+    y = 0.5 * np.minimum(t, 5.0) / 5.0  # half way
+    assert step_info(t, y, final=1.0, initial=0.0).notes["rise_time"] == "the signal never reaches 90 % of its change"
+
+
+def test_no_change_still_gives_the_steady_state_the_initial_and_the_final_values():
+    t = np.linspace(0, 1, 11)
+    info = step_info(t, np.full(11, 2.0))
+    assert (info.steady_state, info.initial, info.final) == (2.0, 2.0, 2.0)
+    info = step_info(t, np.full(11, 2.0), final=3.0 + 1e-12, initial=3.0)
+    assert info.steady_state == 2.0 and info.initial == 3.0 and info.final == 3.0 + 1e-12
+    d = info.as_dict()
+    assert d["steady_state"] == 2.0 and d["initial"] == 3.0 and set(d["notes"]) == {
+        "rise_time", "settling_time", "peak_time", "overshoot_pct"}  # fmt: skip
+
+
+def test_the_steady_state_is_the_mean_over_the_last_fraction_of_the_runs_own_span():
+    from sprayer_cosim.analysis.metrics import steady_state_value
+
+    t = np.arange(100.0, 201.0)
+    y = t.copy()
+    assert steady_state_value(t, y) == pytest.approx(np.mean(np.arange(195.0, 201.0)))  # t >= 195
+    assert steady_state_value(t, y, fraction=0.2) == pytest.approx(np.mean(np.arange(180.0, 201.0)))
+
+
+def test_the_position_tail_defaults_to_four_seconds_and_includes_its_first_sample():
+    from sprayer_cosim.analysis.metrics import position_error, position_summary
+
+    t = np.arange(0.0, 11.0)
+    e_x = np.where(t == 6.0, 7.0, 1.0)  # the tail's first sample, t = 10 - 4
+    pos = position_error(t, e_x, np.zeros_like(t))
+    assert pos.tail_mean == pytest.approx((7.0 + 4 * 1.0) / 5)
+    assert position_error(t, e_x, np.zeros_like(t), tail=3.0).tail_mean == 1.0
+    # a short run that does not start at 0: the tail is half its span, 2 s of t = 10..14
+    t = np.arange(10.0, 14.5, 0.5)
+    e_x = np.where(t >= 12.0, 1.0, 3.0)
+    s = position_summary(t, e_x, np.zeros_like(t))
+    assert s["tail_s"] == 2.0 and s["tail_mean"] == 1.0
+
+
+def test_small_integer_types_are_evaluated_as_floats_not_in_their_own_type():
+    from sprayer_cosim.analysis.metrics import position_error, position_summary, steady_state_value
+
+    t = np.arange(-100, 101, 10, dtype=np.int8)  # t[-1] - t[0] = 200 overflows int8
+    y = np.arange(t.size, dtype=np.int8)
+    tf = t.astype(float)
+    assert steady_state_value(t, y) == steady_state_value(tf, y.astype(float)) == 19.5  # the last 10 of 200: t >= 90
+    assert position_summary(t, y, y)["tail_s"] == 4.0
+    e_x, e_y = np.full(t.size, 100, dtype=np.int8), np.ones(t.size, dtype=np.int8)  # int8's hypot is float16's
+    assert position_error(tf, e_x, e_y).end == pytest.approx(math.hypot(100, 1), rel=1e-12)

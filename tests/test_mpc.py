@@ -477,3 +477,135 @@ def test_the_lag_free_models_refuse_what_belongs_to_eq_21():
         load_scenario("circle-feasible", {"mpc.velocity_model": "current", "mpc.terminal": "lqr"})
     with pytest.raises(ValueError, match="sparse form is eq. 27"):
         LTVMPC(MPCConfig(velocity_model="trapezoid", terminal="none"), P, formulation="sparse")
+
+
+def _eq27_by_stage(mpc, st, ref, last_u):
+    """Eq. 27 and its options written out over the stages, the states as variables: the oracle of the condensed QP.
+
+    Built from the model (A_D, B_D, C_D), the stage data and the settings alone, with none of the condensed form's
+    matrices: the error state stepped stage by stage, every bound per stage (no held-move shortcut), the increments
+    from the duties themselves. Returns the planned duties (2, P).
+    """
+    c = mpc.config
+    P, m, Ts = c.P, c.m, c.Ts
+    Ad, Bd, Cd = mpc.dyn.Ad, mpc.dyn.Bd, mpc._Cd
+    U = cp.Variable((2, m))
+    moves = [U[:, min(i, m - 1)] for i in range(P)]
+    duty = [moves[i] + st.u_ref[:, i] for i in range(P)]
+    X = cp.Variable((4, P + 1))  # x_D - x_D,ref per stage
+    cons = [X[:, 0] == st.z0[:4]]
+    cons += [X[:, i + 1] == Ad @ X[:, i] + Bd @ moves[i] + st.dD[:, i] for i in range(P)]
+    vel = [Cd @ X[:, i] for i in range(P + 1)]  # the velocity errors at each stage (lag-free)
+    cost = 0
+    S = cp.Variable((2, P), nonneg=True)
+    vmax = np.array([c.v_max, c.omega_max])
+    if mpc.mode == "velocity":
+        bounded = [vel[i] + st.v_ref[:, i - 1] for i in range(1, P + 1)]
+        cost += sum(cp.sum_squares(cp.multiply(np.sqrt(c.W[:2]), vel[i])) for i in range(1, P + 1))
+    else:
+        lagged = [st.z0[4:6]] + [Cd @ X[:, i] + st.dV[:, i] for i in range(P)]  # eq. 21: vel(i+1) = C_D x(i) + d_V(i)
+        used = {
+            "lagged": lagged[:P],
+            "current": vel[:P],
+            "trapezoid": [0.5 * (vel[i] + vel[i + 1]) for i in range(P)],
+        }[c.velocity_model]
+        E = cp.Variable((3, P + 1))  # the pose errors per stage
+        cons.append(E[:, 0] == st.z0[6:9])
+        for i in range(P):
+            a, v_r = float(ref.alpha[i]), float(ref.v[i])
+            cons += [
+                E[0, i + 1] == E[0, i] + Ts * np.cos(a) * used[i][0] - v_r * np.sin(a) * Ts * E[2, i],
+                E[1, i + 1] == E[1, i] + Ts * np.sin(a) * used[i][0] + v_r * np.cos(a) * Ts * E[2, i],
+                E[2, i + 1] == E[2, i] + Ts * used[i][1],
+            ]
+        speeds = lagged if c.velocity_model == "lagged" else vel
+        bounded = [speeds[i] + st.v_ref[:, i - 1] for i in range(1, P + 1)]
+        cost += sum(cp.sum_squares(cp.multiply(np.sqrt(c.W), E[:, i])) for i in range(1, P + 1))
+        if c.corridor > 0:
+            Sn = cp.Variable(P, nonneg=True)
+            for i in range(1, P + 1):
+                a = float(ref.alpha[i])
+                lateral = -np.sin(a) * E[0, i] + np.cos(a) * E[1, i]
+                cons += [lateral <= c.corridor + Sn[i - 1], lateral >= -c.corridor - Sn[i - 1]]
+            cost += c.corridor_weight * (cp.sum_squares(Sn) + cp.sum(Sn))
+    for i in range(P):
+        cons += [bounded[i] <= vmax + S[:, i], bounded[i] >= -vmax - S[:, i]]
+        cons += [cp.abs(duty[i]) <= c.u_max]
+        cost += cp.sum_squares(cp.multiply(np.sqrt(c.L), moves[i]))
+    cost += c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
+    if c.terminal == "lqr":  # the tail's cost-to-go on the state at stage P (and the move held into it)
+        Lf = mpc.terminal_factor(float(ref.v[P]), float(ref.alpha[P]), float(ref.omega[P]))
+        tail = [X[:, P], lagged[P], E[:, P]] + ([moves[P - 1]] if any(c.du_weight) else [])
+        cost += cp.sum_squares(Lf @ cp.hstack(tail))
+    increments = [duty[0] - last_u] + [duty[i] - duty[i - 1] for i in range(1, P)]
+    cost += sum(cp.sum_squares(cp.multiply(np.sqrt(c.du_weight), d)) for d in increments)
+    if c.du_max > 0:
+        if c.du_bound == "soft":
+            Sd = cp.Variable((2, P), nonneg=True)
+            cons += [cp.abs(increments[i]) <= c.du_max + Sd[:, i] for i in range(P)]
+            cost += c.slack_weight * (cp.sum_squares(Sd) + cp.sum(Sd))
+        else:
+            cons += [cp.abs(d) <= c.du_max for d in increments]
+    problem = cp.Problem(cp.Minimize(cost), cons)
+    problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+    assert problem.status == "optimal"
+    return np.column_stack([d.value for d in duty])
+
+
+ORACLE_CASES = {  # settings, mode, how far off the pose starts [m, rad], the reference and the time on it
+    "paper, duties at their bound": ({}, "tracking", 0.3, "circle-feasible", 0.9),
+    "held move's bounds on the eight": ({}, "tracking", 0.5, "eight", 2.3),
+    "speeds beyond their bound": ({"v_max": 0.6, "omega_max": 0.4}, "tracking", 0.05, "circle-feasible", 0.9),
+    "increment weights": ({"du_weight": (3.0, 1.0)}, "tracking", 0.3, "circle-feasible", 0.9),
+    "hard increment bound": ({"du_max": 0.15}, "tracking", 0.05, "circle-feasible", 0.9),
+    "soft increment bound": (
+        {"du_max": 0.05, "du_bound": "soft", "slack_weight": 0.5}, "tracking", 0.3, "circle-feasible", 0.9),
+    "lateral corridor": ({"corridor": 0.02, "corridor_weight": 30.0}, "tracking", 0.3, "circle-feasible", 0.9),
+    "current velocity": ({"velocity_model": "current", "v_max": 0.7}, "tracking", 0.3, "circle-feasible", 0.9),
+    "trapezoid velocity": ({"velocity_model": "trapezoid", "omega_max": 0.5}, "tracking", 0.3, "eight", 1.1),
+    "terminal weight": ({"terminal": "lqr"}, "tracking", 0.05, "circle-feasible", 2.0),
+    "terminal and increment weights": (
+        {"terminal": "lqr", "du_weight": (2.0, 0.5)}, "tracking", 0.05, "circle-feasible", 0.9),
+    "velocity mode": ({"W": (10.0, 5.0), "v_max": 0.5, "du_weight": (0.5, 0.5)}, "velocity", 0.3, "velocity-step", 0),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ORACLE_CASES, ids=list(ORACLE_CASES))
+def test_the_condensed_qp_solves_eq_27_written_out_stage_by_stage(case):
+    """Every option of the condensed QP against the same problem posed over the states, with its bounds binding.
+
+    The measured state is off the reference (and, per case, the speeds or increments are pushed against their
+    bounds), so that the bound each case names is active in the solution, not just present.
+    """
+    settings, mode, off, name, t0 = ORACLE_CASES[case]
+    cfg = MPCConfig(**{"P": 12, "m": 4, "terminal": "none", **settings})
+    mpc = LTVMPC(cfg, P, mode)
+    traj = load_scenario(name).reference
+    ref = reference(traj, t0 + np.arange(cfg.P + 1) * cfg.Ts)
+    x_ref, _ = mpc.steady_states(ref.v, ref.omega)
+    rng = np.random.default_rng(11)
+    last_u = np.array([0.35, -0.2])
+    for _ in range(2):
+        z = rng.normal(0, 1, 9) * [0.3, 0.3, 3.0, 3.0, 0.05, 0.05, off, off, off]
+        x_D = x_ref[:, 0] + z[:4]
+        meas = dict(i_L=x_D[0], i_R=x_D[1], omega_L=x_D[2], omega_R=x_D[3], m_h=P.m_h0)
+        meas.update(v=float(ref.v[0]) + z[4], omega=float(ref.omega[0]) + z[5])
+        meas.update(x=float(ref.x[0]) + z[6], y=float(ref.y[0]) + z[7], alpha=float(ref.alpha[0]) + z[8])
+        mpc._last_u = last_u.copy()  # the duty applied before: the first increment starts from it
+        plan = mpc.solve(meas, ref)
+        assert plan.ok, plan.status
+        want = _eq27_by_stage(mpc, mpc._last_stages, ref, last_u)
+        np.testing.assert_allclose(plan.sequence, want, atol=2e-6)
+        assert np.array_equal(np.tril(mpc.R, -1), np.zeros_like(mpc.R))  # R'R = H with R upper triangular
+        # the case's bound is active: the solution sits on it (or its slack is used)
+        if case == "paper, duties at their bound":
+            assert np.isclose(np.abs(want).max(), cfg.u_max, atol=1e-6)
+        if case == "held move's bounds on the eight":  # the held move, on its stages' tightest bound
+            assert np.isclose(np.abs(want[:, cfg.m :]).max(), cfg.u_max, atol=1e-6)
+        steps = np.abs(np.diff(np.column_stack([last_u, want]), axis=1)).max()
+        if case == "hard increment bound":
+            assert np.isclose(steps, cfg.du_max, atol=1e-6)
+        elif case == "soft increment bound":
+            assert steps > cfg.du_max + 1e-3  # its slack is used
+        elif case in ("speeds beyond their bound", "current velocity", "velocity mode"):
+            assert plan.slack_max > 1e-4

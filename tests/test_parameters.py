@@ -1,4 +1,5 @@
 import math
+import re
 
 import pytest
 
@@ -69,3 +70,35 @@ def test_replace_keeps_other_values_and_validates():
     assert p.m_h0 == 3.0 and p.m_b == 30.0
     with pytest.raises(ParameterError, match="m_h0"):
         p.replace(m_h0=-1)
+
+
+def test_zero_is_a_valid_non_negative_value_and_replace_keeps_the_base():
+    assert Parameters.from_mapping({"K_r": 0.0}).K_r == 0.0  # no rotor friction: allowed, unlike a negative one
+    base = Parameters().replace(m_b=42.0)
+    p = base.replace(m_h0=3.0)
+    assert p.m_b == 42.0 and p.m_h0 == 3.0  # built on its own values, not the defaults
+
+
+def test_as_dict_gives_every_parameter_by_name():
+    p = Parameters().replace(m_b=42.0)
+    d = p.as_dict()
+    assert list(d) == [s.name for s in SPECS] and d["m_b"] == 42.0 and d["R_a"] == 4.0
+    assert Parameters.from_mapping(d) == p
+
+
+def test_toml_errors_are_one_line_and_the_table_can_be_absent_or_the_top_level(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters\nm_b = 1\n")
+    with pytest.raises(ParameterError, match=rf"^parameter file {re.escape(str(bad))} is not valid TOML: .+"):
+        Parameters.from_toml(bad)
+    f = tmp_path / "p.toml"
+    f.write_text("[other]\nx = 1\n")
+    assert Parameters.from_toml(f) == Parameters()  # no [parameters] table: the defaults
+    f.write_text("m_b = 41.0\n")
+    assert Parameters.from_toml(f, table=None).m_b == 41.0
+
+
+def test_the_unknown_parameter_message_lists_the_known_names():
+    with pytest.raises(ParameterError) as err:
+        Parameters.from_mapping({"mass": 3})
+    assert str(err.value) == "unknown parameter 'mass'; known: " + ", ".join(s.name for s in SPECS)
