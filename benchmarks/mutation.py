@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import collections
 import fnmatch
+import json
 import re
 import shutil
 import subprocess
@@ -33,6 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 FOLDERS = ("models", "fmu", "cosim", "analysis")
 EQUIVALENT = Path(__file__).with_name("mutation_equivalent.toml")
+EXTRAS = ("docs", "examples", "benchmarks", "fmu")  # copied beside the tests as well: some tests read them
 
 
 @dataclass(frozen=True)
@@ -172,7 +174,7 @@ def run_suite(suite: Suite, mutmut: Path, keep: bool) -> dict:
         for folder in FOLDERS:
             shutil.copytree(ROOT / folder, pkg / folder, ignore=shutil.ignore_patterns("__pycache__"))
         shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
-        for extra in ("docs", "examples", "benchmarks"):  # what some tests read (the scenario reference page, ...)
+        for extra in EXTRAS:  # what some tests read from the checkout (the scenario reference page, the C sources)
             shutil.copytree(ROOT / extra, work / extra, ignore=shutil.ignore_patterns("__pycache__"))
         shutil.copy2(ROOT / "README.md", work / "README.md")
         with (work / "tests" / "conftest.py").open("a") as f:
@@ -184,22 +186,24 @@ def run_suite(suite: Suite, mutmut: Path, keep: bool) -> dict:
         (work / "pyproject.toml").write_text(
             "[tool.mutmut]\n"
             f'source_paths = ["{target.parent}"]\n'
-            'also_copy = ["tests", "sprayer_cosim", "docs", "examples", "benchmarks", "README.md"]\n'
+            f"also_copy = {json.dumps(['tests', 'sprayer_cosim', *EXTRAS, 'README.md'])}\n"
             f"pytest_add_cli_args_test_selection = [{tests}]\n"
             f"pytest_add_cli_args = [{deselect}]\n"
             f"do_not_mutate = [{', '.join(repr(o).replace(chr(39), chr(34)) for o in others)}]\n"
         )
         dotted = ".".join(target.with_suffix("").parts)
         patterns = [f"{dotted}.{_mangle(f)}__mutmut_*" for f in suite.functions]
-        subprocess.run([str(mutmut), "run", "--max-children", "2", *patterns], cwd=work, capture_output=True)
+        ran = subprocess.run(
+            [str(mutmut), "run", "--max-children", "2", *patterns], cwd=work, capture_output=True, text=True
+        )
         out = subprocess.run([str(mutmut), "results", "--all", "true"], cwd=work, capture_output=True, text=True)
         status: dict[str, str] = {}
         for line in out.stdout.splitlines():
             m = re.match(r"\s*(\S+__mutmut_\d+): (.+)", line)
             if m and (not patterns or any(fnmatch.fnmatch(m.group(1), p) for p in patterns)):
                 status[m.group(1)] = m.group(2)
-        if not status:
-            sys.exit(f"{module}: mutmut produced no results:\n{out.stdout[-2000:]}{out.stderr[-2000:]}")
+        if not status or set(status.values()) == {"not checked"}:  # the tests failed on the unmutated code
+            sys.exit(f"{module}: mutmut checked no mutant:\n{ran.stdout[-3000:]}{ran.stderr[-2000:]}")
         known = equivalents().get(suite.module, {})
         survivors = {k: s for k, s in status.items() if s not in DETECTED}
         unsorted = {k: s for k, s in survivors.items() if display_name(k) not in known}

@@ -103,6 +103,7 @@ def test_the_page_of_every_block(sections):
     assert "&lt;1&gt;" in page
     headings = [(e[0], e[2]) for e in els if e[0] in ("h1", "h2", "h3")]
     assert headings == [("h1", "Title <1>"), ("h2", "Summary"), ("h2", "Text"), ("h3", "Table"), ("h3", "Figures")]
+    assert all(e[1] == {} for e in els if e[0] in ("h2", "h3"))  # no anchors: the sections have no ids
     summary = next(e for e in els if e[0] == "div")
     assert summary[1] == {"class": "summary"}
     items = [e[2] for e in els if e[0] == "li"]

@@ -101,7 +101,10 @@ def test_fig_13_sets_the_papers_increments_beside_ours():
         f"ITSE/ISE = {inc['ITSE'] / inc['ISE']:.2f} s, the increments sit at the force step's 2 s."
     )
     iae = {k: 0.5 * (tv + tw) for k, (tv, tw) in {"slow": (0.6, 0.3), "step": (0.5, 0.25)}.items()}  # IAE = tau
-    assert f"Ours exceed our velocity-step's by {iae['slow'] - iae['step']:.3g} (IAE), ITAE/IAE = " in line
+    itae = {k: 0.5 * (tv**2 + tw**2) for k, (tv, tw) in {"slow": (0.6, 0.3), "step": (0.5, 0.25)}.items()}  # tau^2
+    ratio = (itae["slow"] - itae["step"]) / (iae["slow"] - iae["step"])
+    increment = iae["slow"] - iae["step"]
+    assert f"Ours exceed our velocity-step's by {increment:.3g} (IAE), ITAE/IAE = {ratio:.2f} s;" in line
     paper_iae = paper("velocity_disturbance", "velocity-disturbed", "mean(e_v;e_omega)", "IAE")
     tail = "x the paper's IAE, as in Table 2, from the slow rise of Fig. 8."
     assert line.endswith(f"; our averages themselves are {iae['slow'] / paper_iae:.0f}{tail}")

@@ -106,8 +106,8 @@ def test_what_a_record_leaves_out_reads_as_unknown_or_empty():
     assert t.iloc[0]["reference"] == "? (radius = 2.0)"
     two = settings_table({"y": meta(set_keys=["parameters.m_b", "parameters.R_a"])})
     assert two.iloc[0]["parameters the run set"] == "R_a = 4, m_b = 30"
-    bare = {"a": {"controller": "LTVMPC", "scenario": {}}}
-    assert weights_note(bare).startswith("The MPC weights W = diag() and L = diag() of run a are **assumed**")
+    for bare in ({"a": {"controller": "LTVMPC", "scenario": {}}}, {"a": {"controller": "LTVMPC"}}):
+        assert weights_note(bare).startswith("The MPC weights W = diag() and L = diag() of run a are **assumed**")
     rows = assumptions_table({"a": {"parameter_table": [{"name": "k", "value": 1.0, "source": "paper"}]}})
     assert rows.iloc[0].unit == "" and rows.iloc[0].note == ""
     mixed = {

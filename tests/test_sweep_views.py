@@ -168,6 +168,13 @@ def test_the_batch_report_of_a_grid_and_of_a_monte_carlo_batch(tmp_path):
     assert dists == ["IAE of the position error [m s]"]
     assert md.startswith("# Batch mc\n") and "## Failed runs" not in md and "**base scenario**: ?" in md
     assert "### distribution of IAE.position" in md
+    assert png_title(mc / "figures" / "dist-IAE_position.png") == "dist-IAE_position"
+    crowd = tmp_path / "crowd"
+    crowd.mkdir()
+    batch(10, 6, failed=60).to_parquet(crowd / "runs.parquet")  # every run failed
+    md = build_batch_report(crowd)["md"].read_text()
+    failed_rows = md.split("## Failed runs", 1)[1].split("##", 1)[0].strip().splitlines()[2:]
+    assert len(failed_rows) == 50  # the first 50 failures, not all 60
     assert sorted(p.name for p in (mc / "figures").iterdir()) == ["IAE_position-vs-mpc_W.png", "dist-IAE_position.png"]
     bare = tmp_path / "bare"
     bare.mkdir()

@@ -81,6 +81,16 @@ def test_the_rank_tolerance_is_ten_times_numpys_own():
     assert _rank(np.diag([1.0, 0.97 * tol])) == 1 and _rank(np.diag([1.0, 1.03 * tol])) == 2
     assert np.linalg.matrix_rank(np.diag([1.0, 0.97 * tol])) == 2  # numpy's default would call it full
     assert _rank(3.0 * np.diag([1.0, 0.97 * tol])) == 1  # relative to the matrix's norm
+    many = np.diag([1.0] * 8 + [3e-14])  # 2-norm 1, Frobenius norm 2.8: the tolerance is 2e-14 by the 2-norm
+    assert _rank(many) == 9
+
+
+def test_a_check_prints_nothing_and_an_integrator_is_a_pole_closer_than_1e_9(capsys):
+    at = check(control.ss([[-1e-9]], [[1.0]], [[1.0]], 0), "edge")  # 1e-9 from the origin: not integrating
+    np.testing.assert_allclose(at.dc_gain, [[1e9]], rtol=1e-9)
+    three = check(control.ss(np.diag([-1.0, -2.0, -3.0]), [[1.0], [0.0], [1.0]], [[1.0, 0.0, 0.0]], 0), "removes")
+    assert three.minimal_states == 1
+    assert capsys.readouterr().out == ""  # minreal is asked not to print what it removed
 
 
 def test_the_standard_checks_are_the_three_models_at_the_given_parameters_and_sample_time():
@@ -109,5 +119,6 @@ def test_poles_print_as_real_only_when_their_imaginary_part_is_zero():
     from sprayer_cosim.models.verify import _fmt_pole
 
     assert _fmt_pole(complex(-1.0, 0.5)) == "-1+0.5j" and _fmt_pole(complex(-1.0, 1e-13)) == "-1"
+    assert _fmt_pole(complex(-1.0, 1e-12)) == "-1+1e-12j"  # below 1e-12 only
     lag = check(control.ss([[-3.0]], [[1.0]], [[1.0]], 0), "third")
     assert format_table([lag]).splitlines()[-1] == "    DC gain [[0.3333]]"  # four significant digits
