@@ -535,7 +535,8 @@ def _eq27_by_stage(mpc, st, ref, last_u):
     cost += c.slack_weight * (cp.sum_squares(S) + cp.sum(S))
     if c.terminal == "lqr":  # the tail's cost-to-go on the state at stage P (and the move held into it)
         Lf = mpc.terminal_factor(float(ref.v[P]), float(ref.alpha[P]), float(ref.omega[P]))
-        tail = [X[:, P], lagged[P], E[:, P]] + ([moves[P - 1]] if any(c.du_weight) else [])
+        state = [X[:, P]] if mpc.mode == "velocity" else [X[:, P], lagged[P], E[:, P]]
+        tail = state + ([moves[P - 1]] if any(c.du_weight) else [])
         cost += cp.sum_squares(Lf @ cp.hstack(tail))
     increments = [duty[0] - last_u] + [duty[i] - duty[i - 1] for i in range(1, P)]
     cost += sum(cp.sum_squares(cp.multiply(np.sqrt(c.du_weight), d)) for d in increments)
@@ -554,7 +555,8 @@ def _eq27_by_stage(mpc, st, ref, last_u):
 
 ORACLE_CASES = {  # settings, mode, how far off the pose starts [m, rad], the reference and the time on it
     "paper, duties at their bound": ({}, "tracking", 0.3, "circle-feasible", 0.9),
-    "held move's bounds on the eight": ({}, "tracking", 0.5, "eight", 2.3),
+    "held move's bounds on the eight": ({}, "tracking", 0.5, "eight", 2.2),
+    "held move's bounds as the eight turns": ({}, "tracking", 0.5, "eight", 0.75),  # the stage before sets no bound
     "speeds beyond their bound": ({"v_max": 0.6, "omega_max": 0.4}, "tracking", 0.05, "circle-feasible", 0.9),
     "increment weights": ({"du_weight": (3.0, 1.0)}, "tracking", 0.3, "circle-feasible", 0.9),
     "hard increment bound": ({"du_max": 0.15}, "tracking", 0.05, "circle-feasible", 0.9),
@@ -566,7 +568,8 @@ ORACLE_CASES = {  # settings, mode, how far off the pose starts [m, rad], the re
     "terminal weight": ({"terminal": "lqr"}, "tracking", 0.05, "circle-feasible", 2.0),
     "terminal and increment weights": (
         {"terminal": "lqr", "du_weight": (2.0, 0.5)}, "tracking", 0.05, "circle-feasible", 0.9),
-    "velocity mode": ({"W": (10.0, 5.0), "v_max": 0.5, "du_weight": (0.5, 0.5)}, "velocity", 0.3, "velocity-step", 0),
+    "velocity mode": ({"W": (10.0, 5.0), "v_max": 0.5, "du_weight": (0.5, 0.5), "terminal": "lqr"}, "velocity", 0.3,
+                      "velocity-step", 0),
 }  # fmt: skip
 
 
@@ -595,7 +598,8 @@ def test_the_condensed_qp_solves_eq_27_written_out_stage_by_stage(case):
         plan = mpc.solve(meas, ref)
         assert plan.ok, plan.status
         want = _eq27_by_stage(mpc, mpc._last_stages, ref, last_u)
-        np.testing.assert_allclose(plan.sequence, want, atol=2e-6)
+        # the controller solves at Clarabel's 1e-8 gaps: with several bounds active its duties are within 1e-5
+        np.testing.assert_allclose(plan.sequence, want, atol=2e-5)
         assert np.array_equal(np.tril(mpc.R, -1), np.zeros_like(mpc.R))  # R'R = H with R upper triangular
         # the case's bound is active: the solution sits on it (or its slack is used)
         if case == "paper, duties at their bound":
@@ -609,3 +613,30 @@ def test_the_condensed_qp_solves_eq_27_written_out_stage_by_stage(case):
             assert steps > cfg.du_max + 1e-3  # its slack is used
         elif case in ("speeds beyond their bound", "current velocity", "velocity mode"):
             assert plan.slack_max > 1e-4
+
+
+def test_controllers_of_other_structures_and_modes_in_one_process_each_get_their_own_problem():
+    """The compiled-problem cache is keyed by structure and mode: a corridor belongs to tracking only, P sizes it."""
+    traj = load_scenario("circle-feasible").reference
+    x_ref = None
+    for cfg, mode in (
+        (MPCConfig(P=10, m=3, corridor=0.05, terminal="none"), "tracking"),
+        (MPCConfig(P=10, m=3, corridor=0.05, terminal="none"), "velocity"),  # the corridor is not a velocity bound
+        (MPCConfig(P=12, m=3, corridor=0.05, terminal="none"), "tracking"),
+    ):
+        mpc = LTVMPC(cfg, P, mode)
+        ref = reference(traj, np.arange(cfg.P + 1) * cfg.Ts)
+        x_ref, _ = mpc.steady_states(ref.v, ref.omega)
+        meas = dict(i_L=x_ref[0, 0], i_R=x_ref[1, 0], omega_L=x_ref[2, 0], omega_R=x_ref[3, 0], m_h=P.m_h0)
+        meas.update(v=float(ref.v[0]), omega=float(ref.omega[0]), x=float(ref.x[0]) + 0.1, y=float(ref.y[0]))
+        meas["alpha"] = float(ref.alpha[0])
+        plan = mpc.solve(meas, ref)
+        assert plan.ok and plan.sequence.shape == (2, cfg.P), (cfg.P, mode, plan.status)
+
+
+def test_the_c_map_of_a_structure_with_increment_bounds_carries_their_parameters():
+    from sprayer_cosim.cosim.mpc_codegen import generate
+
+    header = generate(MPCConfig(du_max=0.1, du_bound="soft"))["mpc_qp.h"]
+    assert "#define MPC_QP_OFF_D_W " in header and "#define MPC_QP_OFF_DELTA0 " in header
+    assert "#define MPC_QP_DU_SOFT 1" in header and "#define MPC_QP_DU_MAX 0.1" in header
