@@ -65,7 +65,12 @@ SUITES = (
     Suite("analysis/paper_figures.py", ("tests/test_paper_figures.py",)),
     Suite(
         "cosim/scenario.py",
-        ("tests/test_scenario_validation.py", "tests/test_schema.py", "tests/test_settings_check.py"),
+        (
+            "tests/test_scenario_validation.py",
+            "tests/test_schema.py",
+            "tests/test_settings_check.py",
+            "tests/test_scenario_defaults.py",
+        ),
         deselect=("tests/test_scenario_validation.py::test_every_refusal_of_the_scenario_code_has_a_case_here",),
     ),
     Suite(
@@ -138,7 +143,7 @@ def page() -> str:
         by_module[entry["module"]].append(entry)
     for module in data.get("module", {}):
         by_module.setdefault(module, [])
-    for module, entries in by_module.items():
+    for module, entries in sorted(by_module.items()):
         count = sum(len(e["numbers"]) for e in entries)
         lines += ["", f"## `{module}` ({count} equivalent)", ""]
         if module in data.get("module", {}):
