@@ -601,6 +601,7 @@ def test_the_condensed_qp_solves_eq_27_written_out_stage_by_stage(case):
         # the controller solves at Clarabel's 1e-8 gaps: with several bounds active its duties are within 1e-5
         np.testing.assert_allclose(plan.sequence, want, atol=2e-5)
         assert np.array_equal(np.tril(mpc.R, -1), np.zeros_like(mpc.R))  # R'R = H with R upper triangular
+        assert plan.slack_max >= -1e-9  # a slack is never negative, whichever bounds the case adds
         # the case's bound is active: the solution sits on it (or its slack is used)
         if case == "paper, duties at their bound":
             assert np.isclose(np.abs(want).max(), cfg.u_max, atol=1e-6)

@@ -178,3 +178,26 @@ def test_the_c_controller_takes_an_estimator_without_disturbance_states():
     assert load_scenario("circle-feasible", {"controller": "ltv-mpc-c"}).controller == "ltv-mpc-c"
     with pytest.raises(ScenarioError, match="does not support disturbance estimates"):
         load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "estimator.type": "ekf"})
+
+
+def test_the_small_rules_a_file_and_its_values_follow(tmp_path):
+    f = tmp_path / "based.toml"
+    f.write_text('base = "circle-feasible"\nduration = 2.0\n')
+    sc = load_scenario(str(f))
+    assert sc.name == "circle-feasible" and "base" not in sc.set_keys and "duration" in sc.set_keys  # the base's name
+    f = tmp_path / "nameless.toml"
+    f.write_text('[reference]\ntype = "circle"\n')
+    assert load_scenario(str(f)).name == "nameless"  # no base, no name: the file's
+    with pytest.raises(ScenarioError, match=r"^start\.x must be a finite number, got 'a'$"):
+        validate({**MINIMAL, "start": {"x": "a"}})
+    with pytest.raises(ScenarioError) as err:
+        validate({**MINIMAL, "controller": "pid"})
+    assert str(err.value) == "controller must be one of ltv-mpc, kanayama-pi, ltv-mpc-c, got 'pid'"
+    # a signal table with neither a type nor a value is not a constant: a new type replaces it
+    assert _merge({"inputs": {"F_d": {"time": 2.0}}}, {"inputs": {"F_d": {"type": "constant"}}}) == {
+        "inputs": {"F_d": {"type": "constant"}}
+    }
+    over = {"mpc": {"W": [[1.0]]}}  # a value's nested parts are copied too
+    merged = _merge({"mpc": {}}, over)
+    merged["mpc"]["W"][0].append(2.0)
+    assert over == {"mpc": {"W": [[1.0]]}}
