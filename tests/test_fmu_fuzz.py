@@ -106,18 +106,23 @@ def machine(version: int, counts: dict):
     return FMUSequences
 
 
-@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
-def test_random_call_sequences_never_break_the_fmu(version):
-    counts: dict = {}
-    test = machine(version, counts).TestCase
+def run_machine(state_machine, examples: int, steps: int) -> None:
+    """Run a hypothesis state machine for ``examples`` sequences of up to ``steps`` calls each."""
+    test = state_machine.TestCase
     test.settings = settings(
-        max_examples=EXAMPLES,
-        stateful_step_count=50,
+        max_examples=examples,
+        stateful_step_count=steps,
         deadline=None,
         derandomize=True,  # the same sequences on every run and machine: a failure is reproducible
         suppress_health_check=list(HealthCheck),
     )
     test("runTest").runTest()
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_random_call_sequences_never_break_the_fmu(version):
+    counts: dict = {}
+    run_machine(machine(version, counts), EXAMPLES, 50)
     # the sequences did reach the FMU (measured: 70-100 sequences, 400-700 steps, 50-150 restores per version)
     assert counts["sequences"] >= EXAMPLES and counts["step"] > 200 and counts["restore"] > 20, counts
 
@@ -262,15 +267,7 @@ def controller_machine(version: int, counts: dict):
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
 def test_random_call_sequences_never_break_the_controller_fmu(version):
     counts: dict = {}
-    test = controller_machine(version, counts).TestCase
-    test.settings = settings(
-        max_examples=EXAMPLES // 2,
-        stateful_step_count=40,
-        deadline=None,
-        derandomize=True,
-        suppress_health_check=list(HealthCheck),
-    )
-    test("runTest").runTest()
+    run_machine(controller_machine(version, counts), EXAMPLES // 2, 40)
     assert counts["sequences"] >= EXAMPLES // 2 and counts["step"] > 100 and counts["restore"] > 10, counts
 
 
