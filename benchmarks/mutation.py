@@ -221,7 +221,6 @@ def run_suite(suite: Suite, mutmut: Path, keep: bool) -> dict:
             "module": suite.module + (" (" + ", ".join(suite.functions) + ")" if suite.functions else ""),
             "tests": suite.tests,
             "total": total,
-            "killed": killed,
             "counts": dict(counts),
             "equivalent": equivalent,
             "all": 100 * killed / total,
