@@ -285,13 +285,13 @@ def main() -> None:
     if args.module is None:
         suites = list(SUITES)
     elif not ((ROOT / args.module).is_file() and Path(args.module).parts[0] in FOLDERS):
-        sys.exit(f"{args.module}: not a module of {', '.join(FOLDERS)}")
+        ap.error(f"{args.module}: not a module of {', '.join(FOLDERS)}")
     elif args.tests:
         suites = [Suite(args.module, tuple(args.tests), deselect=tuple(args.deselect))]
     elif args.module in configured:
         suites = [configured[args.module]]
     else:
-        sys.exit(f"{args.module}: no tests configured for it in SUITES; name them after the module")
+        ap.error(f"{args.module}: no tests configured for it in SUITES; name them after the module")
     results = [run_suite(s, mutmut, args.keep) for s in suites]
     print("\n| module | its tests | mutants | killed | of those the tests reach | of those not equivalent |")
     print("| --- | --- | --- | --- | --- | --- |")
