@@ -166,12 +166,12 @@ def controllers_figure(runs: Mapping[str, pd.DataFrame], scenario: str, mode: st
     if mode == "velocity":
         titles = [("v [m/s]", "Linear velocity"), ("omega [rad/s]", "Angular velocity")]
         titles += [("e_v [m/s]", "Linear velocity error"), ("e_omega [rad/s]", "Angular velocity error")]
-    else:
-        titles = [("y [m]", "Path in the plane (equal scale)"), ("|(e_x, e_y)| [m]", "Position error")]
-        titles += [("e_alpha [rad]", "Heading error"), ("|u_L| + |u_R| [1]", "Effort (sum of the duty magnitudes)")]
-    for a, (ylabel, title) in zip(ax.flat, titles, strict=True):
-        if title.startswith("Path"):
-            continue
+        panels = list(ax.flat)
+    else:  # the path panel (the first) has its labels from _path
+        titles = [("|(e_x, e_y)| [m]", "Position error"), ("e_alpha [rad]", "Heading error")]
+        titles += [("|u_L| + |u_R| [1]", "Effort (sum of the duty magnitudes)")]
+        panels = list(ax.flat)[1:]
+    for a, (ylabel, title) in zip(panels, titles, strict=True):
         a.set(xlabel="time [s]", ylabel=ylabel, title=title)
     for a in ax.flat:
         a.legend(loc="best", fontsize=7)

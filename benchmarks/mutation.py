@@ -63,6 +63,8 @@ SUITES = (
     Suite("analysis/document.py", ("tests/test_document.py",)),
     Suite("analysis/sweep.py", ("tests/test_sweep_views.py",)),
     Suite("analysis/paper_figures.py", ("tests/test_paper_figures.py",)),
+    Suite("analysis/figures.py", ("tests/test_figures.py",)),
+    Suite("analysis/report.py", ("tests/test_report_build.py",)),
     Suite(
         "cosim/scenario.py",
         (
