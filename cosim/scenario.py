@@ -245,14 +245,15 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     text = str(name_or_path)
     path = Path(text)
     if text.endswith(".toml") or path.exists():
-        raw = read_toml(path, "scenario file")
-        source = str(path)
-        if "base" in raw:
-            base = raw["base"]
+        own = read_toml(path, "scenario file")
+        source, raw = str(path), own
+        if "base" in own:
+            base = own["base"]
             if not isinstance(base, str):
                 raise ScenarioError(f"base must be a scenario name, got {base!r}")
-            raw = _merge(builtin_raw(base), {k: v for k, v in raw.items() if k != "base"})
-        raw.setdefault("name", path.stem)
+            raw = _merge(builtin_raw(base), {k: v for k, v in own.items() if k != "base"})
+        if "name" not in own:  # the file's own name, not its base's (whose results folder it would share)
+            raw["name"] = path.stem
     else:
         raw = builtin_raw(text)
         source = "built-in"

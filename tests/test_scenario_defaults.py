@@ -184,7 +184,10 @@ def test_the_small_rules_a_file_and_its_values_follow(tmp_path):
     f = tmp_path / "based.toml"
     f.write_text('base = "circle-feasible"\nduration = 2.0\n')
     sc = load_scenario(str(f))
-    assert sc.name == "circle-feasible" and "base" not in sc.set_keys and "duration" in sc.set_keys  # the base's name
+    assert sc.name == "based" and "base" not in sc.set_keys and "duration" in sc.set_keys  # the file's, not the base's
+    assert sc.description == load_scenario("circle-feasible").description  # the rest is the base's
+    f.write_text('base = "circle-feasible"\nname = "mine"\n')
+    assert load_scenario(str(f)).name == "mine"  # a name of its own
     f = tmp_path / "nameless.toml"
     f.write_text('[reference]\ntype = "circle"\n')
     assert load_scenario(str(f)).name == "nameless"  # no base, no name: the file's
