@@ -61,6 +61,19 @@ def _path(a, df: pd.DataFrame, label: str = "robot (FMU)", color: str = "C0", re
     a.set_aspect("equal", adjustable="datalim")
 
 
+def _velocities(a, df: pd.DataFrame, v_max: float = BOUND, omega_max: float = BOUND) -> None:
+    """v and omega against their references, with their bounds (one pair of lines when the bounds are equal)."""
+    t = df["time"]
+    a.plot(t, df["v"], "C0", label="v [m/s]")
+    a.plot(t, df["v_ref"], "C0--", lw=1, label="v reference")
+    a.plot(t, df["omega"], "C1", label="omega [rad/s]")
+    a.plot(t, df["omega_ref"], "C1--", lw=1, label="omega reference")
+    _bounds(a, v_max)
+    if omega_max != v_max:
+        _bounds(a, omega_max)
+    a.set(xlabel="time [s]", ylabel="[m/s] or [rad/s]")
+
+
 def run_figure(
     df: pd.DataFrame,
     name: str,
@@ -76,14 +89,8 @@ def run_figure(
     _path(ax[0, 0], df)
     ax[0, 0].legend(loc="best", fontsize=7)
     a = ax[0, 1]
-    a.plot(t, df["v"], "C0", label="v [m/s]")
-    a.plot(t, df["v_ref"], "C0--", lw=1, label="v reference")
-    a.plot(t, df["omega"], "C1", label="omega [rad/s]")
-    a.plot(t, df["omega_ref"], "C1--", lw=1, label="omega reference")
-    _bounds(a, v_max)
-    if omega_max != v_max:
-        _bounds(a, omega_max)
-    a.set(xlabel="time [s]", ylabel="[m/s] or [rad/s]", title="Linear and angular velocity")
+    _velocities(a, df, v_max, omega_max)
+    a.set_title("Linear and angular velocity")
     a.legend(loc="best", fontsize=7)
     a = ax[1, 0]
     for c, unit in (("e_x", "m"), ("e_y", "m"), ("e_alpha", "rad")):
@@ -209,12 +216,7 @@ def paper_figure(number: int, runs: Mapping[str, pd.DataFrame], caption: str) ->
     if number in (8, 13):
         df = runs[names[0]]
         a = ax[0, 0]
-        a.plot(df["time"], df["v"], "C0", label="v [m/s]")
-        a.plot(df["time"], df["v_ref"], "C0--", lw=1, label="v reference")
-        a.plot(df["time"], df["omega"], "C1", label="omega [rad/s]")
-        a.plot(df["time"], df["omega_ref"], "C1--", lw=1, label="omega reference")
-        _bounds(a, BOUND)
-        a.set(xlabel="time [s]", ylabel="[m/s] or [rad/s]")
+        _velocities(a, df)
         if number == 13 and np.any(df["F_d"] != 0):
             b = a.twinx()
             b.plot(df["time"], df["F_d"], "C3", lw=1)

@@ -126,6 +126,19 @@ def assert_path_panel(a, df, label, color, reference=True):
     assert a.get_aspect() == 1.0 and a.get_adjustable() == "datalim"
 
 
+def assert_velocity_panel(a, df):
+    """v and omega, each beside its reference, against time."""
+    for col, label, style in (
+        ("v", "v [m/s]", (C[0], "-", LW, "default")),
+        ("v_ref", "v reference", (C[0], "--", 1.0, "default")),
+        ("omega", "omega [rad/s]", (C[1], "-", LW, "default")),
+        ("omega_ref", "omega reference", (C[1], "--", 1.0, "default")),
+    ):
+        assert np.array_equal(data(a, label)[1], df[col]) and styles(a)[label] == style
+        assert np.array_equal(data(a, label)[0], df["time"])
+    assert (a.get_xlabel(), a.get_ylabel()) == ("time [s]", "[m/s] or [rad/s]")
+
+
 def assert_bound_text(a, bound):
     (text,) = [t for t in a.texts if t.get_text() == f"bound {bound:g} "]
     assert text.get_position() == (1.0, bound) and hexcolor(text.get_color()) == RED
@@ -150,14 +163,7 @@ def test_the_run_figure_draws_each_panel_from_its_own_columns():
     assert fig._suptitle.get_text() == "circle.kanayama-pi: a circle"
     assert_path_panel(ax[0, 0], df, "robot (FMU)", C[0])
     a = ax[0, 1]
-    for col, label, style in (
-        ("v", "v [m/s]", (C[0], "-", LW, "default")),
-        ("v_ref", "v reference", (C[0], "--", 1.0, "default")),
-        ("omega", "omega [rad/s]", (C[1], "-", LW, "default")),
-        ("omega_ref", "omega reference", (C[1], "--", 1.0, "default")),
-    ):
-        assert np.array_equal(data(a, label)[1], df[col]) and styles(a)[label] == style
-        assert np.array_equal(data(a, label)[0], df["time"])
+    assert_velocity_panel(a, df)
     assert horizontal(a) == {b: (RED, ":", 0.8) for b in (-1.5, 1.5, -2.0, 2.0)}
     assert_bound_text(a, 1.5)
     assert_bound_text(a, 2.0)
@@ -342,13 +348,7 @@ def test_the_paper_figures_of_the_velocities(number):
     assert tuple(fig.get_size_inches()) == (7.0, 4.8)
     assert fig._suptitle.get_text() == f"Fig. {number} (velocity-step, unused): the caption"
     assert fig._suptitle.get_fontsize() == 10
-    for col, label, style in (
-        ("v", "v [m/s]", (C[0], "-", LW, "default")),
-        ("v_ref", "v reference", (C[0], "--", 1.0, "default")),
-        ("omega", "omega [rad/s]", (C[1], "-", LW, "default")),
-        ("omega_ref", "omega reference", (C[1], "--", 1.0, "default")),
-    ):
-        assert np.array_equal(data(a, label)[1], df[col]) and styles(a)[label] == style
+    assert_velocity_panel(a, df)
     assert horizontal(a) == {-1.2: (RED, ":", 0.8), 1.2: (RED, ":", 0.8)}
     assert_bound_text(a, 1.2)
     assert labels(a) == ("time [s]", "[m/s] or [rad/s]", "")
