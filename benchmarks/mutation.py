@@ -1,4 +1,4 @@
-"""Mutation scores of the project's modules against their tests, measured by mutmut (``pip install mutmut``).
+"""Mutation scores of the project's modules against their tests, measured by mutmut (``pip install mutmut==3.10.0``).
 
     python benchmarks/mutation.py                       # every module of SUITES, one after the other
     python benchmarks/mutation.py models/plant.py       # one of them, with its tests from SUITES
@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import collections
 import fnmatch
+import importlib.metadata
 import json
 import re
 import shutil
@@ -34,6 +35,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 FOLDERS = ("models", "fmu", "cosim", "analysis")
 EQUIVALENT = Path(__file__).with_name("mutation_equivalent.toml")
+MUTMUT = "3.10.0"  # the version whose numbering of the mutants EQUIVALENT uses
 EXTRAS = ("docs", "examples", "benchmarks", "fmu")  # copied beside the tests as well: some tests read them
 
 
@@ -282,7 +284,10 @@ def main() -> None:
         return
     mutmut = Path(sys.executable).parent / "mutmut"
     if not mutmut.exists():
-        sys.exit("mutmut is not installed here: pip install mutmut")
+        sys.exit(f"mutmut is not installed here: pip install mutmut=={MUTMUT}")
+    if (version := importlib.metadata.version("mutmut")) != MUTMUT:
+        print(f"warning: mutmut {version}: {EQUIVALENT.name} numbers the mutants as mutmut {MUTMUT} does, so the "
+              "score over the non-equivalent ones may not hold", file=sys.stderr)  # fmt: skip
     configured = {s.module: s for s in SUITES}
     if args.module is None:
         suites = list(SUITES)
