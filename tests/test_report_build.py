@@ -95,9 +95,23 @@ class Drawn:
     def kinds(self) -> dict[str, tuple]:
         return {title: (kind, path.name) for kind, _, path, title, _ in self.jobs}
 
-    def args(self, title: str) -> tuple:
+    def job(self, title: str) -> tuple:
+        """The one job of that title: (kind, args, path, title, description)."""
         (job,) = [j for j in self.jobs if j[3] == title]
-        return job[1]
+        return job
+
+    def args(self, title: str) -> tuple:
+        return self.job(title)[1]
+
+
+def summary_items(md: str) -> list[str]:
+    """The report's summary, a line per item."""
+    return md.split("## Summary\n\n")[1].split("\n\n")[0].splitlines()
+
+
+def machine_block(md: str) -> dict:
+    """The report's machine and versions, read back from its JSON block."""
+    return json.loads(md.split("## Machine and versions\n\n```\n")[1].split("\n```")[0])
 
 
 @pytest.fixture
@@ -192,10 +206,10 @@ def test_the_papers_sentences_each_need_their_own_runs():
 def test_a_directory_of_one_run_without_a_record(tmp_path, drawn):
     write(tmp_path, "circle-feasible", run())  # not one of the paper's scenarios, so reported as a run of its own
     md = build_report(tmp_path, workers=1)["md"].read_text()
-    items = md.split("## Summary\n\n")[1].split("\n\n")[0].splitlines()
+    items = summary_items(md)
     assert len(items) == 1 and items[0].startswith("- **circle-feasible** (?): position error ")
     assert items[0].endswith("; n/a solver failures.")
-    machine = json.loads(md.split("## Machine and versions\n\n```\n")[1].split("\n```")[0])
+    machine = machine_block(md)
     assert machine == {"machine": None, "versions": None, "wall_time_s": {"circle-feasible": None}}
     assert "| circle-feasible | ? | 1 | 1 | 1 | 0.75 |" in md and "| n/a | 2 | n/a |" in md
 
@@ -268,13 +282,13 @@ def test_a_directory_of_own_runs_is_reported_for_those_runs(tmp_path, drawn):
     both, scenario, mode = drawn.args("field.mpc-vs-kanayama-pi")
     assert list(both) == ["MPC", "kanayama-pi"] and (scenario, mode) == ("field", "tracking")
     assert both["kanayama-pi"]["e_x"].iloc[0] == pytest.approx(0.6)
-    job = [j for j in drawn.jobs if j[3] == "field.mpc-vs-kanayama-pi"][0]
+    job = drawn.job("field.mpc-vs-kanayama-pi")
     assert job[2] == figure_path(tmp_path / "figures", "field.mpc-vs-kanayama-pi")
     assert job[4] == "field: MPC against kanayama-pi"
-    (job,) = [j for j in drawn.jobs if j[3] == "field"]
+    job = drawn.job("field")
     assert job[2] == tmp_path / "figures" / "field.png" and job[4] == "my field"
 
-    summary = md.split("## Summary\n\n")[1].split("\n\n")[0].splitlines()
+    summary = summary_items(md)
     pos = position_summary(T, run()["e_x"], run()["e_y"])
     pos2 = position_summary(T, run(2.0)["e_x"], run(2.0)["e_y"])
     assert summary[0].startswith("- **Against the classical baseline**, the MPC is better on every compared signal")
@@ -305,7 +319,7 @@ def test_a_directory_of_own_runs_is_reported_for_those_runs(tmp_path, drawn):
     assert rows["controller median [ms]"].tolist()[:2] == pytest.approx([2.0, 2.0], rel=1e-12)
     assert math.isnan(rows["controller median [ms]"].iloc[2])  # no step recorded
     assert rows["wall [s]"].tolist()[:2] == [1.5, 1.5] and math.isnan(rows["wall [s]"].iloc[2])
-    machine = json.loads(md.split("## Machine and versions\n\n```\n")[1].split("\n```")[0])
+    machine = machine_block(md)
     assert machine == {"machine": None, "versions": None, "wall_time_s": {"field": 1.5, "field.kanayama-pi": 1.5,
                                                                           "zz": None}}  # fmt: skip
     html = paths["html"].read_text()
@@ -317,7 +331,7 @@ def test_the_machine_comes_from_the_first_run_that_has_a_record(tmp_path, drawn)
     write(tmp_path, "b", run(), {**meta(), "machine": {"cpu": "x"}, "versions": {"numpy": "2"}})
     write(tmp_path, "c", run(), {**meta(), "machine": {"cpu": "y"}})
     md = build_report(tmp_path, workers=1)["md"].read_text()
-    machine = json.loads(md.split("## Machine and versions\n\n```\n")[1].split("\n```")[0])
+    machine = machine_block(md)
     assert machine == {"machine": {"cpu": "x"}, "versions": {"numpy": "2"},
                        "wall_time_s": {"a": None, "b": 1.5, "c": 1.5}}  # fmt: skip
     assert "\n- **a** (?): " in md and "Against the classical baseline" not in md
@@ -455,7 +469,7 @@ def test_each_section_of_the_reproduction_carries_its_text_and_each_table_file_i
         if key in TABLE_TITLES:  # the paper's tables show the six columns a reader compares
             assert text.split("\n")[2] == "| signal | metric | paper | ours | difference | ratio |", key
     assert all(job[2].parent == paper_dir / "figures" for job in drawn.jobs)
-    (job,) = [j for j in drawn.jobs if j[3] == "velocity-step"]
+    job = drawn.job("velocity-step")
     assert job[4] == "the velocity step" and job[1][2] == "the velocity step"
 
 
@@ -471,7 +485,7 @@ def test_a_directory_with_one_of_the_papers_scenarios_gets_what_that_run_support
     write(tmp_path, "eight", run(v_ref=np.full_like(T, 1.75)), meta())
     write(tmp_path, "eight.kanayama-pi", run(2.0), meta("kanayama-pi"))
     md = build_report(tmp_path, workers=1)["md"].read_text()
-    items = md.split("## Summary\n\n")[1].split("\n\n")[0].splitlines()
+    items = summary_items(md)
     end = position_summary(T, run()["e_x"], run()["e_y"])["end"]
     assert items[0] == (
         f"- **Does not reproduce: the eight.** They demand up to 1.75 m/s against the paper's own bound of 1.2; "
@@ -498,7 +512,7 @@ def test_the_reproductions_figures_are_every_run_the_papers_the_comparisons_and_
     for number, (caption, names) in PAPER_FIGURES.items():
         n, shown, cap = papers[f"paper-fig{number}"]
         assert (n, list(shown), cap) == (number, list(names), caption)
-    job = [j for j in drawn.jobs if j[3] == "paper-fig14"][0]
+    job = drawn.job("paper-fig14")
     assert job[4] == PAPER_FIGURES[14][0]
     controllers = [t for t, (k, _) in kinds.items() if k == "controllers"]
     assert controllers == [f"{s}.mpc-vs-kanayama-pi" for s in sorted(PAPER_SCENARIOS)]
@@ -509,7 +523,7 @@ def test_the_reproductions_figures_are_every_run_the_papers_the_comparisons_and_
     assert paths == ["circle.time-vs-path", "eight.time-vs-path"]
     timed, followed, scenario = drawn.args("eight.time-vs-path")
     assert scenario == "eight" and timed["time"].iloc[-1] == 10.0 and followed["time"].iloc[-1] == 20.0
-    job = [j for j in drawn.jobs if j[3] == "eight.time-vs-path"][0]
+    job = drawn.job("eight.time-vs-path")
     assert job[4] == "eight.time-vs-path"
     md = (paper_dir / "report.md").read_text()
     from sprayer_cosim.analysis.paper_figures import differs
@@ -531,7 +545,7 @@ def test_the_reproductions_figures_are_every_run_the_papers_the_comparisons_and_
 
 def test_the_reproductions_summary_sentences(paper_dir, drawn):
     md = build_report(paper_dir, workers=1)["md"].read_text()
-    items = md.split("## Summary\n\n")[1].split("\n\n")[0].splitlines()
+    items = summary_items(md)
     from sprayer_cosim.analysis.findings import factor_counts
     from sprayer_cosim.analysis.tables import comparison
 
