@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import fnmatch
 import importlib.metadata
 import json
@@ -294,11 +295,12 @@ def main() -> None:
     elif not ((ROOT / args.module).is_file() and Path(args.module).parts[0] in FOLDERS):
         ap.error(f"{args.module}: not a module of {', '.join(FOLDERS)}")
     elif args.tests:
-        suites = [Suite(args.module, tuple(args.tests), deselect=tuple(args.deselect))]
+        suites = [Suite(args.module, tuple(args.tests))]
     elif args.module in configured:
         suites = [configured[args.module]]
     else:
         ap.error(f"{args.module}: no tests configured for it in SUITES; name them after the module")
+    suites = [dataclasses.replace(s, deselect=s.deselect + tuple(args.deselect)) for s in suites]  # a suite's too
     results = [run_suite(s, mutmut, args.keep) for s in suites]
     print("\n| module | its tests | mutants | killed | of those the tests reach | of those not equivalent |")
     print("| --- | --- | --- | --- | --- | --- |")
