@@ -498,11 +498,18 @@ def ours(err: str) -> list[str]:
     return [line for line in err.splitlines() if line.startswith("figure helper")]
 
 
-def test_a_helper_that_fails_has_its_share_drawn_here(tmp_path, monkeypatch, capfd):
+def fake_python(tmp_path, monkeypatch, script: str):
+    """A shell script in place of the interpreter that render_figures starts its helpers with."""
     fake = tmp_path / "python"
-    fake.write_text("#!/bin/sh\necho 'Traceback' >&2\necho 'RuntimeError: no display' >&2\necho noise\nexit 3\n")
+    fake.write_text("#!/bin/sh\n" + script)
     fake.chmod(0o755)
     monkeypatch.setattr(sys, "executable", str(fake))
+    return fake
+
+
+def test_a_helper_that_fails_has_its_share_drawn_here(tmp_path, monkeypatch, capfd):
+    script = "echo 'Traceback' >&2\necho 'RuntimeError: no display' >&2\necho noise\nexit 3\n"
+    fake = fake_python(tmp_path, monkeypatch, script)
     here = []
     monkeypatch.setattr(figures, "render", lambda job: here.append(job[3]) or job[2])
     jobs = jobs_of(tmp_path, "rrrppp")
@@ -521,17 +528,14 @@ def test_a_helper_that_fails_has_its_share_drawn_here(tmp_path, monkeypatch, cap
 
 def test_three_workers_start_two_helpers(tmp_path, monkeypatch, capfd):
     calls = []
-    fake = tmp_path / "python"
-    fake.write_text(f'#!/bin/sh\necho "$@" >> {tmp_path / "calls"}\nexit 0\n')
-    fake.chmod(0o755)
-    monkeypatch.setattr(sys, "executable", str(fake))
+    fake_python(tmp_path, monkeypatch, f'echo "$@" >> {tmp_path / "calls"}\nexit 0\n')
     monkeypatch.setattr(figures, "render", lambda job: calls.append(job[3]) or job[2])
     jobs = jobs_of(tmp_path, "rrrrrrrr")
     render_figures(jobs, workers=3)
     started = (tmp_path / "calls").read_text().splitlines()
     assert len(started) == 2 and all(s.startswith("-m sprayer_cosim.analysis.figures ") for s in started)
     # each helper's jobs in a pickle of its own, numbered by share, in a temporary folder named for the project
-    assert [re.sub(r".*/", "", s) for s in started] == ["jobs-1.pickle", "jobs-2.pickle"]
+    assert sorted(re.sub(r".*/", "", s) for s in started) == ["jobs-1.pickle", "jobs-2.pickle"]  # in either order
     assert all(re.search(r"/sprayer-figures-[^/]+/jobs-\d\.pickle$", s) for s in started)
     assert calls == ["r0", "r1", "r2", "r5"]  # 4 here (cost 12), 2 in each helper (6 + 6)
     assert ours(capfd.readouterr().err) == []
