@@ -154,9 +154,8 @@ def controllers_figure(runs: Mapping[str, pd.DataFrame], scenario: str, mode: st
     """Several controllers on one scenario, on the same axes (labels are the dict's keys)."""
     fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
     fig.subplots_adjust(**{**_ADJUST, "bottom": 0.07, "top": 0.91, "hspace": 0.32})
-    colors = {label: f"C{k}" for k, label in enumerate(runs)}
     for k, (label, df) in enumerate(runs.items()):
-        c, t = colors[label], df["time"]
+        c, t = f"C{k}", df["time"]  # the k-th run's colour, the same on every panel
         if mode == "velocity":
             ax[0, 0].plot(t, df["v"], color=c, label=f"v, {label}")
             ax[0, 1].plot(t, df["omega"], color=c, label=f"omega, {label}")
