@@ -26,6 +26,10 @@ Block = tuple
 Section = tuple[str, int, list[Block]]
 
 
+class ReportError(ValueError):
+    """The directory holds no results to report on, or the report cannot be written there."""
+
+
 def cell(v) -> str:
     """A table cell as text: floats to 4 significant digits, NaN as n/a."""
     if isinstance(v, float):

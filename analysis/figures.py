@@ -7,7 +7,7 @@ tell which run a picture belongs to. Three kinds:
 
 - :func:`run_figure`: one run, eight panels (path at equal scale, velocities
   with their bounds, pose errors, velocity errors, duties, motor currents,
-  tank and disturbance, controller time with the first (build) step apart);
+  tank and disturbances (F_d, T_d), controller time with the first step apart);
 - :func:`controllers_figure`: several controllers on one scenario, on the same
   axes (the report's MPC-against-baseline comparison);
 - :func:`paper_figure`: the paper's Figs. 8-14 one for one (:mod:`analysis.paper_figures` holds their captions
@@ -36,15 +36,21 @@ def figure_path(folder: Path, name: str) -> Path:
     return Path(folder) / f"{name}.png"
 
 
+#: Bounds are grey, never the colour of a signal (the disturbance is C3, red).
+BOUND_COLOR = "0.45"
+#: v's and omega's references are dashed in step, so that equal references still show both colours.
+REF_DASHES = {"v": (0, (4, 4)), "omega": (4, (4, 4))}
+
+
 def _bounds(a, bound: float, label: bool = True) -> None:
     for s in (-1, 1):
-        a.axhline(s * bound, color="r", lw=0.8, ls=":")
+        a.axhline(s * bound, color=BOUND_COLOR, lw=0.8, ls=":")
     if label:
         a.text(
             1.0,
             bound,
             f"bound {bound:g} ",
-            color="r",
+            color=BOUND_COLOR,
             va="bottom",
             ha="right",
             fontsize=7,
@@ -65,9 +71,9 @@ def _velocities(a, df: pd.DataFrame, v_max: float = BOUND, omega_max: float = BO
     """v and omega against their references, with their bounds (one pair of lines when the bounds are equal)."""
     t = df["time"]
     a.plot(t, df["v"], "C0", label="v [m/s]")
-    a.plot(t, df["v_ref"], "C0--", lw=1, label="v reference")
+    a.plot(t, df["v_ref"], color="C0", ls=REF_DASHES["v"], lw=1, label="v reference")
     a.plot(t, df["omega"], "C1", label="omega [rad/s]")
-    a.plot(t, df["omega_ref"], "C1--", lw=1, label="omega reference")
+    a.plot(t, df["omega_ref"], color="C1", ls=REF_DASHES["omega"], lw=1, label="omega reference")
     _bounds(a, v_max)
     if omega_max != v_max:
         _bounds(a, omega_max)
@@ -118,36 +124,49 @@ def run_figure(
     a = ax[3, 0]
     a.plot(t, df["m_h"], "C2")
     a.set(xlabel="time [s]", ylabel="herbicide mass [kg]", title="Tank contents and disturbance")
-    if "F_d" in df and np.any(df["F_d"] != 0):
+    drawn = [(c, unit, color) for c, unit, color in DISTURBANCES if c in df and np.any(df[c] != 0)]
+    if drawn:
         b = a.twinx()
-        b.plot(t, df["F_d"], "C3", lw=1)
-        b.set_ylabel("disturbance force F_d [N]", color="C3")
+        for c, unit, color in drawn:
+            b.plot(t, df[c], color=color, lw=1, label=f"{c} [{unit}]")
+        b.set_ylabel("disturbance " + ", ".join(f"{c} [{unit}]" for c, unit, _ in drawn), color=drawn[0][2])
+        if len(drawn) > 1:
+            b.legend(loc="best", fontsize=7)
     _controller_time(ax[3, 1], df)
     fig.suptitle(f"{name}: {description}" if description else name)
     return fig
 
 
+#: The disturbance inputs a run figure draws on its tank panel's second axis: column, unit, colour.
+DISTURBANCES = (("F_d", "N", "C3"), ("T_d", "N m", "C4"))
+
+
 def _controller_time(a, df: pd.DataFrame) -> None:
-    """Controller time per step; the first step (which builds the controller) is marked apart."""
+    """Controller time per step after the first; the first (which may build or warm up the controller) is a note.
+
+    The first step can be far slower (cvxpy compiles the problem there, unless a
+    cache already holds it), so it is left off the scale and its time given.
+    """
     st = df.dropna(subset=["solve_time"])
     if not len(st):
         a.set(title="Controller time per control step (none recorded)")
         return
     first, rest = st.iloc[:1], st.iloc[1:]
-    a.plot(rest["time"], 1e3 * rest["solve_time"], ".", ms=3, label="steps 2 ...")
-    a.set(xlabel="time [s]", ylabel="controller time [ms]", title="Controller time per control step")
-    if len(rest):
-        a.set_ylim(0, 1.2e3 * float(rest["solve_time"].max()))
+    a.plot(rest["time"], 1e3 * rest["solve_time"], ".", ms=3)
+    a.set(xlabel="time [s]", ylabel="controller time [ms]", title="Controller time per control step, after the first")
+    top = 1.2e3 * float(rest["solve_time"].max()) if len(rest) else None
+    if top is not None:
+        a.set_ylim(0, top)
     build = 1e3 * float(first["solve_time"].iloc[0])
+    where = " (above this scale)" if top is not None and build > top else ""
     a.annotate(
-        f"first step (builds the controller): {build:.3g} ms",
+        f"first step: {build:.3g} ms{where}",
         xy=(0.02, 0.95),
         xycoords="axes fraction",
         va="top",
         fontsize=7,
-        color="C3",
+        color="0.2",
     )
-    a.legend(loc="lower right", fontsize=7)
 
 
 def controllers_figure(runs: Mapping[str, pd.DataFrame], scenario: str, mode: str = "tracking") -> plt.Figure:
@@ -207,6 +226,14 @@ def path_following_figure(timed: pd.DataFrame, followed: pd.DataFrame, scenario:
     return fig
 
 
+def _align_zero(a, b, values: pd.Series) -> None:
+    """Scale the twin axis ``b`` so that its 0 lies on ``a``'s 0 (and never on one of ``a``'s bound lines)."""
+    lo, hi = a.get_ylim()
+    peak = float(np.max(np.abs(values))) * 1.1
+    span = max(abs(lo), abs(hi))
+    b.set_ylim(lo / span * peak, hi / span * peak)
+
+
 def paper_figure(number: int, runs: Mapping[str, pd.DataFrame], caption: str) -> plt.Figure:
     """The paper's Fig. ``number`` (8-14) drawn from ``runs``, the runs it shows in order (name -> time series)."""
     names = list(runs)
@@ -221,6 +248,7 @@ def paper_figure(number: int, runs: Mapping[str, pd.DataFrame], caption: str) ->
             b.plot(df["time"], df["F_d"], "C3", lw=1)
             b.set_ylabel("F_d [N]", color="C3")
             b.tick_params(axis="y", colors="C3")
+            _align_zero(a, b, df["F_d"])
             fig.subplots_adjust(right=0.88)  # room for the force's axis
     elif number == 9:
         df = runs[names[0]]

@@ -32,3 +32,25 @@ def atomic_write_text(path: Path, text: str) -> None:
     except BaseException:
         os.unlink(tmp)
         raise
+
+
+def unwritable_reason(folder: Path) -> str | None:
+    """Why nothing can be written into ``folder`` (or into the folder that would hold it), or None if it can.
+
+    It writes and removes a probe file, so it answers as the write itself
+    would (root on a read-only mount, ACLs), not as the permission bits say.
+    A folder that does not exist yet is judged by its nearest existing parent.
+    """
+    folder = Path(folder)
+    probe = folder
+    while not os.path.lexists(probe) and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{probe} is not a folder"
+    try:
+        fd, name = tempfile.mkstemp(prefix=".probe-", dir=probe)
+    except OSError as exc:
+        return f"{probe} is not writable ({exc.strerror})"
+    os.close(fd)
+    os.unlink(name)
+    return None

@@ -26,11 +26,12 @@ import numpy as np
 import pandas as pd
 
 from sprayer_cosim.analysis import findings, paper_figures
-from sprayer_cosim.analysis.document import Block, Section, write_document, write_table
+from sprayer_cosim.analysis.document import Block, ReportError, Section, write_document, write_table  # noqa: F401
 from sprayer_cosim.analysis.figures import figure_path, render_figures
+from sprayer_cosim.analysis.files import unwritable_reason
 from sprayer_cosim.analysis.metrics import position_summary
 from sprayer_cosim.analysis.settings import assumptions_table, settings_table, weights_note
-from sprayer_cosim.analysis.sweep import build_batch_report
+from sprayer_cosim.analysis.sweep import build_batch_report, is_batch
 from sprayer_cosim.analysis.tables import (
     BASELINE_NOTE,
     BASELINE_TITLE,
@@ -110,10 +111,6 @@ def path_finding(scenario: str, timed: pd.DataFrame, followed: pd.DataFrame) -> 
         f"path (mean {lat.mean():.2g} m) at a mean ground speed of {followed.loc[tail_p, 'v'].mean():.2f} m/s; "
         f"tracked in time it is {dist.mean():.2f} m from its reference point on average ({dist.max():.2f} m at most)."
     )
-
-
-class ReportError(ValueError):
-    """The directory holds no results to report on."""
 
 
 def load_runs(directory: Path) -> tuple[dict[str, pd.DataFrame], dict[str, dict]]:
@@ -223,6 +220,31 @@ def _run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
     return items
 
 
+#: What each of `cosim reproduce`'s variant runs (``<scenario>.<variant>``) changes in its scenario.
+VARIANTS = {
+    "kanayama-pi": "with the classical baseline (Kanayama + PI) instead of the MPC",
+    "estimated": "measured with noise (pose and encoders) and estimated by an EKF with disturbance states",
+    "path": "followed as a path (its progress governed) instead of in time",
+    "current": "with the pose predicted from each step's own velocity (no eq. 21 lag)",
+    "trapezoid": "with the pose predicted from the mean of each step's velocities (no eq. 21 lag)",
+}
+
+
+def run_description(name: str, meta: dict) -> str:
+    """A run's figure title: its scenario's description, or what a variant run (``circle.path``) changes.
+
+    A variant keeps its scenario's name and description in run.json; the
+    description names the paper's figures of the scenario itself, which the
+    variant is not.
+    """
+    scenario = meta.get("scenario", {})
+    base = scenario.get("name", name)
+    if name == base or not name.startswith(f"{base}."):
+        return scenario.get("description", "")
+    suffix = name[len(base) + 1 :]
+    return f"the {base} scenario, {VARIANTS.get(suffix, f'its variant {suffix!r}')}"
+
+
 def _derived(name: str) -> bool:
     """A run of ``cosim reproduce`` that belongs to a paper scenario (``circle.kanayama-pi``) or circle-feasible."""
     base = name.split(".")[0]
@@ -232,7 +254,10 @@ def _derived(name: str) -> bool:
 def build_report(directory: str | Path, workers: int | None = None) -> dict[str, Path]:
     """Write tables, figures, ``report.md`` and a self-contained ``report.html`` into ``directory``."""
     directory = Path(directory)
-    if (directory / "runs.parquet").exists():  # a `cosim batch` directory
+    why = unwritable_reason(directory)
+    if why:  # before any figure is drawn
+        raise ReportError(f"cannot write the report into {directory}: {why}")
+    if is_batch(directory):  # a `cosim batch` directory, finished or not
         return build_batch_report(directory)
     runs, metas = load_runs(directory)
     facts_file = directory / "model_facts.json"
@@ -243,7 +268,7 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     for name, df in runs.items():
         meta = metas.get(name, {})
         mpc = _mpc_settings(meta)
-        desc = meta.get("scenario", {}).get("description", "")
+        desc = run_description(name, meta)
         args = (df, name, desc, mpc.get("v_max", 1.2), mpc.get("omega_max", 1.2), mpc.get("u_max", 1.0))
         jobs.append(("run", args, figure_path(fig_dir, name), name, desc))
 

@@ -13,49 +13,115 @@ import re
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from sprayer_cosim.analysis.document import write_document  # noqa: E402
+from sprayer_cosim.analysis.document import ReportError, write_document  # noqa: E402
 from sprayer_cosim.analysis.figures import figure_path, save  # noqa: E402
 
-#: Metrics a batch report shows, with their axis labels.
+#: Metrics a batch report shows: (label, unit). The tail's length is read from the table (see :func:`metric_label`).
 KEY_METRICS = {
-    "IAE.position": "IAE of the position error [m s]",
-    "position_error_tail_mean": "mean position error, last 4 s [m]",
-    "IAE.e_v": "IAE of e_v [m]",
-    "IAE.e_omega": "IAE of e_omega [rad]",
-    "max_abs_v": "max |v| [m/s]",
-    "solve_time_median_s": "controller time per step, median [s]",
+    "IAE.position": ("IAE of the position error", "m s"),
+    "position_error_tail_mean": ("mean position error over the tail", "m"),
+    "IAE.e_v": ("IAE of e_v", "m"),
+    "IAE.e_omega": ("IAE of e_omega", "rad"),
+    "max_abs_v": ("max |v|", "m/s"),
+    "solve_time_median_s": ("controller time per step, median", "s"),
 }
+#: Metrics set by the machine's timing noise, not by the setting: drawn as points, never joined into a trend.
+TIMING_METRICS = ("solve_time_median_s", "solve_time_p95_s", "wall_time_s")
+TAIL_COLUMN = "position_error_tail_s"
+
+
+def metric_label(table: pd.DataFrame, metric: str) -> str:
+    """A metric's axis label with its unit; the tail's length as the runs' metrics give it."""
+    label, unit = KEY_METRICS.get(metric, (metric, ""))
+    if metric == "position_error_tail_mean":
+        tails = table[TAIL_COLUMN].dropna().unique() if TAIL_COLUMN in table else []
+        if len(tails) == 1:
+            label = f"mean position error, last {float(tails[0]):g} s"
+        else:  # runs of several lengths, or a table from before the column existed
+            label = "mean position error over each run's tail (min(4 s, half the run))"
+    return f"{label} [{unit}]" if unit else label
+
+
+def _text(value) -> str:
+    """A setting's value as one short label: ``[10, 10, 10]`` for a list, ``12`` for 12.0."""
+    if isinstance(value, list | tuple | np.ndarray):
+        return "[" + ", ".join(_text(v) for v in value) + "]"
+    if isinstance(value, float | np.floating):
+        return f"{float(value):g}"
+    return str(value)
+
+
+def plain_settings(table: pd.DataFrame) -> pd.DataFrame:
+    """The table with each list-valued setting (``mpc.W = [10, 10, 10]``) as its text, so it can be grouped."""
+    out = table.copy()
+    for c in out.columns:
+        if c.startswith("setting.") and out[c].map(lambda v: isinstance(v, list | tuple | np.ndarray)).any():
+            out[c] = out[c].map(_text)
+    return out
 
 
 def settings_of(table: pd.DataFrame) -> list[str]:
     """The swept settings (``setting.<key>`` columns that take more than one value)."""
+    table = plain_settings(table)
     return [c for c in table.columns if c.startswith("setting.") and table[c].nunique(dropna=False) > 1]
 
 
+def _numeric(values: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values)
+
+
 def metric_vs_setting(
-    table: pd.DataFrame, setting: str, metric: str, label: str | None = None, design: str = "grid"
+    table: pd.DataFrame,
+    setting: str,
+    metric: str,
+    label: str | None = None,
+    design: str = "grid",
+    unit: str = "",
 ) -> plt.Figure:
-    """A grid: one line per combination of the other swept settings. Monte Carlo: a scatter."""
+    """A grid: one line per combination of the other swept settings. Monte Carlo: a scatter.
+
+    A setting that is not a number (a list of weights, a string) is drawn on
+    a categorical axis in the order its values first appear; a whole-number
+    setting gets whole-number ticks. A timing metric is drawn as points.
+    """
+    table = plain_settings(table)
     ok = table[table["status"] == "ok"]
     others = [c for c in settings_of(ok) if c != setting]
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    numeric = _numeric(table[setting])
+    order = {v: i for i, v in enumerate(dict.fromkeys(table[setting]))}
+
+    def xs(values: pd.Series):
+        return values if numeric else values.map(order)
+
+    timing = metric in TIMING_METRICS
     if design == "grid":
         groups = ok.groupby(others, sort=True) if others else [((), ok)]
         for key, g in list(groups)[:12]:  # more lines than that are unreadable
             key = key if isinstance(key, tuple) else (key,)
-            name = ", ".join(f"{c[8:]} = {v}" for c, v in zip(others, key, strict=True))
-            ax.plot(g[setting], g[metric], "o-", label=name or None)
+            name = ", ".join(f"{c[8:]} = {_text(v)}" for c, v in zip(others, key, strict=True))
+            g = g.sort_values(setting, key=None if numeric else lambda s: s.map(order))
+            ax.plot(xs(g[setting]), g[metric], "o" if timing else "o-", label=name or None)
         if others:
             ax.legend(fontsize=8, title="other settings", title_fontsize=8)
     else:
-        ax.plot(ok[setting], ok[metric], ".", alpha=0.7)
-    ax.set(xlabel=setting[len("setting.") :], ylabel=label or metric, title=f"{label or metric} against {setting[8:]}")
+        ax.plot(xs(ok[setting]), ok[metric], ".", alpha=0.7)
+    if not numeric:
+        ax.set_xticks(list(order.values()), list(order), rotation=15 if len(order) > 3 else 0)
+    elif pd.api.types.is_integer_dtype(table[setting]):
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    name = setting[len("setting.") :]
+    title = f"{label or metric} against {name}"
+    if timing:
+        title += "\n(the machine's timing noise: points, not a trend)"
+    ax.set(xlabel=f"{name} [{unit}]" if unit else name, ylabel=label or metric, title=title)
     ax.grid(alpha=0.3)
     return fig
 
@@ -98,48 +164,87 @@ def _stem(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "_", name)
 
 
-def build_batch_report(directory: Path) -> dict[str, Path]:
-    """``report.md`` and ``report.html`` for a batch directory (it holds ``runs.parquet``)."""
+def is_batch(directory: Path) -> bool:
+    """A ``cosim batch`` folder: its table, its rows, or its design is there."""
     directory = Path(directory)
-    table = pd.read_parquet(directory / "runs.parquet")
+    return any((directory / name).exists() for name in ("runs.parquet", "sweep.json", "rows"))
+
+
+def load_batch_table(directory: Path, ident: dict) -> tuple[pd.DataFrame, str]:
+    """The batch table, and a note where it is unfinished.
+
+    A finished batch has ``runs.parquet``. An interrupted or running one has
+    only its rows (``rows/<index>.json``, one per finished run): the table is
+    built from those, and the note says how many of the design's runs they are.
+    """
+    directory = Path(directory)
+    if (directory / "runs.parquet").exists():
+        return pd.read_parquet(directory / "runs.parquet"), ""
+    rows = []
+    for f in sorted((directory / "rows").glob("*.json")):
+        try:
+            rows.append(json.loads(f.read_text()))
+        except (OSError, ValueError):
+            continue  # a foreign or unreadable file is not a finished run
+    planned = len(ident.get("samples", [])) or "?"
+    if not rows:
+        raise ReportError(
+            f"{directory} is a batch folder with no finished run yet (0 of {planned} runs in rows/); "
+            f"run `cosim batch SWEEP --out {directory}` to run it, then report it"
+        )
+    table = pd.DataFrame(sorted(rows, key=lambda r: r["index"]))
+    settings = [c for c in table.columns if c.startswith("setting.")]
+    first = [c for c in ("index", *settings) if c in table]
+    table = table[first + [c for c in table.columns if c not in first]]
+    note = (
+        f"This batch is unfinished (interrupted, or still running): {len(rows)} of {planned} runs have finished, "
+        f"and this report shows those (from rows/; runs.parquet is written when the batch ends). "
+        f"Re-run the same `cosim batch` command to resume it."
+    )
+    return table, note
+
+
+def _fixed_text(fixed: dict) -> str:
+    return ", ".join(f"{k} = {_text(v)}" for k, v in fixed.items()) or "none"
+
+
+def build_batch_report(directory: Path) -> dict[str, Path]:
+    """``report.md`` and ``report.html`` for a batch directory (``runs.parquet``, or the rows of an unfinished one)."""
+    directory = Path(directory)
     ident_file = directory / "sweep.json"
     ident = json.loads(ident_file.read_text()) if ident_file.exists() else {}
+    table, unfinished = load_batch_table(directory, ident)
+    units = ident.get("units", {})
     fig_dir = directory / "figures"
     swept = settings_of(table)
     metrics = [m for m in KEY_METRICS if m in table and table[m].notna().any()]
     failed = table[table["status"] != "ok"]
     design = ident.get("design", "grid")
-    sections = [
-        (
-            "The batch",
-            2,
-            [
-                (
-                    "ul",
-                    [
-                        f"**base scenario**: {ident.get('base', '?')}; fixed settings: {ident.get('set', {})}",
-                        f"**design**: {design}, {len(table)} runs over the setting(s) "
-                        f"{', '.join(s[8:] for s in swept)}; sweep seed {ident.get('seed', '?')}",
-                        f"**finished**: {int((table['status'] == 'ok').sum())} ok, {len(failed)} failed; "
-                        f"median wall time per run {table['wall_time_s'].median():.2f} s",
-                    ],
-                ),
-            ],
-        )
+    about = [
+        f"**base scenario**: {ident.get('base', '?')}; fixed settings: {_fixed_text(ident.get('set', {}))}",
+        f"**design**: {design}, {len(table)} runs over the setting(s) "
+        f"{', '.join(s[8:] for s in swept)}; sweep seed {ident.get('seed', '?')}",
+        f"**finished**: {int((table['status'] == 'ok').sum())} ok, {len(failed)} failed; "
+        f"median wall time per run {table['wall_time_s'].median():.2f} s",
     ]
+    blocks: list = [("p", unfinished)] if unfinished else []
+    sections = [("The batch", 2, [*blocks, ("ul", about)])]
     if len(failed):
-        sections.append(("Failed runs", 2, [("table", failed[["index", *swept, "error"]].head(50))]))
+        sections.append(("Failed runs", 2, [("table", plain_settings(failed)[["index", *swept, "error"]].head(50))]))
     ok = table[table["status"] == "ok"]
-    stats = pd.DataFrame([{"metric": m, **describe(ok[m].dropna().to_numpy(float))} for m in metrics])
+    stats = pd.DataFrame(
+        [{"metric": m, "unit": KEY_METRICS[m][1], **describe(ok[m].dropna().to_numpy(float))} for m in metrics]
+    )
     sections.append(("Metrics over all finished runs", 2, [("table", stats)]))
     figures: list = []
     for m in metrics:
+        label = metric_label(table, m)
         if design == "montecarlo":
-            fig, _ = distribution(table, m, KEY_METRICS[m])
+            fig, _ = distribution(table, m, label)
             stem = _stem(f"dist-{m}")
             figures.append((f"distribution of {m}", save(fig, figure_path(fig_dir, stem), stem)))
         for s in swept:
-            fig = metric_vs_setting(table, s, m, KEY_METRICS[m], design)
+            fig = metric_vs_setting(table, s, m, label, design, units.get(s[8:], ""))
             stem = _stem(f"{m}-vs-{s[8:]}")
             figures.append((f"{m} against {s[8:]}", save(fig, figure_path(fig_dir, stem), stem)))
     sections.append(("Figures", 2, []))

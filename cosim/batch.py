@@ -69,17 +69,19 @@ import shutil
 import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
-from sprayer_cosim.analysis.files import atomic_write_text, umask_mode
+from sprayer_cosim.analysis.files import atomic_write_text, umask_mode, unwritable_reason
 from sprayer_cosim.cosim import executors
 from sprayer_cosim.cosim.errors import OutputTargetError, ScenarioError
 from sprayer_cosim.cosim.identity import content_hash
 from sprayer_cosim.cosim.progress import Progress
 from sprayer_cosim.cosim.workers import one_line
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 SWEEP_KEYS = {"name", "base", "seed", "description", "set", "grid", "montecarlo"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
@@ -252,6 +254,12 @@ def load_sweep(path: str | Path) -> Sweep:
     from sprayer_cosim.cosim.identity import scenario_content
 
     resolved = load_scenario(base, fixed)  # the fixed part must make a valid scenario on its own
+    for i, sample in enumerate(samples):  # and so must every run: a bad grid value is refused before any run
+        try:
+            load_scenario(base, {**fixed, **sample})
+        except ScenarioError as exc:
+            values = ", ".join(f"{k} = {v!r}" for k, v in sample.items())
+            raise SweepError(f"run {i} ({values}): {exc}") from None
     name = raw.get("name", path.stem)
     content = scenario_content(resolved.as_dict())
     return Sweep(str(name), base, seed, fixed, samples, str(raw.get("description", "")), design, content)
@@ -295,6 +303,7 @@ def _check_out(out: Path, identity: dict) -> None:
         except (OSError, ValueError):
             raise SweepError(f"output directory {out} has an unreadable sweep.json; choose another") from None
         new = json.loads(json.dumps(identity))
+        held.pop("units", None)  # the swept settings' units, for the report: not part of the identity
         if held != new:
             what = {
                 "base_content": "its base scenario's content",
@@ -325,6 +334,8 @@ def _finished_rows(out: Path) -> dict[int, dict]:
 
 def results_table(rows: Iterable[Mapping], sweep: Sweep) -> pd.DataFrame:
     """One row per run in index order; setting columns first, then metrics, then status."""
+    import pandas as pd  # here: a sweep is checked (and refused) without it
+
     df = pd.DataFrame(sorted(rows, key=lambda r: r["index"]))
     if df.empty:
         return df
@@ -454,6 +465,9 @@ def run_batch(
     fmu = str(fmu_path())
     identity = sweep.identity(_fmu_token())
     _check_out(out, identity)
+    why = unwritable_reason(out)
+    if why:  # before the lock (its file is the first write) and before any run
+        raise OutputTargetError(f"cannot write to the output directory {out}: {why}")
     own_client = None
     if scheduler and client is None:
         client = own_client = connect(scheduler)  # before anything is written: an unreachable one writes nothing
@@ -467,7 +481,11 @@ def run_batch(
             _prepare(out)
             _remove_leftovers(out)
             if not (out / "sweep.json").exists():
-                atomic_write_text(out / "sweep.json", json.dumps(identity, indent=2) + "\n")
+                from sprayer_cosim.cosim.schema import unit_of
+
+                units = {k: unit_of(k) for k in [*sweep.fixed, *sweep.settings]}
+                text = json.dumps(identity | {"units": units}, indent=2)
+                atomic_write_text(out / "sweep.json", text + "\n")
             sweep_key = content_hash(identity)
             tasks = []
             for i, s in enumerate(sweep.samples):

@@ -64,11 +64,12 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
     if not args.controller:
         print(build_fmu(args.out, fmi_version=args.fmi))
         return 0
-    from sprayer_cosim.cosim.config import c_unsupported
-    from sprayer_cosim.cosim.mpc_c import controller_fmu, controller_parameters
     from sprayer_cosim.cosim.scenario import load_scenario
 
-    sc = load_scenario(args.scenario or "circle-feasible")
+    sc = load_scenario(args.scenario or "circle-feasible")  # checked before the controller's code is imported
+    from sprayer_cosim.cosim.config import c_unsupported
+    from sprayer_cosim.cosim.mpc_c import controller_fmu, controller_parameters
+
     why = c_unsupported(sc.mpc)
     if why:
         raise CLIError(f"--controller: SprayerMPC.fmu does not support {why}")
@@ -104,15 +105,25 @@ def _overrides(args: argparse.Namespace) -> dict:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.identity import run_identity
-    from sprayer_cosim.cosim.results import check_target, write_run
-    from sprayer_cosim.cosim.runner import run_scenario
     from sprayer_cosim.cosim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, _overrides(args))  # validated before anything runs (or is imported)
+    from sprayer_cosim.cosim.identity import run_identity
+    from sprayer_cosim.cosim.progress import Progress
+    from sprayer_cosim.cosim.results import check_target, write_run
+    from sprayer_cosim.cosim.runner import simulate
     from sprayer_cosim.fmu import instantiation_token
 
-    scenario = load_scenario(args.scenario, _overrides(args))  # validated before anything runs
     check_target(Path(args.out), scenario.name, run_identity(scenario.as_dict(), instantiation_token()), args.force)
-    result = run_scenario(scenario)
+    # a bar of simulated time on a terminal only (a log gets the one result line below)
+    bar = Progress(scenario.n_steps, scenario.name, terminal_only=True)
+    ts = scenario.mpc.Ts
+    try:
+        result = simulate(
+            scenario, on_step=(lambda k: bar.update("", f"t = {(k + 1) * ts:.1f} s")) if bar.live else None
+        )
+    finally:
+        bar.close()
     out = write_run(result, Path(args.out), force=args.force)
     m = result.metrics
     print(
@@ -177,19 +188,22 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_review(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.review import FAIL, format_checks, review, to_json
     from sprayer_cosim.cosim.scenario import load_scenario
 
-    checks = review(load_scenario(args.scenario, _overrides(args)))
+    scenario = load_scenario(args.scenario, _overrides(args))
+    from sprayer_cosim.cosim.review import FAIL, format_checks, review, to_json
+
+    checks = review(scenario)
     print(to_json(checks) if args.json else format_checks(checks))
     return 1 if any(c.status == FAIL for c in checks) else 0
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.exchange import export_ssp
     from sprayer_cosim.cosim.scenario import load_scenario
 
     sc = load_scenario(args.scenario)  # validated before anything is written
+    from sprayer_cosim.cosim.exchange import export_ssp
+
     path, notes = export_ssp(sc, Path(args.out), fmi_version=args.fmi, plant_only=args.plant_only)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
@@ -317,7 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add(
         "export-crosscheck",
-        "write both FMUs in the FMI Cross-Check layout, with inputs and oracle reference results",
+        "write the plant, SprayerRobot.fmu, in both FMI versions (2.0 and 3.0) in the FMI Cross-Check layout, "
+        "with inputs and oracle reference results",
         _cmd_export_crosscheck,
     )
     p.add_argument("directory", help="the repository root to write fmus/<version>/cs/... into")

@@ -103,8 +103,12 @@ class MPCConfig:
         if self.P < self.m:
             raise ScenarioError(f"mpc.P must be >= mpc.m (prediction horizon {self.P} < control horizon {self.m})")
         _positive("mpc.Ts", self.Ts)
-        if len(self.W) not in (2, 3) or any(not _finite(w) or w < 0 for w in self.W):
-            raise ScenarioError(f"mpc.W must be 2 or 3 non-negative numbers, got {list(self.W)!r}")
+        if len(self.W) not in (2, 3):
+            raise ScenarioError(
+                f"mpc.W must be 2 or 3 numbers (3 in tracking mode, 2 in velocity mode), got {list(self.W)!r}"
+            )
+        if any(not _finite(w) or w < 0 for w in self.W):
+            raise ScenarioError(f"mpc.W must be non-negative weights (each >= 0), got {list(self.W)!r}")
         if len(self.L) != 2 or any(not _finite(w) or w <= 0 for w in self.L):
             raise ScenarioError(f"mpc.L must be 2 positive numbers, got {list(self.L)!r}")
         for key in ("v_max", "omega_max", "u_max", "slack_weight", "corridor_weight"):
@@ -340,8 +344,10 @@ class Scenario:
 
 
 def unknown_key(where: str, key: str, known, what: str = "") -> str:
-    """One line for an unknown key: where it is, the closest known key, and every known key."""
-    return f"unknown key {where!r}{what}{did_you_mean(key, known)} (known: {', '.join(known)})"
+    """One line for an unknown key: where it is, the closest known key (dotted as ``where``), and every known key."""
+    prefix = where[: len(where) - len(key)] if where.endswith(key) else ""
+    hint = did_you_mean(key, known, show=lambda c: repr(prefix + c))
+    return f"unknown key {where!r}{what}{hint} (known: {', '.join(known)})"
 
 
 def _finite(x: Any) -> bool:

@@ -14,9 +14,18 @@ from typing import TextIO
 class Progress:
     """``update(line, status)`` once per finished item; ``close()`` at the end."""
 
-    def __init__(self, total: int, desc: str, stream: TextIO | None = None, initial: int = 0, enabled: bool = True):
+    def __init__(
+        self,
+        total: int,
+        desc: str,
+        stream: TextIO | None = None,
+        initial: int = 0,
+        enabled: bool = True,
+        terminal_only: bool = False,
+    ):
+        """``terminal_only``: a bar on a terminal, and nothing at all in a log (items too many for a line each)."""
         self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
+        self.enabled = enabled and (not terminal_only or _isatty(self.stream))
         self.live = enabled and _isatty(self.stream)
         self.total, self.count = total, initial
         self._bar = None

@@ -15,7 +15,7 @@ from sprayer_cosim.cosim.plant_fmu import FMUPlant
 from sprayer_cosim.cosim.progress import Progress
 from sprayer_cosim.cosim.results import check_target, write_json, write_run
 from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import MPCConfig, load_scenario
+from sprayer_cosim.cosim.scenario import MPCConfig, Scenario, load_scenario
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import body_velocity, initial_state, linear_model
 from sprayer_cosim.models.plant import simulate as simulate_plant
@@ -62,13 +62,8 @@ def model_facts(p: Parameters | None = None) -> dict:
     }
 
 
-def reproduce(out: Path, progress: bool = True, force: bool = False) -> dict[str, Path]:
-    """Run all built-in scenarios into ``out``, then write the tables and the report.
-
-    Every scenario is validated, and every target folder checked (a folder
-    holding a different run is refused unless ``force``), before any run starts.
-    """
-    out = Path(out)
+def reproduce_runs() -> list[tuple[str, Scenario]]:
+    """Every run of `cosim reproduce`, in order: (result folder name, validated scenario)."""
     names = builtin_scenarios()
     # validate all before running any; every scenario runs with the MPC, then with the classical baseline
     runs = [(n, load_scenario(n)) for n in names]
@@ -83,6 +78,17 @@ def reproduce(out: Path, progress: bool = True, force: bool = False) -> dict[str
     ]
     # over 20 s: the time it takes to come onto the path from the paper's start, and then some
     runs += [(f"{n}.{PATH}", load_scenario(n, {"path.follow": True, "duration": 20.0})) for n in ("circle", "eight")]
+    return runs
+
+
+def reproduce(out: Path, progress: bool = True, force: bool = False) -> dict[str, Path]:
+    """Run all built-in scenarios into ``out``, then write the tables and the report.
+
+    Every scenario is validated, and every target folder checked (a folder
+    holding a different run is refused unless ``force``), before any run starts.
+    """
+    out = Path(out)
+    runs = reproduce_runs()
     t0 = time.perf_counter()
     bar = Progress(len(runs) + 1, "reproduce", enabled=progress)
     try:

@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from sprayer_cosim.analysis.files import atomic_write_text, umask_mode
+from sprayer_cosim.analysis.files import atomic_write_text, umask_mode, unwritable_reason
 from sprayer_cosim.cosim.errors import OutputExistsError, OutputTargetError
 from sprayer_cosim.cosim.runner import RunResult
 
@@ -55,12 +55,16 @@ def check_target(out: Path, name: str, run_id: str, force: bool = False) -> None
     """Refuse to replace ``out/<name>`` when it holds something other than the run ``run_id``.
 
     Raises :class:`OutputExistsError` (exit status 2 on the command line)
-    naming the folder, unless ``force``. Call it before running, so that a
-    refusal costs nothing.
+    naming the folder, unless ``force``, and :class:`OutputTargetError` where
+    nothing can be written there. Call it before running, so that a refusal
+    costs nothing.
     """
     out = Path(out)
     if os.path.lexists(out) and not out.is_dir():
         raise OutputExistsError(f"{out} is not a result folder (it is a file); choose another --out")
+    why = unwritable_reason(out)
+    if why:
+        raise OutputTargetError(f"cannot write to the output directory {out}: {why}")
     target = out / name
     if force or not os.path.lexists(target):
         return

@@ -11,7 +11,12 @@ Each check gives pass, warn or fail and one line of explanation:
 - the reference asks for speeds and duties within the bounds;
 - the FMU's integration step ``sim.h_int`` is inside RK4's stability limit
   for the plant's fastest pole (validation refuses a step beyond it; a step
-  above half the limit is a warning: its error grows fast near the limit).
+  above half the limit is a warning: its error grows fast near the limit);
+- the start pose against the reference's first point: the MPC is linearised
+  along the reference, so a start far off it, or facing away, is a warning;
+- the closed loop from that start: the scenario is run once on the plant FMU
+  (with its inputs and noise), and a run that fails, stops, or ends more
+  than ``LOST_M`` off its reference and not half as far as it started, fails.
 """
 
 from __future__ import annotations
@@ -25,9 +30,15 @@ from sprayer_cosim.cosim.mpc import LTVMPC, Stages
 from sprayer_cosim.cosim.scenario import Scenario
 from sprayer_cosim.models.error_model import augmented
 from sprayer_cosim.models.plant import rk4_step_limit, steady_state
-from sprayer_cosim.models.trajectories import reference
+from sprayer_cosim.models.trajectories import reference, wrap_scalar
 
 PASS, WARN, FAIL = "pass", "warn", "fail"
+#: A start this far from the reference's first point [m], or turned this far from its heading [rad], is a
+#: warning: the MPC's error model is linearised along the reference (assumed thresholds).
+START_FAR_M, START_TURNED_RAD = 1.0, np.pi / 2
+#: A run that ends (mean over its tail) more than this far from its reference [m], and not half as far as it
+#: started, has lost the robot (assumed).
+LOST_M = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,7 +211,70 @@ def review(sc: Scenario) -> list[Check]:
 
     # 4. observability from the measured outputs
     checks.append(_observability(sc))
+    # 5. the start, and the closed loop from it
+    checks.append(start_check(sc))
+    checks.append(closed_loop_check(sc))
     return checks
+
+
+def _start_error(sc: Scenario) -> tuple[float, float]:
+    """The start pose's distance [m] and heading difference [rad] to the reference at t = 0."""
+    rp = reference(sc.reference, 0.0)
+    x0, y0, a0 = sc.start
+    return float(np.hypot(x0 - float(rp.x), y0 - float(rp.y))), abs(wrap_scalar(a0 - float(rp.alpha)))
+
+
+def start_check(sc: Scenario) -> Check:
+    """The start pose against the reference's first point (tracking mode; velocity mode tracks no pose)."""
+    name = "start near the reference"
+    if sc.mode == "velocity":
+        return Check(name, PASS, "velocity mode: the reference is v and omega, no pose to start on")
+    d0, da = _start_error(sc)
+    text = f"the start is {d0:.3g} m from the reference's first point, its heading {da:.2f} rad off"
+    beyond = [f"{START_FAR_M:g} m"] if d0 > START_FAR_M else []
+    beyond += [f"{START_TURNED_RAD:.2f} rad"] if da > START_TURNED_RAD else []
+    if beyond:
+        return Check(
+            name,
+            WARN,
+            text + f" (beyond {' and '.join(beyond)}): the MPC is linearised along the reference, so it may not "
+            "bring the robot onto it; see the closed-loop check",
+        )
+    return Check(name, PASS, text)
+
+
+def closed_loop_check(sc: Scenario) -> Check:
+    """Run the scenario once on the plant FMU: does the robot come onto its reference, or is it lost?"""
+    from sprayer_cosim.cosim.errors import CosimError
+    from sprayer_cosim.cosim.runner import simulate
+
+    name = "closed loop from the start"
+    try:
+        result = simulate(sc)
+    except CosimError as exc:
+        return Check(name, FAIL, f"the run fails: {str(exc).strip().splitlines()[0]}")
+    stop = result.meta.get("safe_stop_time_s")
+    if stop is not None:
+        return Check(name, FAIL, f"the controller stops the robot (a safe stop) at t = {stop:g} s")
+    pos = result.metrics["position"]
+    if sc.mode == "velocity":
+        e_v = result.metrics["e_v"]
+        return Check(name, PASS, f"ran {sc.duration:g} s: |e_v| {abs(e_v['steady_state_error']):.3g} m/s at the end")
+    d0, _ = _start_error(sc)
+    text = (
+        f"ran {sc.duration:g} s: from {d0:.3g} m off at the start to {pos['tail_mean']:.3g} m on average over "
+        f"the last {pos['tail_s']:g} s ({pos['end']:.3g} m at the end)"
+    )
+    if pos["tail_mean"] > max(LOST_M, d0 / 2):
+        return Check(
+            name,
+            FAIL,
+            text + f": the robot does not come onto its reference (more than {LOST_M:g} m off at the end, "
+            "and not half as far as at the start)",
+        )
+    if pos["tail_mean"] > LOST_M:
+        return Check(name, WARN, text + f": still more than {LOST_M:g} m off at the end")
+    return Check(name, PASS, text)
 
 
 def integration_step(sc: Scenario) -> Check:

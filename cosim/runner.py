@@ -185,13 +185,16 @@ def _call(ctrl, exchange: str, meas_used: dict, meas: dict, ref):
     return ctrl.solve(meas_used, ref)
 
 
-def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> RunResult:
+def simulate(
+    sc: Scenario, plant: FMUPlant | None = None, controller=None, on_step: Callable[[int], None] | None = None
+) -> RunResult:
     """Run scenario ``sc`` in closed loop over the FMU and return the recorded result.
 
     ``plant`` may be an :class:`FMUPlant` to reuse (it is re-initialised, not
     freed); by default one is created and freed here. ``controller`` defaults to
     the paper's :class:`~cosim.mpc.LTVMPC`; anything with a ``solve(meas, ref)``
     returning a plan with ``u``, ``status`` and ``solve_time`` works.
+    ``on_step(k)`` is called after each control step k (0 .. n_steps - 1): a progress display.
     """
     wall0 = time.perf_counter()
     traj = sc.reference
@@ -301,6 +304,8 @@ def simulate(sc: Scenario, plant: FMUPlant | None = None, controller=None) -> Ru
                     s_path = governor.advance(s_path, error, h)
                 plant.do_step(t, h)
                 y = plant.outputs()
+            if on_step is not None:
+                on_step(k)
         guard.check(N * Ts, y)
         s_rec[-1] = s_path
         outs[-1] = y

@@ -224,7 +224,8 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "path": {f.name for f in dataclasses.fields(PathConfig)},
     }
     if head not in TOP_KEYS or head == "base":
-        raise ScenarioError(f"unknown setting {key!r}; top-level keys are {', '.join(sorted(TOP_KEYS - {'base'}))}")
+        top = sorted(TOP_KEYS - {"base"})
+        raise ScenarioError(f"unknown setting {key!r}{did_you_mean(head, top)} (top-level keys: {', '.join(top)})")
     node: Any = known.get(head)
     path = head
     for part in rest:
@@ -233,8 +234,10 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         elif isinstance(node, set) and part in node:
             node = None
         else:
-            choices = ", ".join(sorted(node)) if isinstance(node, dict | set) else "none"
-            raise ScenarioError(f"unknown setting {key!r}: {path!r} has no key {part!r} (known: {choices})")
+            known_here = sorted(node) if isinstance(node, dict | set) else []
+            hint = did_you_mean(part, known_here, show=lambda c, where=path: repr(f"{where}.{c}"))
+            listed = ", ".join(known_here) or "none"
+            raise ScenarioError(f"unknown setting {key!r}: {path!r} has no key {part!r}{hint} (known: {listed})")
         path += f".{part}"
     if node is not None and head in known:
         raise ScenarioError(f"setting {key!r} names a table, not a value")
@@ -259,7 +262,84 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
         source = "built-in"
     if overrides:
         raw = apply_overrides(raw, overrides)
-    return validate(raw, source)
+    scenario = validate(raw, source)
+    if source != "built-in":
+        scenario = _keep_defaults(scenario, raw, path, set(overrides or ()))
+    return scenario
+
+
+def _keep_defaults(scenario: Scenario, raw: dict, path: Path, overridden: set[str]) -> Scenario:
+    """A value that `cosim show` marked as a default stays a default while it holds the default's value.
+
+    So a shown, edited and re-run file keeps its provenance: a parameter the
+    user did not touch is still the paper's or an assumption in the report,
+    and one the user changed (or set with ``--set``) is the user's.
+    """
+    from sprayer_cosim.cosim.schema import marked_defaults
+
+    marked = marked_defaults(path.read_text(errors="replace")) - overridden
+    if not marked:
+        return scenario
+    bare = copy.deepcopy(raw)
+    for key in marked:
+        *heads, last = key.split(".")
+        node = bare
+        for h in heads:
+            node = node.get(h, {}) if isinstance(node, dict) else {}
+        if isinstance(node, dict):
+            node.pop(last, None)
+    try:
+        default = validate(bare, scenario.source)
+    except ScenarioError:
+        return scenario  # without them the file is no scenario: keep every key as set
+    ours, theirs = scenario.as_dict(), default.as_dict()
+
+    def value(d: dict, key: str):
+        for part in key.split("."):
+            d = d.get(part) if isinstance(d, dict) else None
+        return d
+
+    unset = {k for k in marked if k not in default.set_keys and value(ours, k) == value(theirs, k)}
+    return dataclasses.replace(scenario, set_keys=scenario.set_keys - unset)
+
+
+#: Peak memory per recorded sample of a run [bytes]: measured (a 200 s run against a 10 s one, `/usr/bin/time`),
+#: since the recording, its table and its CSV text each hold the run's ~60 columns at once.
+RECORD_BYTES = 1600
+
+
+def available_memory() -> int:
+    """The memory this machine can give a run now [bytes] (MemAvailable; the physical memory where unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import os
+
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PiB"  # (unreachable)
+
+
+def check_recording_fits(duration: float, record_step: float) -> None:
+    """Refuse a run whose recording would not fit in this machine's memory, saying how much it would need."""
+    samples = duration / record_step + 1
+    need, have = samples * RECORD_BYTES, available_memory()
+    if need > have:
+        raise ScenarioError(
+            f"duration = {duration:g} s at sim.record_step = {record_step:g} s records {samples:.3g} samples, "
+            f"about {_bytes(need)} in memory, and this machine has {_bytes(have)} available: "
+            f"shorten the run or record more coarsely (a larger sim.record_step, up to mpc.Ts)"
+        )
 
 
 def _table(raw: dict, key: str) -> dict:
@@ -342,6 +422,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     n = duration / mpc.Ts
     if abs(n - round(n)) > 1e-9 * n:
         raise ScenarioError(f"duration must be a whole number of control steps mpc.Ts = {mpc.Ts}, got {duration}")
+    check_recording_fits(duration, sim.record_step)
     start = _table(raw, "start")
     bad = sorted(set(start) - {"x", "y", "alpha"})
     if bad:
@@ -372,6 +453,12 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
     path = PathConfig(**_fields(PathConfig, _table(raw, "path"), "path"))
     path.validate()
+    if path.follow and (mode == "velocity" or ref.get("type") == "velocity"):
+        raise ScenarioError(
+            "path.follow needs a path to follow in tracking mode (a circle, eight, line or harmonic reference); "
+            f"this scenario's reference is {'velocity set-points' if mode == 'velocity' else 'a velocity arc'}: "
+            "use reference.type = 'circle' or 'line' for an arc's path, or path.follow = false"
+        )
     controller = raw.get("controller", "ltv-mpc")
     if controller not in CONTROLLERS:
         raise ScenarioError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")

@@ -56,7 +56,14 @@ MPC: dict[str, tuple[str, str, str, str]] = {
     "du_weight": ("list of 2 floats", "1", ">= 0 each", "weights on the duty increments (beyond eq. 27)"),
     "du_max": ("float", "1 per step", ">= 0 (0: none)", "bound on |delta u| per control step (beyond eq. 27)"),
     "du_bound": ("string", "", "hard, soft", "how du_max binds"),
-    "terminal": ("string", "", "lqr, none", "terminal weight: the LQR cost-to-go, or none (the paper's eq. 27)"),
+    "terminal": (
+        "string",
+        "",
+        "lqr, none",
+        "terminal weight: the LQR cost-to-go, or none (the paper's eq. 27). Every built-in scenario sets none; "
+        "a file without a base gets lqr, whose Riccati solve each step costs several times the time per step: on "
+        "the eight 6.2 ms against 0.71 ms median (`cosim run eight --set mpc.terminal=lqr`; in C, 0.14 ms)",
+    ),
     "velocity_model": (
         "string",
         "",
@@ -179,7 +186,7 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     from sprayer_cosim.cosim.config import MPCConfig, PathConfig, SimConfig
     from sprayer_cosim.cosim.estimation import EstimatorConfig
     from sprayer_cosim.models.parameters import SPECS
-    from sprayer_cosim.models.trajectories import REFERENCE_KEYS
+    from sprayer_cosim.models.trajectories import POSITIVE_KEYS, REFERENCE_KEYS
 
     defaults = {"mode": "tracking", "duration": 10.0, "seed": 0, "controller": "ltv-mpc"}
     out = [("top level", [(k, t, u, defaults.get(k, ""), r, m) for k, t, u, r, m in TOP])]
@@ -196,7 +203,7 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
                     kind_text,
                     unit,
                     default if default is not None else "",
-                    "finite",
+                    "> 0" if (kind, key) in POSITIVE_KEYS else "finite",
                     meaning,
                 )
             )
@@ -214,12 +221,53 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     return out
 
 
+#: The units of the plant's outputs (what measurement noise is given in) and of its disturbance inputs.
+OUTPUT_UNITS = {
+    "x": "m", "y": "m", "alpha": "rad", "v": "m/s", "omega": "rad/s", "i_L": "A", "i_R": "A",
+    "omega_L": "rad/s", "omega_R": "rad/s", "m_h": "kg",
+}  # fmt: skip
+INPUT_UNITS = {"F_d": "N", "T_d": "N m", "spray": "1"}
+
+
+def unit_of(key: str) -> str:
+    """The unit of a dotted scenario key (``mpc.Ts`` gives ``s``); ``""`` where it has none or is unknown."""
+    parts = key.split(".")
+    if parts[0] == "measurement" and parts[1:2] == ["noise"] and len(parts) == 3:
+        return OUTPUT_UNITS.get(parts[2], "")
+    if parts[0] == "inputs" and len(parts) == 3:
+        base = INPUT_UNITS.get(parts[1], "")
+        return {"time": "s", "period": "s", "seed": "", "type": "", "slope": f"{base}/s"}.get(parts[2], base)
+    for _, entries in rows():
+        for k, _t, unit, *_ in entries:
+            if k.split(" (")[0] == key:  # reference keys carry their kind: "reference.radius (circle)"
+                return str(unit) if unit not in ("1", "the output's") else ""
+    return ""
+
+
 def _cell(value: Any) -> str:
     if isinstance(value, tuple | list):
         return "[" + ", ".join(_cell(v) for v in value) + "]"
     if isinstance(value, float):
         return f"{value:g}"
     return str(value).replace("|", "\\|")
+
+
+#: Examples printed under a table of docs/scenarios.md (a test loads each as a scenario).
+EXAMPLES = {
+    "[reference]": [
+        "A `harmonic` reference gives each axis as `offset + rate t + sum of amp cos(freq t + phase)`; `terms` is",
+        "a list of `[amp, freq, phase]` triples (m, rad/s, rad). This one is an ellipse, 2 m by 1 m, once around",
+        "in 4 pi s, drifting 0.1 m/s along x:",
+        "",
+        "```toml",
+        "[reference]",
+        'type = "harmonic"',
+        "x = { offset = 0.0, rate = 0.1, terms = [[2.0, 0.5, 0.0]] }",
+        "y = { offset = 0.0, terms = [[1.0, 0.5, -1.5707963267948966]] }",
+        "```",
+        "",
+    ],
+}
 
 
 def reference_markdown() -> str:
@@ -247,6 +295,7 @@ def reference_markdown() -> str:
             f"| `{k}` | {t} | {_cell(u)} | {_cell(d)} | {_cell(r)} | {_cell(m)} |" for k, t, u, d, r, m in entries
         ]
         lines.append("")
+        lines += EXAMPLES.get(table, [])
     return "\n".join(lines)
 
 
@@ -267,17 +316,22 @@ def _toml_value(v: Any) -> str:
     raise TypeError(f"no TOML for {type(v).__name__}")
 
 
-def to_toml(table: dict, prefix: str = "") -> str:
-    """A nested dict of TOML values as a TOML document (scalars first, then sub-tables)."""
+def to_toml(table: dict, prefix: str = "", comments: dict[str, str] | None = None) -> str:
+    """A nested dict of TOML values as a TOML document (scalars first, then sub-tables).
+
+    ``comments`` maps dotted keys to a comment written after the key's value.
+    """
+    comments = comments or {}
     out, subs = [], []
     for k, v in table.items():
         if isinstance(v, dict):
             subs.append((k, v))
         else:
-            out.append(f"{k} = {_toml_value(v)}")
+            note = comments.get(f"{prefix}{k}")
+            out.append(f"{k} = {_toml_value(v)}" + (f"  # {note}" if note else ""))
     for k, v in subs:
         name = f"{prefix}{k}"
-        body = to_toml(v, f"{name}.")
+        body = to_toml(v, f"{name}.", comments)
         scalars = any(not isinstance(x, dict) for x in v.values())
         out += ["", f"[{name}]", body] if scalars else ["", body]
     return "\n".join(out).strip("\n")
@@ -299,8 +353,57 @@ def show(scenario) -> str:
         name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
         for name, sig in d["inputs"].items()
     }
-    header = f"# {scenario.name}: resolved by `cosim show` (every key; edit and run with `cosim run FILE.toml`)\n"
-    return header + to_toml(d) + "\n"
+    header = (
+        f"# {scenario.name}: resolved by `cosim show` (every key; edit and run with `cosim run FILE.toml`).\n"
+        f"# '{DEFAULT_MARK}' marks a value that nobody set: while it keeps that value, reports still call it a\n"
+        f"# default (and an assumption where the paper does not give it); edit the value and it is yours.\n"
+    )
+    return header + to_toml(d, comments=default_comments(scenario, d)) + "\n"
+
+
+#: The comment `cosim show` writes after a value that nobody set (the loader reads it back: see
+#: :func:`cosim.scenario.load_scenario`).
+DEFAULT_MARK = "default"
+
+
+def default_comments(scenario, table: dict) -> dict[str, str]:
+    """A ``default`` comment (with the parameter's source) for every leaf key of ``table`` that nobody set."""
+    from sprayer_cosim.models.parameters import SPECS
+
+    sources = {f"parameters.{s.name}": s.source for s in SPECS}
+    out = {}
+    for key in leaf_keys(table):
+        if key in scenario.set_keys or key in ("name", "description"):
+            continue
+        out[key] = f"{DEFAULT_MARK}: {sources[key]}" if key in sources else DEFAULT_MARK
+    return out
+
+
+def leaf_keys(table, prefix: str = "") -> list[str]:
+    """The leaf keys of a nested table, dotted: ``{"mpc": {"P": 8}}`` gives ``["mpc.P"]``."""
+    out = []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out += leaf_keys(v, f"{prefix}{k}.")
+        else:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def marked_defaults(text: str) -> set[str]:
+    """The dotted keys of a TOML text that carry ``cosim show``'s default mark (the lines it writes)."""
+    import re
+
+    table, out = "", set()
+    for line in text.splitlines():
+        header = re.match(r"^\s*\[([A-Za-z0-9_.\-]+)\]\s*(#.*)?$", line)
+        if header:
+            table = header.group(1) + "."
+            continue
+        key = re.match(rf"^\s*([A-Za-z0-9_\-]+)\s*=.*\s#\s*{DEFAULT_MARK}\b[^#\"']*$", line)
+        if key:
+            out.add(table + key.group(1))
+    return out
 
 
 if __name__ == "__main__":

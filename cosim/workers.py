@@ -156,6 +156,7 @@ def metric_row(result) -> dict[str, float]:
         {
             "IAE.position": pos["IAE"],
             "position_error_tail_mean": pos["tail_mean"],
+            "position_error_tail_s": pos["tail_s"],
             "position_error_end": pos["end"],
             "max_abs_v": m["max_abs_v"],
             "max_abs_omega": m["max_abs_omega"],

@@ -25,13 +25,15 @@ and the paper's minimal-realisation step describe), so we keep the paper's.
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
-from scipy.linalg import expm
 
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import disturbance_matrix, linear_matrices
+
+if TYPE_CHECKING:
+    import control
 
 N_Z = 9
 N_U = 2
@@ -46,6 +48,8 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
+    from scipy.linalg import expm
+
     E = expm(M * Ts)
     return E[:n, :n], E[:n, n:]
 
@@ -61,6 +65,8 @@ class DiscreteDynamics:
     Ed: np.ndarray | None = None  # (4, 2): the disturbances held over the step
 
     def as_statespace(self) -> control.StateSpace:
+        import control
+
         return control.ss(self.Ad, self.Bd, self.Cd, np.zeros((2, 2)), self.Ts)
 
 
@@ -107,5 +113,7 @@ def augmented_statespace(
     p: Parameters, Ts: float, v_r: float, alpha_r: float, m_h: float | None = None
 ) -> control.StateSpace:
     """The augmented model at one (frozen) reference point, as a discrete ``StateSpace``."""
+    import control
+
     A, B, C = augmented(discrete_dynamics(p, Ts, m_h), v_r, alpha_r)
     return control.ss(A, B, C, np.zeros((N_Y, N_U)), Ts)

@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from sprayer_cosim.models.parameters import Parameters
+
+if TYPE_CHECKING:
+    import control
 
 STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
 INPUT_NAMES = ("u_L", "u_R", "F_d", "T_d", "spray")
@@ -108,6 +110,8 @@ def linear_model(p: Parameters | None = None, m_h: float | None = None) -> contr
 
     Inputs ``[u_L, u_R]`` (duty), outputs ``[v, omega_B]`` [m/s, rad/s].
     """
+    import control  # here, not at the top: validating a scenario need not load it (0.6 s)
+
     p = p or Parameters()
     A, B, C = linear_matrices(p, m_h)
     return control.ss(
@@ -276,6 +280,8 @@ def simulate(
     ``inputs`` is a constant vector of 5 inputs or a function of time returning one.
     Returns the ``solve_ivp`` result (``.t``, ``.y`` with shape (8, n)).
     """
+    from scipy.integrate import solve_ivp
+
     if callable(inputs):
         fun = lambda t, s: rhs(s, inputs(t), p)  # noqa: E731
     else:

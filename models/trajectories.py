@@ -155,6 +155,10 @@ REFERENCE_KEYS: dict[str, dict[str, tuple[str, Any, str, str]]] = {
 }
 
 
+#: The reference keys that must be positive (a circle of radius 0 or below, an eight of size 0, is no path).
+POSITIVE_KEYS = {("circle", "radius"), ("eight", "a")}
+
+
 def _finite_number(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x)
 
@@ -198,6 +202,9 @@ def from_mapping(spec: Mapping[str, Any]) -> Harmonic:
                 f"unknown key 'reference.{key}' for {article} {kind} reference{hint} (known: {', '.join(keys)})"
             )
     values = {k: _check_value(keys[k][0], k, v) for k, v in spec.items()}
+    for key in spec:
+        if (kind, key) in POSITIVE_KEYS and values[key] <= 0:
+            raise TrajectoryError(f"reference.{key} of a {kind} must be a positive number [m], got {spec[key]!r}")
     if kind == "circle":
         return circle(values.get("radius", 1.0), values.get("rate", 1.0), values.get("center", (0.0, 0.0)))
     if kind == "eight":

@@ -203,12 +203,15 @@ def test_resume_after_kill_equals_an_uninterrupted_batch(tmp_path):
 
 
 def test_one_bad_run_is_isolated_and_the_exit_status_says_so(tmp_path, capsys):
-    text = SMALL.replace('"mpc.P" = [6, 10]\n', "").replace("[0.0, 10.0]", "[0.0, -5.0, 10.0]")
+    # a valid setting whose run fails (a force that makes it diverge); an invalid one never runs (test_cli.py)
+    text = SMALL.replace('"mpc.P" = [6, 10]\n', "").replace(
+        '"parameters.m_h0" = [0.0, 10.0]', '"inputs.F_d.value" = [0.0, 1e9, 0.0]'
+    )
     out = tmp_path / "out"
     assert main(["batch", str(_sweep(tmp_path, text)), "--out", str(out), "--no-timeseries"]) == 1
     df = pd.read_parquet(out / "runs.parquet")
     assert df["status"].tolist() == ["ok", "failed", "ok"]
-    assert "m_h0" in df.loc[1, "error"] and np.isnan(df.loc[1, "IAE.e_x"])
+    assert "RunDiverged" in df.loc[1, "error"] and np.isnan(df.loc[1, "IAE.e_x"])
     assert "run 1 failed" in capsys.readouterr().err
 
 
@@ -493,3 +496,27 @@ def test_workers_run_their_numerical_libraries_single_threaded():
     env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
     assert out.strip() == "1"
+
+
+def test_a_sweep_over_the_weights_runs_resumes_and_is_reported(tmp_path, capsys):
+    """The weights are the main tuning setting: a grid over mpc.W (a list) times P, then `cosim report` on it."""
+    sweep = _sweep(
+        tmp_path,
+        'name = "weights"\nbase = "circle-feasible"\n[set]\nduration = 1.5\n[grid]\n'
+        '"mpc.W" = [[10, 10, 10], [30, 30, 5]]\n"mpc.P" = [8, 10]\n',
+    )
+    out = tmp_path / "b"
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 0
+    ident = json.loads((out / "sweep.json").read_text())
+    assert ident["units"] == {"duration": "s", "mpc.W": "1/m^2, 1/m^2, 1/rad^2", "mpc.P": "steps"}
+    assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 0  # the units do not block a resume
+    assert "4 resumed" in capsys.readouterr().out
+    table = pd.read_parquet(out / "runs.parquet")
+    assert (table["position_error_tail_s"] == 0.75).all()  # min(4 s, half the run), as metrics.json says
+    assert main(["report", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert "fixed settings: duration = 1.5" in md and "over the setting(s) mpc.W, mpc.P" in md
+    assert (out / "figures" / "IAE_position-vs-mpc_W.png").stat().st_size > 5000
+    from sprayer_cosim.analysis.sweep import metric_label
+
+    assert metric_label(table, "position_error_tail_mean") == "mean position error, last 0.75 s [m]"

@@ -262,6 +262,34 @@ def test_progress_is_a_live_bar_on_a_terminal_and_plain_lines_in_a_log():
     assert "\r" in tty.getvalue() and "1/2" in tty.getvalue() and "first done" not in tty.getvalue().splitlines()
 
 
+def test_a_long_run_shows_its_simulated_time_on_a_terminal_and_nothing_in_a_log(tmp_path, monkeypatch, capsys):
+    import io
+
+    from sprayer_cosim.cosim import progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Terminal()
+    monkeypatch.setattr(progress.sys, "stderr", tty)
+    assert main(["run", "circle-feasible", "--set", "duration=2", "--out", str(tmp_path / "a")]) == 0
+    screen = tty.getvalue()
+    assert "circle-feasible" in screen and "20/20" in screen and "t = 2.0 s" in screen and "\r" in screen
+    capsys.readouterr()
+    assert main(["run", "circle-feasible", "--set", "duration=2", "--out", str(tmp_path / "b")]) == 0
+    err = capsys.readouterr().err  # a log (not a terminal): no bar and no line per step
+    assert err == "" and not progress.Progress(20, "x", stream=io.StringIO(), terminal_only=True).enabled
+
+
+def test_simulate_reports_every_control_step():
+    from sprayer_cosim.cosim.runner import simulate
+
+    steps = []
+    simulate(load_scenario("circle-feasible", {"duration": 1.0}), on_step=steps.append)
+    assert steps == list(range(10))
+
+
 def test_a_typo_in_a_scenario_name_gets_a_suggestion(capsys):
     assert main(["run", "circl"]) == 2
     assert "did you mean 'circle'" in capsys.readouterr().err
@@ -303,11 +331,21 @@ def test_one_merge_rule_for_a_users_file_and_for_set(tmp_path):
         (["run", "circle", "--set", "mpc.P=100000"], "mpc.P must be at most 500", 2),
         (["run", "circle", "--set", "mpc.W=[1, 2]"], "mpc.W must be 3 non-negative numbers in tracking mode", 2),
         (["run", "circle", "--set", "durration=3"], "did you mean 'duration'?", 2),
-        (["run", "circle", "--set", "mpc.Pp=3"], "unknown key 'mpc.Pp'; did you mean 'P'?", 2),
-        (["run", "circle", "--set", "measurement.dealy=1"], "did you mean 'delay'?", 2),
-        (["run", "circle", "--set", "inputs.F_d.vlaue=1"], "did you mean 'value'?", 2),
+        (["run", "circle", "--set", "mpc.Pp=3"], "unknown key 'mpc.Pp'; did you mean 'mpc.P'?", 2),
+        (["run", "circle", "--set", "measurement.dealy=1"], "did you mean 'measurement.delay'?", 2),
+        (["run", "circle", "--set", "inputs.F_d.vlaue=1"], "did you mean 'inputs.F_d.value'?", 2),
+        (["run", "circle", "--set", "mpc.W=[-1, 1, 1]"], "mpc.W must be non-negative weights (each >= 0)", 2),
+        (["run", "circle", "--set", "reference.radius=-1"], "reference.radius of a circle must be a positive", 2),
+        (["run", "velocity-step", "--set", "path.follow=true"], "path.follow needs a path to follow", 2),
+        (["run", "circle", "--set", "duration=1e9"], "records 1e+11 samples, about 146 TiB in memory", 2),
         (["run", "circle", "--out", "FILE"], "is not a result folder", 2),
-        (["run", "circle", "--set", "duration=0.5", "--out", "/proc/nope"], "cannot create the output directory", 2),
+        (
+            ["run", "circle", "--set", "duration=0.5", "--out", "/proc/nope"],
+            "directory /proc/nope: /proc is not writ",
+            2,
+        ),
+        (["run", "circle", "--set", "duration=0.5", "--out", "/sys/kernel"], "cannot write to the output directory", 2),
+        (["report", "/sys/kernel"], "cannot write the report into /sys/kernel: /sys/kernel is not writable", 2),
         (["verify", "--ts", "0"], "--ts must be a positive, finite sample time", 2),
         (["verify", "--ts", "nan"], "--ts must be a positive, finite sample time", 2),
         (["review", "circle", "--set", "mpc.m=0"], "mpc.m must be an integer >= 1", 2),
@@ -324,8 +362,14 @@ def test_one_merge_rule_for_a_users_file_and_for_set(tmp_path):
         "mpc-typo",
         "meas-typo",
         "input-typo",
+        "W-negative",
+        "radius-negative",
+        "path-on-velocity",
+        "duration-huge",
         "out-file",
         "out-proc",
+        "out-unwritable",
+        "report-unwritable",
         "ts-0",
         "ts-nan",
         "review-m",
@@ -372,3 +416,60 @@ def test_a_failed_compile_in_build_fmu_is_one_line(tmp_path, monkeypatch, capsys
     err = capsys.readouterr().err.strip()
     assert err.startswith("cosim build-fmu: failed: compiling the FMU failed") and len(err.splitlines()) == 1
     assert not list(tmp_path.glob("*.fmu"))
+
+
+def test_an_unwritable_output_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
+    """An existing --out that cannot be written: one line, exit 2, and the run never starts (nor the batch)."""
+    from sprayer_cosim.cosim import runner
+
+    monkeypatch.setattr(runner, "simulate", lambda *a, **kw: pytest.fail("the run started"))
+    assert main(["run", "circle", "--out", "/sys/kernel"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "cosim run: error: cannot write to the output directory /sys/kernel: /sys/kernel is not writable " \
+        "(Permission denied)"  # fmt: skip
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('base = "circle"\n[set]\nduration = 0.5\n[grid]\n"mpc.P" = [8, 9]\n')
+    from sprayer_cosim.cosim import executors
+
+    monkeypatch.setattr(executors, "in_process", lambda: pytest.fail("the batch started"))
+    assert main(["batch", str(sweep), "--out", "/sys/kernel"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cosim batch: error: cannot write to the output directory /sys/kernel") and "\n" not in err
+
+
+def test_a_bad_grid_value_is_refused_before_the_first_run(tmp_path, capsys):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('base = "circle"\n[set]\nduration = 0.5\n[grid]\n"parameters.m_b" = [30.0, -5.0]\n')
+    assert main(["batch", str(sweep), "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "cosim batch: error: run 1 (parameters.m_b = -5.0): parameters: parameter m_b must be positive " \
+        "(body mass), got -5.0"  # fmt: skip
+    assert not (tmp_path / "b").exists()  # nothing written
+    mc = tmp_path / "mc.toml"  # a Monte Carlo draw that leaves the range is refused the same way
+    mc.write_text(
+        'base = "circle"\nseed = 1\n[set]\nduration = 0.5\n[montecarlo]\nsamples = 20\n'
+        '[montecarlo.settings."mpc.u_max"]\ndist = "normal"\nmean = 0.9\nstd = 0.2\n'
+    )
+    assert main(["batch", str(mc), "--out", str(tmp_path / "m")]) == 2
+    assert "mpc.u_max must be <= 1" in capsys.readouterr().err and not (tmp_path / "m").exists()
+
+
+def test_a_refusal_loads_no_numerical_library(tmp_path):
+    """Bad input is checked before cvxpy, scipy, python-control, pandas and FMPy are imported (a refusal is fast)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from sprayer_cosim.cosim.cli import main\n"
+        "for argv in (['run', 'circle', '--set', 'mpc.Pp=3'], ['review', 'circle', '--set', 'duration=-1'],\n"
+        "             ['export-ssp', 'circl'], ['build-fmu', '--controller', '--scenario', 'circl'],\n"
+        "             ['batch', sys.argv[1]]):\n"
+        "    assert main(argv) == 2, argv\n"
+        "heavy = sorted(m for m in ('cvxpy', 'scipy', 'control', 'pandas', 'fmpy', 'matplotlib') if m in sys.modules)\n"
+        "print(','.join(heavy))\n"
+    )
+    sweep = tmp_path / "typo.toml"
+    sweep.write_text('base = "circle"\n[set]\nduraton = 3\n[grid]\n"mpc.P" = [8]\n')
+    out = subprocess.run([sys.executable, "-c", code, str(sweep)], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", out.stdout

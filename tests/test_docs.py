@@ -79,3 +79,39 @@ def test_the_equivalent_mutants_page_is_generated_from_its_list():
     data = tomllib.loads((ROOT / "benchmarks" / "mutation_equivalent.toml").read_text())
     for entry in data["mutant"]:  # every listed module is one the script measures, and every entry says why
         assert (ROOT / entry["module"]).is_file() and entry["why"] and entry["change"] and entry["numbers"]
+
+
+def test_the_measured_figures_of_the_docs_are_those_of_docs_measured_json(request):
+    """The README's and docs/performance.md's counts and times come from `python benchmarks/docs_figures.py`."""
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("docs_figures", ROOT / "benchmarks" / "docs_figures.py")
+    figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figures)
+    measured = json.loads((ROOT / "docs" / "measured.json").read_text())
+    for doc in figures.DOCUMENTS:
+        text = doc.read_text()
+        assert figures.SPAN.search(text), f"{doc.name} quotes no measured figure"
+        assert figures.rewrite(text, measured) == text, f"{doc.name} is stale: run python benchmarks/docs_figures.py"
+    from sprayer_cosim.cosim.reproduce import reproduce_runs
+
+    assert measured["runs"] == len(reproduce_runs())  # a run added to reproduce needs new figures
+    assert measured["figures"] > measured["runs"]
+    full = not request.config.args or [Path(a).resolve() for a in request.config.args] == [ROOT / "tests"]
+    if full and not request.config.getoption("keyword") and not request.config.getoption("markexpr"):
+        assert measured["tests"] == len(request.session.items), "the test count changed: run benchmarks/docs_figures.py"
+
+
+def test_a_batch_folder_run_from_a_clone_is_ignored_by_git():
+    assert "batch/" in (ROOT / ".gitignore").read_text().splitlines()
+
+
+def test_the_crosscheck_export_says_which_fmus_it_writes(capsys):
+    from sprayer_cosim.cosim.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["export-crosscheck", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "write the plant, SprayerRobot.fmu, in both FMI versions (2.0 and 3.0)" in text
+    assert "both FMUs" not in (ROOT / "docs" / "usage.md").read_text()

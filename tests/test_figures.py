@@ -32,7 +32,7 @@ from sprayer_cosim.analysis.figures import (
 )
 
 COLUMNS = ("x", "y", "x_ref", "y_ref", "v", "v_ref", "omega", "omega_ref", "e_x", "e_y", "e_alpha", "e_v",
-           "e_omega", "u_L", "u_R", "i_L", "i_R", "m_h", "F_d", "e_lat")  # fmt: skip
+           "e_omega", "u_L", "u_R", "i_L", "i_R", "m_h", "F_d", "T_d", "e_lat")  # fmt: skip
 
 
 def run(seed: int = 0, n: int = 41, **columns) -> pd.DataFrame:
@@ -89,7 +89,7 @@ def labels(ax) -> tuple[str, str, str]:
 
 
 C = [hexcolor(f"C{k}") for k in range(5)]
-RED, BLACK = hexcolor("r"), hexcolor("k")
+RED, BLACK, GREY = hexcolor("r"), hexcolor("k"), hexcolor("0.45")  # grey: the bounds, never a signal's colour
 
 
 #: a user's style, unlike matplotlib's defaults in what the figures fix for themselves (the legend's place, the
@@ -136,12 +136,15 @@ def assert_velocity_panel(a, df):
     ):
         assert np.array_equal(data(a, label)[1], df[col]) and styles(a)[label] == style
         assert np.array_equal(data(a, label)[0], df["time"])
+    # the references' dashes interleave, so two equal references still show both colours
+    refs = {line.get_label(): line._unscaled_dash_pattern for line in a.lines if "reference" in line.get_label()}
+    assert refs == {"v reference": (0, (4.0, 4.0)), "omega reference": (4, (4.0, 4.0))}
     assert (a.get_xlabel(), a.get_ylabel()) == ("time [s]", "[m/s] or [rad/s]")
 
 
 def assert_bound_text(a, bound):
     (text,) = [t for t in a.texts if t.get_text() == f"bound {bound:g} "]
-    assert text.get_position() == (1.0, bound) and hexcolor(text.get_color()) == RED
+    assert text.get_position() == (1.0, bound) and hexcolor(text.get_color()) == GREY
     assert (text.get_va(), text.get_ha(), text.get_fontsize()) == ("bottom", "right", 7)
     # drawn at the axes' right edge and at the bound's height, whatever the data's x range
     assert np.allclose(text.get_transform().transform((1.0, bound)), a.get_yaxis_transform().transform((1.0, bound)))
@@ -164,7 +167,7 @@ def test_the_run_figure_draws_each_panel_from_its_own_columns():
     assert_path_panel(ax[0, 0], df, "robot (FMU)", C[0])
     a = ax[0, 1]
     assert_velocity_panel(a, df)
-    assert horizontal(a) == {b: (RED, ":", 0.8) for b in (-1.5, 1.5, -2.0, 2.0)}
+    assert horizontal(a) == {b: (GREY, ":", 0.8) for b in (-1.5, 1.5, -2.0, 2.0)}
     assert_bound_text(a, 1.5)
     assert_bound_text(a, 2.0)
     assert labels(a) == ("time [s]", "[m/s] or [rad/s]", "Linear and angular velocity")
@@ -184,7 +187,7 @@ def test_the_run_figure_draws_each_panel_from_its_own_columns():
     a = ax[2, 0]
     assert styles(a) == {"u_L": (C[0], "-", LW, "steps-post"), "u_R": (C[1], "-", LW, "steps-post")}
     assert np.array_equal(data(a, "u_L")[1], df["u_L"]) and np.array_equal(data(a, "u_R")[1], df["u_R"])
-    assert horizontal(a) == {-0.8: (RED, ":", 0.8), 0.8: (RED, ":", 0.8)} and not a.texts  # no bound text here
+    assert horizontal(a) == {-0.8: (GREY, ":", 0.8), 0.8: (GREY, ":", 0.8)} and not a.texts  # no bound text here
     assert labels(a) == ("time [s]", "duty [1] (voltage / U_0)", "Motor duties and their bounds")
     assert a.get_ylim() == (-1.1, 1.1)
     a = ax[2, 1]
@@ -195,16 +198,23 @@ def test_the_run_figure_draws_each_panel_from_its_own_columns():
     assert np.array_equal(tank.get_ydata(), df["m_h"]) and hexcolor(tank.get_color()) == C[2]
     assert labels(a) == ("time [s]", "herbicide mass [kg]", "Tank contents and disturbance")
     b = fig.axes[8]
-    (force,) = b.lines
+    force, torque = b.lines  # both disturbances, each in its own colour (the yaw torque too)
     assert np.array_equal(force.get_ydata(), df["F_d"]) and hexcolor(force.get_color()) == C[3]
-    assert force.get_linewidth() == 1.0
-    assert b.get_ylabel() == "disturbance force F_d [N]" and hexcolor(b.yaxis.label.get_color()) == C[3]
+    assert np.array_equal(torque.get_ydata(), df["T_d"]) and hexcolor(torque.get_color()) == C[4]
+    assert force.get_linewidth() == torque.get_linewidth() == 1.0
+    assert (force.get_label(), torque.get_label()) == ("F_d [N]", "T_d [N m]") and legend(b) == (0, 7)
+    assert b.get_ylabel() == "disturbance F_d [N], T_d [N m]" and hexcolor(b.yaxis.label.get_color()) == C[3]
     for a in (ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], ax[2, 0], ax[2, 1]):
         assert legend(a) == (0, 7)
     assert ax[3, 0].get_legend() is None
     for a in (ax[0, 1], ax[1, 0], ax[1, 1], ax[2, 0], ax[2, 1]):
         assert_time_axis(a, df["time"])
     assert np.array_equal(tank.get_xdata(), df["time"]) and np.array_equal(force.get_xdata(), df["time"])
+    # a yaw torque alone is drawn too (it used to be left out), with its own label and colour, no legend
+    alone = run_figure(run(F_d=0.0), "r").axes[8]
+    (torque,) = alone.lines
+    assert np.array_equal(torque.get_ydata(), df["T_d"]) and alone.get_ylabel() == "disturbance T_d [N m]"
+    assert hexcolor(alone.yaxis.label.get_color()) == C[4] and alone.get_legend() is None
 
 
 def test_the_run_figures_controller_time_sets_the_first_step_apart():
@@ -217,32 +227,34 @@ def test_the_run_figures_controller_time_sets_the_first_step_apart():
     (line,) = a.lines
     assert np.array_equal(line.get_xdata(), recorded["time"].iloc[1:])
     assert np.allclose(line.get_ydata(), 1e3 * recorded["solve_time"].iloc[1:], rtol=1e-15)
-    assert (line.get_marker(), line.get_linestyle(), line.get_markersize(), line.get_label()) == (
-        ".", "None", 3, "steps 2 ...")  # fmt: skip
-    assert labels(a) == ("time [s]", "controller time [ms]", "Controller time per control step")
+    assert (line.get_marker(), line.get_linestyle(), line.get_markersize()) == (".", "None", 3)
+    assert labels(a) == ("time [s]", "controller time [ms]", "Controller time per control step, after the first")
     assert a.get_ylim() == pytest.approx((0.0, 1.2e3 * recorded["solve_time"].iloc[1:].max()), rel=1e-12)
-    (note,) = a.texts
-    assert note.get_text() == "first step (builds the controller): 999 ms"
+    (note,) = a.texts  # the first step's time, with no claim that it built anything (a cache may have)
+    assert note.get_text() == "first step: 999 ms (above this scale)"
     assert note.xy == (0.02, 0.95) and note.xycoords == "axes fraction"
-    assert (note.get_va(), note.get_fontsize(), hexcolor(note.get_color())) == ("top", 7, C[3])
-    assert legend(a) == (4, 7)  # lower right
-    # only the build step recorded: no other points, and the limits are matplotlib's own
+    assert (note.get_va(), note.get_fontsize(), hexcolor(note.get_color())) == ("top", 7, hexcolor("0.2"))
+    assert a.get_legend() is None  # no legend to cover the points
+    low = run()
+    low.loc[0, "solve_time"] = 1e-3  # a first step within the scale is not said to be above it
+    assert run_figure(low, "r").axes[7].texts[0].get_text() == "first step: 1 ms"
+    # only the first step recorded: no other points, and the limits are matplotlib's own
     one = run_figure(run(solve_time=[0.0125] + [math.nan] * 40), "r").axes[7]
     assert len(one.lines[0].get_xdata()) == 0
-    assert one.texts[0].get_text() == "first step (builds the controller): 12.5 ms"
+    assert one.texts[0].get_text() == "first step: 12.5 ms"
     none = run_figure(run(solve_time=math.nan), "r").axes[7]
     assert none.get_title() == "Controller time per control step (none recorded)" and not none.lines
     assert not none.texts and none.get_legend() is None
 
 
 def test_the_run_figure_without_a_disturbance_and_with_one_bound_for_both_velocities():
-    df = run(F_d=0.0)
+    df = run(F_d=0.0, T_d=0.0)
     fig = run_figure(df, "velocity-step", v_max=1.2, omega_max=1.2)
     assert len(fig.axes) == 8 and fig._suptitle.get_text() == "velocity-step"
     a = fig.axes[1]
-    assert horizontal(a) == {-1.2: (RED, ":", 0.8), 1.2: (RED, ":", 0.8)}
+    assert horizontal(a) == {-1.2: (GREY, ":", 0.8), 1.2: (GREY, ":", 0.8)}
     assert [t.get_text() for t in a.texts] == ["bound 1.2 "]
-    assert horizontal(fig.axes[4]) == {-1.0: (RED, ":", 0.8), 1.0: (RED, ":", 0.8)}  # u_max's default
+    assert horizontal(fig.axes[4]) == {-1.0: (GREY, ":", 0.8), 1.0: (GREY, ":", 0.8)}  # u_max's default
     assert len(run_figure(df.drop(columns="F_d"), "r").axes) == 8
     defaults = run_figure(run(), "r").axes[1]  # the paper's 1.2 for both
     assert set(horizontal(defaults)) == {-1.2, 1.2}
@@ -329,7 +341,7 @@ def test_the_path_following_figure_sets_the_two_runs_side_by_side():
     assert np.array_equal(data(ax[2], "governed reference")[1], followed["v_ref"])
     assert styles(ax[2]) == {"in time": (C[0], "-", LW, "default"), "as a path": (C[1], "-", LW, "default"),
                              "governed reference": (C[1], "--", 1.0, "default")}  # fmt: skip
-    assert horizontal(ax[2]) == {-1.2: (RED, ":", 0.8), 1.2: (RED, ":", 0.8)}
+    assert horizontal(ax[2]) == {-1.2: (GREY, ":", 0.8), 1.2: (GREY, ":", 0.8)}
     assert_bound_text(ax[2], 1.2)
     assert labels(ax[2]) == ("time [s]", "v [m/s]", "Ground speed")
     assert all(legend(a) == (0, 7) for a in ax)
@@ -349,7 +361,7 @@ def test_the_paper_figures_of_the_velocities(number):
     assert fig._suptitle.get_text() == f"Fig. {number} (velocity-step, unused): the caption"
     assert fig._suptitle.get_fontsize() == 10
     assert_velocity_panel(a, df)
-    assert horizontal(a) == {-1.2: (RED, ":", 0.8), 1.2: (RED, ":", 0.8)}
+    assert horizontal(a) == {-1.2: (GREY, ":", 0.8), 1.2: (GREY, ":", 0.8)}
     assert_bound_text(a, 1.2)
     assert labels(a) == ("time [s]", "[m/s] or [rad/s]", "")
     assert legend(a) == (0, 7) and grid(a) == (True, 0.3)

@@ -88,7 +88,7 @@ def test_a_missing_variable_and_a_wrong_causality_are_one_line_refusals(renamed,
 def test_the_plant_table_is_checked_before_anything_runs(tmp_path):
     with pytest.raises(ScenarioError, match=r"plant.fmu: no such file '.*nowhere.fmu'"):
         load_scenario("circle-feasible", {"plant.fmu": str(tmp_path / "nowhere.fmu")})
-    with pytest.raises(ScenarioError, match=r"unknown key 'plant.names.xx'; did you mean 'x'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'plant.names.xx'; did you mean 'plant.names.x'"):
         load_scenario("circle-feasible", {"plant.names.xx": "pos_x"})
     with pytest.raises(ScenarioError, match=r"unknown key 'plant.fmi'"):
         load_scenario("circle-feasible", {"plant.fmi": 2})

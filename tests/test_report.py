@@ -189,10 +189,12 @@ def test_every_image_in_the_report_is_its_own_runs_figure(results):
         assert len({hashlib.sha256(d).hexdigest() for d in shown.values()}) == len(shown)  # none shares a picture
         for alt, data in images:
             if alt in runs:  # the figure's title names the run: read back from the image's own metadata
-                assert (
-                    Image.open(io.BytesIO(data)).text["Description"]
-                    == json.loads((results / alt / "run.json").read_text())["scenario"]["description"]
-                )
+                scenario = json.loads((results / alt / "run.json").read_text())["scenario"]
+                described = Image.open(io.BytesIO(data)).text["Description"]
+                if alt == scenario["name"]:
+                    assert described == scenario["description"]
+                else:  # a variant says what it changes, not its scenario's paper figures
+                    assert described.startswith(f"the {scenario['name']} scenario, ") and "Fig" not in described
 
 
 def test_paper_figures_carry_the_paper_caption_and_what_differs(results):

@@ -355,6 +355,32 @@ def test_a_batch_directory_gets_the_batch_report(tmp_path, monkeypatch):
     assert build_report(str(tmp_path)) == {"batch": tmp_path}
 
 
+def test_a_folder_with_only_a_batchs_design_or_rows_gets_the_batch_report(tmp_path, monkeypatch):
+    monkeypatch.setattr(report, "build_batch_report", lambda d: {"batch": d})
+    for marker in ("sweep.json", "rows"):  # an interrupted or running batch has no runs.parquet yet
+        folder = tmp_path / marker.replace(".", "_")
+        folder.mkdir()
+        (folder / marker).mkdir() if marker == "rows" else (folder / marker).write_text("{}")
+        assert build_report(folder) == {"batch": folder}
+
+
+def test_a_variant_runs_figure_says_what_the_variant_changes(tmp_path, drawn):
+    described = "the paper's circle (Table 3, Figs. 10-11)"
+    for name in ("circle", "circle.path", "circle.kanayama-pi", "circle.mine"):
+        write(tmp_path, name, run(), meta(name="circle", description=described))
+    write(tmp_path, "other", run(), meta(name="circle", description=described))  # renamed, not a variant
+    build_report(tmp_path)
+    desc = {title: job[4] for title, job in ((j[3], j) for j in drawn.jobs) if job[0] == "run"}
+    assert desc == {
+        "circle": described,
+        "circle.path": "the circle scenario, followed as a path (its progress governed) instead of in time",
+        "circle.kanayama-pi": "the circle scenario, with the classical baseline (Kanayama + PI) instead of the MPC",
+        "circle.mine": "the circle scenario, its variant 'mine'",
+        "other": described,
+    }
+    assert drawn.args("circle.path")[2] == desc["circle.path"]  # the figure's own title
+
+
 def test_a_directory_without_runs_is_refused(tmp_path, drawn):
     with pytest.raises(ReportError, match="no results"):
         build_report(tmp_path)

@@ -96,9 +96,9 @@ def test_small_refusals_of_names_seeds_durations_and_counts():
         ({"start": {"z": 1}}, "unknown key 'start.z' (known: x, y, alpha)"),
         (
             {"measurement": {"dly": 1}},
-            "unknown key 'measurement.dly'; did you mean 'delay'? (known: noise, delay, outputs)",
+            "unknown key 'measurement.dly'; did you mean 'measurement.delay'? (known: noise, delay, outputs)",
         ),
-        ({"plant": {"fmus": "x"}}, "unknown key 'plant.fmus'; did you mean 'fmu'? (known: fmu, names)"),
+        ({"plant": {"fmus": "x"}}, "unknown key 'plant.fmus'; did you mean 'plant.fmu'? (known: fmu, names)"),
         ({"estimator": {"kind": "kf"}}, "unknown key 'estimator.kind'"),
     ],
     ids=["start", "measurement", "plant", "estimator"],
@@ -113,7 +113,7 @@ def test_unknown_settings_list_the_top_level_keys():
     keys = sorted(TOP_KEYS - {"base"})
     with pytest.raises(ScenarioError) as err:
         check_setting("nope.x")
-    assert str(err.value) == f"unknown setting 'nope.x'; top-level keys are {', '.join(keys)}"
+    assert str(err.value) == f"unknown setting 'nope.x' (top-level keys: {', '.join(keys)})"
     with pytest.raises(ScenarioError) as err:
         apply_overrides({"name": "m"}, {"nope": 1})
     assert str(err.value) == f"unknown setting 'nope' (top-level keys: {', '.join(sorted(TOP_KEYS))})"

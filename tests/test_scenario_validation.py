@@ -77,7 +77,10 @@ OVERRIDES = [
     ("mpc-P-max", {"mpc.P": 501}, r"mpc.P must be at most 500"),
     ("mpc-m", {"mpc.m": 0}, r"mpc.m must be an integer >= 1"),
     ("mpc-P-m", {"mpc.m": 11}, r"mpc.P must be >= mpc.m"),
-    ("mpc-W", {"mpc.W": [1.0, -1.0, 1.0]}, r"mpc.W must be 2 or 3 non-negative numbers"),
+    ("mpc-W", {"mpc.W": [1.0, -1.0, 1.0]}, r"mpc.W must be non-negative weights \(each >= 0\), got \[1.0, -1.0, 1.0\]"),
+    ("mpc-W-length", {"mpc.W": [1.0, 1.0, 1.0, 1.0]}, r"mpc.W must be 2 or 3 numbers \(3 in tracking mode"),
+    ("reference-radius", {"reference.radius": -1.0}, r"reference.radius of a circle must be a positive number"),
+    ("reference-radius-0", {"reference.radius": 0}, r"reference.radius of a circle must be a positive number"),
     ("mpc-L", {"mpc.L": [0.0, 1.0]}, r"mpc.L must be 2 positive numbers"),
     ("mpc-u-max", {"mpc.u_max": 1.5}, r"mpc.u_max must be <= 1"),
     ("mpc-du-weight", {"mpc.du_weight": [1.0]}, r"mpc.du_weight must be 2 non-negative numbers"),
@@ -92,6 +95,22 @@ OVERRIDES = [
     ("sim-record-step", {"sim.record_step": 0.03}, r"sim.record_step must divide mpc.Ts"),
     ("path-margin", {"path.margin": 2.0}, r"path.margin must be in \(0, 1\]"),
     ("path-speed", {"path.speed": -1.0}, r"path.speed must be >= 0"),
+    (
+        "path-on-velocity-arc",
+        {"reference.type": "velocity", "path.follow": True},
+        r"path.follow needs a path to follow in tracking mode .*this scenario's reference is a velocity arc",
+    ),
+    (
+        "path-in-velocity-mode",
+        {"mode": "velocity", "mpc.W": [1.0, 1.0], "reference.type": "velocity", "path.follow": True},
+        r"path.follow needs a path .*this scenario's reference is velocity set-points",
+    ),
+    (
+        "recording-too-big",
+        {"duration": 1e9},
+        r"duration = 1e\+09 s at sim.record_step = 0.01 s records 1e\+11 samples, about 146 TiB in memory, and "
+        r"this machine has .* available: shorten the run",
+    ),
 ]
 
 #: (id, the file's text, the message's pattern): what only a scenario file can say
@@ -129,7 +148,7 @@ def test_a_missing_file_a_folder_and_an_unknown_name_are_refused(tmp_path):
 
 
 def test_a_sweeps_settings_are_checked_as_keys():
-    with pytest.raises(ScenarioError, match=r"unknown setting 'colour'; top-level keys are"):
+    with pytest.raises(ScenarioError, match=r"unknown setting 'colour' \(top-level keys: "):
         check_setting("colour")
     with pytest.raises(ScenarioError, match=r"'mpc' has no key 'Q'"):
         check_setting("mpc.Q")

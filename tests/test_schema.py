@@ -117,3 +117,56 @@ def test_every_parameter_rule_is_enforced(spec):
     bad = 0.0 if spec.rule == "positive" else -1.0
     with pytest.raises((ScenarioError, ParameterError)):
         load_scenario("circle-feasible", {f"parameters.{spec.name}": bad})
+
+
+def test_a_shown_file_keeps_the_provenance_of_its_values(tmp_path):
+    """The README tour: `cosim show ... > my.toml`, `cosim run my.toml`: what nobody set stays a default."""
+    shown = load_scenario("circle-feasible", {"mpc.W": [20.0, 20.0, 5.0]})
+    text = schema.show(shown)
+    assert "\nr_w = 0.17  # default: assumed\n" in text and "\nR_a = 4.0  # default: paper Table 1\n" in text
+    assert "\nW = [20.0, 20.0, 5.0]\n" in text and "\nL = [0.1, 0.1]  # default\n" in text  # set: no mark
+    f = tmp_path / "my.toml"
+    f.write_text(text)
+    assert load_scenario(f).set_keys == shown.set_keys  # the same as through base = ...
+    # a value the user edits becomes theirs, the mark left in place or not; so does one set with --set
+    f.write_text(text.replace("m_b = 30.0  # default: assumed", "m_b = 45.0  # default: assumed"))
+    assert "parameters.m_b" in load_scenario(f).set_keys
+    f.write_text(text)
+    assert "parameters.r_w" in load_scenario(f, {"parameters.r_w": 0.17}).set_keys
+    assert "mpc.L" not in load_scenario(f).set_keys
+    # a file that marks a key it needs (the reference's type, here) keeps every key as set
+    f.write_text(text.replace('type = "circle"', 'type = "circle"  # default'))
+    assert "mpc.L" in load_scenario(f).set_keys
+
+
+def test_the_report_of_a_shown_file_marks_the_assumptions(tmp_path):
+    from sprayer_cosim.analysis.settings import assumptions_table, settings_table
+    from sprayer_cosim.cosim.runner import simulate
+
+    f = tmp_path / "my.toml"
+    f.write_text(schema.show(load_scenario("circle-feasible", {"mpc.W": [20.0, 20.0, 5.0], "duration": 0.5})))
+    meta = simulate(load_scenario(f)).meta
+    table = assumptions_table({"mine": meta}).set_index("name")
+    assert table.loc["r_w", "source"] == "assumed" and table.loc["m_b", "source"] == "assumed"
+    assert table.loc["R_a", "source"] == "paper Table 1"
+    settings = settings_table({"mine": meta}).iloc[0]
+    assert settings["L (u_L, u_R)"] == "0.1, 0.1 (assumed)" and settings["W (x, y, alpha)"] == "20, 20, 5"
+
+
+def test_marked_defaults_reads_the_lines_show_writes():
+    text = (
+        '# x: resolved\nname = "a"\nmode = "tracking"  # default\n[mpc]\nP = 10  # default\nW = [1.0, 2.0, 3.0]\n'
+        '[inputs.F_d]\ntype = "constant"  # default\n[parameters]\nr_w = 0.17  # default: assumed\n'
+        'description = "a # default that is a string"\n'
+    )
+    assert schema.marked_defaults(text) == {"mode", "mpc.P", "inputs.F_d.type", "parameters.r_w"}
+
+
+@pytest.mark.parametrize(
+    "key, unit",
+    [("mpc.P", "steps"), ("mpc.u_max", ""), ("parameters.m_b", "kg"), ("reference.radius", "m"), ("duration", "s"),
+     ("inputs.F_d.std", "N"), ("inputs.T_d.slope", "N m/s"), ("inputs.spray.time", "s"), ("measurement.noise.alpha",
+     "rad"), ("measurement.noise.i_L", "A"), ("sim.h_int", "s"), ("nothing.here", "")],
+)  # fmt: skip
+def test_the_unit_of_a_setting(key, unit):
+    assert schema.unit_of(key) == unit

@@ -8,6 +8,7 @@ import json
 import math
 
 import matplotlib
+import matplotlib.pyplot
 import numpy as np
 import pandas as pd
 import pytest
@@ -20,6 +21,12 @@ from sprayer_cosim.analysis.sweep import (
     metric_vs_setting,
     settings_of,
 )
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    matplotlib.pyplot.close("all")
 
 
 def batch(n_w=3, n_p=2, failed=1) -> pd.DataFrame:
@@ -126,7 +133,16 @@ def test_the_batch_report_of_a_grid_and_of_a_monte_carlo_batch(tmp_path):
     t = batch(3, 2, failed=1)
     t.to_parquet(tmp_path / "runs.parquet")
     (tmp_path / "sweep.json").write_text(
-        json.dumps({"name": "mine", "base": "circle-feasible", "set": {"duration": 10}, "design": "grid", "seed": 7})
+        json.dumps(
+            {
+                "name": "mine",
+                "base": "circle-feasible",
+                "set": {"duration": 10, "mpc.L": [0.1, 0.2]},
+                "design": "grid",
+                "seed": 7,
+                "units": {"mpc.P": "steps"},
+            }
+        )  # fmt: skip
     )
     from sprayer_cosim.analysis import sweep
 
@@ -135,7 +151,8 @@ def test_the_batch_report_of_a_grid_and_of_a_monte_carlo_batch(tmp_path):
     with pytest.MonkeyPatch.context() as mp:  # the figures get the metric's label and the batch's design
         mp.setattr(sweep, "metric_vs_setting", lambda *a: labels.append(a[3:]) or real(*a))
         paths = build_batch_report(tmp_path)
-    assert labels == [("IAE of the position error [m s]", "grid")] * 2
+    label = "IAE of the position error [m s]"
+    assert labels == [(label, "grid", ""), (label, "grid", "steps")]  # with the swept setting's unit
     assert paths["md"].name == "report.md" and paths["html"].name == "report.html"
     md = paths["md"].read_text()
     assert md.startswith("# Batch mine\n")
@@ -144,13 +161,14 @@ def test_the_batch_report_of_a_grid_and_of_a_monte_carlo_batch(tmp_path):
         "# Batch mine", "## The batch", "## Failed runs", "## Metrics over all finished runs", "## Figures",
         "### IAE.position against mpc.W", "### IAE.position against mpc.P",
     ]  # fmt: skip
-    assert "| metric | runs | mean |" in md and "| index | setting.mpc.W | setting.mpc.P | error |" in md
-    assert "**base scenario**: circle-feasible; fixed settings: {'duration': 10}" in md
+    assert "| metric | unit | runs | mean |" in md and "| index | setting.mpc.W | setting.mpc.P | error |" in md
+    assert "| IAE.position | m s | 5 |" in md  # each metric with its unit
+    assert "**base scenario**: circle-feasible; fixed settings: duration = 10, mpc.L = [0.1, 0.2]" in md
     assert "**design**: grid, 6 runs over the setting(s) mpc.W, mpc.P; sweep seed 7" in md
     assert f"**finished**: 5 ok, 1 failed; median wall time per run {np.median(t.wall_time_s):.2f} s" in md
     assert "## Failed runs" in md and "diverged at t = 1 s" in md
     stats = md.split("## Metrics over all finished runs", 1)[1]
-    assert "| IAE.position | 5 |" in stats and "IAE.e_v" not in stats  # a metric never computed is not shown
+    assert "| IAE.position | m s | 5 |" in stats and "IAE.e_v" not in stats  # a metric never computed is not shown
     figures = sorted(p.name for p in (tmp_path / "figures").iterdir())
     assert figures == ["IAE_position-vs-mpc_P.png", "IAE_position-vs-mpc_W.png"]
     assert png_title(tmp_path / "figures" / "IAE_position-vs-mpc_W.png") == "IAE_position-vs-mpc_W"
@@ -180,4 +198,80 @@ def test_the_batch_report_of_a_grid_and_of_a_monte_carlo_batch(tmp_path):
     bare.mkdir()
     batch(2, 1, failed=0).to_parquet(bare / "runs.parquet")
     md = build_batch_report(bare)["md"].read_text()
-    assert "**design**: grid, 2 runs" in md and "sweep seed ?" in md and "fixed settings: {}" in md
+    assert "**design**: grid, 2 runs" in md and "sweep seed ?" in md and "fixed settings: none" in md
+
+
+def list_valued_settings() -> list[str]:
+    """Every scenario key whose value is a list (from the scenario reference): each can be swept."""
+    from sprayer_cosim.cosim.schema import rows
+
+    return [k.split(" (")[0] for _, entries in rows() for k, t, *_ in entries if t.startswith("list")]
+
+
+@pytest.mark.parametrize("key", list_valued_settings())
+def test_a_sweep_over_a_list_valued_setting_is_reported(tmp_path, key):
+    values = [[10.0, 10.0, 10.0], [30.0, 30.0, 5.0], [100.0, 100.0, 1.0]]
+    t = batch(3, 2, failed=0).assign(**{"setting.mpc.W": [v for v in values for _ in range(2)]})
+    t = t.rename(columns={"setting.mpc.W": f"setting.{key}"})
+    t.to_parquet(tmp_path / "runs.parquet")  # lists come back from parquet as numpy arrays
+    md = build_batch_report(tmp_path)["md"].read_text()
+    assert f"over the setting(s) {key}, mpc.P" in md
+    a = metric_vs_setting(pd.read_parquet(tmp_path / "runs.parquet"), f"setting.{key}", "IAE.position").axes[0]
+    assert [x.get_text() for x in a.get_xticklabels()] == ["[10, 10, 10]", "[30, 30, 5]", "[100, 100, 1]"]
+    assert [line.get_label() for line in a.lines] == ["mpc.P = 5", "mpc.P = 6"]
+    np.testing.assert_array_equal(a.lines[0].get_xdata(), [0, 1, 2])  # categories, in the order they first appear
+    np.testing.assert_allclose(a.lines[1].get_ydata(), [0.11, 0.21, 0.31])
+    assert settings_of(t) == [f"setting.{key}", "setting.mpc.P"]
+
+
+def test_every_list_valued_setting_is_known():
+    assert {"mpc.W", "mpc.L", "mpc.du_weight", "measurement.outputs"} <= set(list_valued_settings())
+
+
+def test_a_whole_number_axis_has_whole_number_ticks_and_a_unit():
+    t = batch(2, 4, failed=0)
+    a = metric_vs_setting(t, "setting.mpc.P", "IAE.position", unit="steps").axes[0]
+    a.figure.canvas.draw()
+    ticks = [x for x in a.get_xticks() if 5 <= x <= 8]
+    assert ticks and all(float(x).is_integer() for x in ticks)  # no tick at 8.5
+    assert a.get_xlabel() == "mpc.P [steps]"
+    assert metric_vs_setting(t, "setting.mpc.P", "IAE.position").axes[0].get_xlabel() == "mpc.P"
+
+
+def test_a_timing_metric_is_drawn_as_points_not_a_trend():
+    t = batch(2, 3, failed=0).assign(solve_time_median_s=np.linspace(1e-3, 2e-3, 6))
+    a = metric_vs_setting(t, "setting.mpc.P", "solve_time_median_s", "time").axes[0]
+    assert {line.get_linestyle() for line in a.lines} == {"None"} and {line.get_marker() for line in a.lines} == {"o"}
+    assert "timing noise: points, not a trend" in a.get_title()
+    trend = metric_vs_setting(t, "setting.mpc.P", "IAE.position").axes[0]
+    assert {line.get_linestyle() for line in trend.lines} == {"-"} and "timing" not in trend.get_title()
+
+
+def test_the_tail_label_says_the_runs_own_tail():
+    from sprayer_cosim.analysis.sweep import metric_label
+
+    t = batch().assign(position_error_tail_s=1.5)
+    assert metric_label(t, "position_error_tail_mean") == "mean position error, last 1.5 s [m]"
+    mixed = t.assign(position_error_tail_s=[1.5, 4.0] * 3)
+    assert metric_label(mixed, "position_error_tail_mean") == (
+        "mean position error over each run's tail (min(4 s, half the run)) [m]")  # fmt: skip
+    assert metric_label(batch(), "position_error_tail_mean").startswith("mean position error over each run's tail")
+    assert metric_label(t, "IAE.position") == "IAE of the position error [m s]"
+    assert metric_label(t, "nothing.known") == "nothing.known"
+
+
+def test_an_unfinished_batch_is_reported_from_its_rows(tmp_path):
+    (tmp_path / "rows").mkdir()
+    (tmp_path / "sweep.json").write_text(json.dumps({"name": "half", "samples": [{}] * 6, "design": "grid"}))
+    from sprayer_cosim.analysis.report import ReportError, build_report
+
+    with pytest.raises(ReportError, match=r"is a batch folder with no finished run yet \(0 of 6 runs in rows/\)"):
+        build_report(tmp_path)
+    for _, row in batch(2, 2, failed=0).iterrows():  # 4 of the 6 runs finished, written as `cosim batch` does
+        (tmp_path / "rows" / f"{row['index']}.json").write_text(json.dumps(row.to_dict()))
+    (tmp_path / "rows" / "x.json").write_text("{not json")  # a foreign file is no run
+    md = build_report(tmp_path)["md"].read_text()
+    assert "This batch is unfinished (interrupted, or still running): 4 of 6 runs have finished" in md
+    assert "Re-run the same `cosim batch` command to resume it." in md
+    assert "**design**: grid, 4 runs over the setting(s) mpc.W, mpc.P" in md
+    assert not (tmp_path / "runs.parquet").exists()  # the report writes no batch table of its own
