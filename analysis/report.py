@@ -211,11 +211,30 @@ def _run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
         mpc = _mpc_settings(metas.get(r["run"], {}))
         v_max = mpc.get("v_max", 1.2)
         within = "within" if r["max |v| [m/s]"] <= v_max + 1e-3 else "beyond"
+        meta = metas.get(r["run"], {})
+        lost = meta.get("lost")
+        stop = meta.get("safe_stop")
         items.append(
             f"**{r['run']}** ({r['controller']}): position error {r['position error, mean of the tail [m]']:.3g} m "
             f"on average over the tail of the run, {r['position error at end [m]']:.3g} m at the end; max |v| "
             f"{r['max |v| [m/s]']:.3g} m/s, {within} its bound {v_max:g}; "
             f"{int(r['solver failures']) if math.isfinite(r['solver failures']) else 'n/a'} solver failures."
+            + (
+                f" **It lost its robot**: beyond {lost['bound_m']:g} m (sim.lost_m) from t = {lost['since_s']:g} s "
+                f"to the end."
+                if lost
+                else ""
+            )
+            + (
+                f" **It stopped safely** at t = {meta['safe_stop_time_s']:g} s: "
+                + (
+                    f"at rest {stop['time_s']:.2g} s and {stop['distance_m']:.2g} m later."
+                    if stop["at_rest"]
+                    else f"still moving at the end, {stop['distance_m']:.2g} m later."
+                )
+                if stop
+                else ""
+            )
         )
     return items
 

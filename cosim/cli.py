@@ -131,6 +131,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"controller median {1e3 * result.meta['solve_time_median_s']:.2f} ms/step, "
         f"IAE(e_x, e_y) = {m['e_x']['IAE']:.4g}, {m['e_y']['IAE']:.4g} -> {out}"
     )
+    lost = result.meta.get("lost")
+    if lost:
+        print(
+            f"cosim run: warning: {scenario.name} lost its robot: {lost['error_end_m']:.3g} m off its reference at "
+            f"the end, beyond sim.lost_m = {lost['bound_m']:g} m since t = {lost['since_s']:g} s (cosim review "
+            f"checks a design before it runs)",
+            file=sys.stderr,
+        )
     stop = result.meta["safe_stop_time_s"]
     if stop is not None:
         n = scenario.mpc.safe_stop_after

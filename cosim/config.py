@@ -78,8 +78,10 @@ class MPCConfig:
     du_max: float = 0.0  # |delta u| per control step; 0 means no bound
     du_bound: str = "hard"  # or "soft" (a slack with slack_weight)
     terminal: str = "lqr"  # "lqr": the LQR cost-to-go of the linearised model; "none": the paper's eq. 27
-    # after this many failed solves in a row the robot stops (duties 0, held to the end); 0: never (assumed)
+    # after this many failed solves in a row the robot stops (it brakes to rest and stays there); 0: never (assumed)
     safe_stop_after: int = 5
+    # the safe stop's braking current per motor [A] (assumed: about half the stall current U_0 / (R_a + R_z))
+    safe_stop_current: float = 3.0
     # the pose prediction's velocity: "lagged" (eq. 21: the velocity of the step before), "current" (the
     # velocity at the step, Euler) or "trapezoid" (the mean of the step's two ends); condensed form only
     velocity_model: str = "lagged"
@@ -111,7 +113,7 @@ class MPCConfig:
             raise ScenarioError(f"mpc.W must be non-negative weights (each >= 0), got {list(self.W)!r}")
         if len(self.L) != 2 or any(not _finite(w) or w <= 0 for w in self.L):
             raise ScenarioError(f"mpc.L must be 2 positive numbers, got {list(self.L)!r}")
-        for key in ("v_max", "omega_max", "u_max", "slack_weight", "corridor_weight"):
+        for key in ("v_max", "omega_max", "u_max", "slack_weight", "corridor_weight", "safe_stop_current"):
             _positive(f"mpc.{key}", getattr(self, key))
         if self.u_max > 1.0:
             raise ScenarioError(f"mpc.u_max must be <= 1 (the FMU saturates duties at 1), got {self.u_max}")
@@ -174,6 +176,10 @@ class SimConfig:
     fmi_version: int = 2  # which SprayerRobot.fmu the master drives: FMI 2.0 or 3.0
     # the order of the data exchange, as the co-simulation engines run it (docs/fmu.md, "Exchange order")
     exchange: str = "zero-delay"
+    # a tracking run that ends more than this far from its reference [m] (at its end and on average over its
+    # tail), and not half as far as it started, has lost the robot: run.json says so and `cosim run` warns;
+    # 0: never (assumed)
+    lost_m: float = 0.5
 
     def validate(self, Ts: float) -> None:
         if self.fmi_version not in (2, 3):
@@ -182,6 +188,8 @@ class SimConfig:
             raise ScenarioError(f"sim.exchange must be one of {', '.join(EXCHANGES)}, got {self.exchange!r}")
         _positive("sim.record_step", self.record_step)
         _positive("sim.h_int", self.h_int)
+        if not _finite(self.lost_m) or self.lost_m < 0:
+            raise ScenarioError(f"sim.lost_m must be a distance >= 0 m (0: never), got {self.lost_m!r}")
         n = Ts / self.record_step
         if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
             raise ScenarioError(
@@ -249,8 +257,11 @@ class Signal:
     """A scalar time function: constant, step (at ``time``, from ``before`` to ``value``), ramp, or noise.
 
     ``noise``: ``value`` plus Gaussian noise of standard deviation ``std``,
-    held over intervals of ``period`` seconds, from ``seed`` (for example a
-    random force on the chassis: process noise for estimator tests).
+    held over intervals of ``period`` seconds (for example a random force on
+    the chassis: process noise for estimator tests). Its draws come from
+    ``stream``: the scenario's seed (or the input's own ``seed``, where one is
+    given) and the input's name, so two inputs never share draws, and a new
+    scenario seed gives every input new ones.
     """
 
     kind: SignalKind = "constant"
@@ -260,7 +271,8 @@ class Signal:
     slope: float = 0.0
     std: float = 0.0
     period: float = 0.1
-    seed: float = 0.0
+    seed: float | None = None  # the input's own seed; None: the scenario's
+    stream: tuple[int, ...] = dataclasses.field(default=(0,), repr=False, compare=False)  # the draws' seed sequence
 
     def __call__(self, t: float) -> float:
         if self.kind == "constant":
@@ -275,11 +287,22 @@ class Signal:
         block, i = divmod(k, 4096)  # blocks of draws, each from (seed, block): any t, in any order
         cache = self.__dict__.setdefault("_cache", {})
         if block not in cache:
-            cache[block] = np.random.default_rng([int(self.seed), block]).standard_normal(4096)
+            cache[block] = np.random.default_rng([*self.stream, block]).standard_normal(4096)
         return cache[block][i]
 
     def as_dict(self) -> dict:
-        return {"type": self.kind, **{k: v for k, v in dataclasses.asdict(self).items() if k != "kind"}}
+        fields = dataclasses.asdict(self)
+        return {
+            "type": self.kind,
+            **{k: v for k, v in fields.items() if k not in ("kind", "stream") and not (k == "seed" and v is None)},
+        }
+
+
+def signal_stream(name: str, scenario_seed: int, own_seed: float | None = None) -> tuple[int, ...]:
+    """The seed sequence of input ``name``'s noise: (the input's own seed or the scenario's, the name's CRC-32)."""
+    import zlib
+
+    return (int(scenario_seed if own_seed is None else own_seed), zlib.crc32(name.encode()))
 
 
 @dataclasses.dataclass(frozen=True)

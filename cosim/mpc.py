@@ -163,8 +163,9 @@ class Plan:
     status: str
     solve_time: float  # wall time of the controller call [s]
     slack_max: float
-    ok: bool = True  # False when the solve failed and a fallback was applied
+    ok: bool = True  # False when the solve failed and a fallback was applied, or the robot is stopped
     safe_stop: bool = False  # True once the controller has stopped the robot (mpc.safe_stop_after failures)
+    held: bool = False  # True when stopped at an earlier step: no solve was tried (not a failure)
 
 
 class LTVMPC:
@@ -329,7 +330,7 @@ class LTVMPC:
         c = self.config
         P, Ts = c.P, c.Ts
         if self.stopped:
-            return self._stop_plan(t0, "safe stop (held)")
+            return self._stop_plan(t0, "safe stop (held)", held=True)
         self.set_mass(meas.get("m_h", self.params.m_h0))
         d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
         r = np.empty((2, P + 1))  # (v_r, omega_r) over the horizon
@@ -480,8 +481,10 @@ class LTVMPC:
         A, B, S, R, Q, n = self._tail_model(v_r, omega_r)
         Q0 = Q(alpha_r)
         try:
-            if not periodic:
-                Pd = solve_discrete_are(A, B, Q0, R, s=S)
+            if not periodic:  # the C controller's doubling algorithm (0.8 ms against scipy's 1.7); QZ where it fails
+                Pd = dare_doubling(A, B, Q0, R, S)
+                if Pd is None:
+                    Pd = solve_discrete_are(A, B, Q0, R, s=S)
             else:  # the periodic Riccati recursion, backward from far out in the tail
                 Pd = self._periodic_riccati(A, B, S, R, Q, alpha_r, omega_r)
         except (np.linalg.LinAlgError, ValueError):
@@ -671,7 +674,7 @@ class LTVMPC:
         v[self._shared.p_ulo] = -c.u_max - lo.reshape(-1, order="F")
         if c.du_max > 0:
             v[self._shared.p_Dw] = self._Dflat @ Rinv
-            v[self._shared.p_delta0] = delta0
+            v[self._shared.p_delta0] = held_increments(delta0, m, c.du_max)
         if self._shared.p_Gn is not None:  # the lateral errors: across the reference's heading at each stage
             a = np.asarray(ref.alpha, float)[1 : P + 1]
             sn, cs = -np.sin(a), np.cos(a)
@@ -699,21 +702,31 @@ class LTVMPC:
             return f"solver_error ({str(exc).splitlines()[0][:80]})"
         return str(self.problem.status)
 
-    def _stop_plan(self, t0: float, status: str) -> Plan:
-        """Duties 0 from now on: the DC motors brake on their back-EMF and the robot comes to rest."""
+    def _stop_plan(self, t0: float, status: str, held: bool = False) -> Plan:
+        """Duties 0 from now on; the master brakes the robot to rest (:mod:`cosim.brake`)."""
         seq = np.zeros((2, self.config.P))
         self._last_u = seq[:, 0]
-        return Plan(seq[:, 0], seq, status, time.perf_counter() - t0, float("nan"), ok=False, safe_stop=True)
+        return Plan(seq[:, 0], seq, status, time.perf_counter() - t0, float("nan"), False, True, held)
 
     def _value(self, var: cp.Variable) -> np.ndarray:
         return var.value if self._compiled is None else self._compiled.value(var)
 
     def _fallback(self, u_ref: np.ndarray) -> np.ndarray:
-        """The previous plan shifted by one step (its last move repeated); at rest if there is none."""
+        """The previous plan shifted by one step (its last move repeated); without one, the steady state.
+
+        Either way the move from the duty applied last is held within
+        ``mpc.du_max`` (where it is set): from rest, the fallback ramps toward
+        the steady state as the QP would, never steps to it.
+        """
         if self._previous is None:
-            return np.clip(u_ref, -1.0, 1.0)
-        seq = np.concatenate([self._previous[:, 1:], self._previous[:, -1:]], axis=1)
-        self._previous = seq
+            seq = np.clip(u_ref, -1.0, 1.0)
+        else:
+            seq = np.concatenate([self._previous[:, 1:], self._previous[:, -1:]], axis=1)
+            self._previous = seq
+        du_max = self.config.du_max
+        if du_max > 0:
+            seq = seq.copy()
+            seq[:, 0] = self._last_u + np.clip(seq[:, 0] - self._last_u, -du_max, du_max)
         return seq
 
     def reset(self) -> None:
@@ -733,6 +746,55 @@ class Stages:
     bk: np.ndarray  # (2, P) pose block: cos(a_r) Ts, sin(a_r) Ts
     u_ref: np.ndarray  # (2, P) steady-state duties
     v_ref: np.ndarray  # (2, P) (v_r, omega_r) at stages 1..P
+
+
+def dare_doubling(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarray, tol: float = 1e-13, iterations: int = 80
+) -> np.ndarray | None:
+    """The stabilising solution of P = Q + A'PA - (A'PB + S)(R + B'PB)^-1 (B'PA + S'), by structure-preserving
+    doubling (fmu/c/mpc/mpc.c's ``dare``), or None where it does not converge.
+
+    On (A - B R^-1 S', B R^-1 B', Q - S R^-1 S'), H_k converges quadratically
+    to P: 9 iterations for the eight's tail, about half the time of scipy's
+    ``solve_discrete_are`` (QZ), which a test holds it to.
+    """
+    n = A.shape[0]
+    Rinv_St = np.linalg.solve(R, S.T)
+    Ak = A - B @ Rinv_St
+    G = B @ np.linalg.solve(R, B.T)
+    H = Q - S @ Rinv_St
+    eye = np.eye(n)
+    for _ in range(iterations):
+        try:
+            T = np.linalg.solve(eye + G @ H, np.hstack([Ak, G]))
+        except np.linalg.LinAlgError:
+            return None
+        MA, MG = T[:, :n], T[:, n:]
+        dH = Ak.T @ (H @ MA)
+        H = H + dH
+        G = G + Ak @ MG @ Ak.T
+        Ak = Ak @ MA
+        size = abs(H).max()
+        if not size < np.inf:
+            return None
+        if abs(dH).max() <= tol * size:
+            return 0.5 * (H + H.T)
+    return None
+
+
+def held_increments(delta0: np.ndarray, m: int, du_max: float) -> np.ndarray:
+    """The increments' constant part as the bound on them sees it: the held stages' rows within ``du_max``.
+
+    Beyond the control horizon the move is held, so the duty's increment at
+    stage i >= m is the steady-state duty's own change, u_ref(i) - u_ref(i - 1):
+    no move can change it. Bounding it would make the QP infeasible at every
+    step wherever the reference's duty changes faster than ``du_max`` (a
+    weave); the rows i >= m are therefore held within the bound. The rows of
+    the free moves (i < m), and the increments' weights, are untouched.
+    """
+    out = np.array(delta0, float)
+    out[2 * m :] = np.clip(out[2 * m :], -du_max, du_max)
+    return out
 
 
 def _hold_matrix(m: int, P: int) -> np.ndarray:

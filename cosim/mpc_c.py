@@ -35,6 +35,7 @@ STATUS = {
     2: "numerical error: applied previous plan shifted",
     3: "safe stop",
     4: "non-finite measurement: applied previous plan shifted",
+    5: "safe stop (held)",
 }
 
 
@@ -176,4 +177,5 @@ class CompiledMPC:
         seq = np.full((2, self.config.P), np.nan)
         seq[:, 0] = out[:2]
         slack = float(out[4]) if code == 0 else float("nan")
-        return Plan(out[:2].copy(), seq, STATUS[code], time.perf_counter() - t0, slack, code == 0, code == 3)
+        stop = code in (3, 5)
+        return Plan(out[:2].copy(), seq, STATUS[code], time.perf_counter() - t0, slack, code == 0, stop, code == 5)

@@ -15,8 +15,8 @@ Each check gives pass, warn or fail and one line of explanation:
 - the start pose against the reference's first point: the MPC is linearised
   along the reference, so a start far off it, or facing away, is a warning;
 - the closed loop from that start: the scenario is run once on the plant FMU
-  (with its inputs and noise), and a run that fails, stops, or ends more
-  than ``LOST_M`` off its reference and not half as far as it started, fails.
+  (with its inputs and noise), and a run that fails, stops, or loses its
+  robot (:func:`cosim.runner.lost_robot`, ``sim.lost_m``), fails.
 """
 
 from __future__ import annotations
@@ -36,9 +36,6 @@ PASS, WARN, FAIL = "pass", "warn", "fail"
 #: A start this far from the reference's first point [m], or turned this far from its heading [rad], is a
 #: warning: the MPC's error model is linearised along the reference (assumed thresholds).
 START_FAR_M, START_TURNED_RAD = 1.0, np.pi / 2
-#: A run that ends (mean over its tail) more than this far from its reference [m], and not half as far as it
-#: started, has lost the robot (assumed).
-LOST_M = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,15 +262,16 @@ def closed_loop_check(sc: Scenario) -> Check:
         f"ran {sc.duration:g} s: from {d0:.3g} m off at the start to {pos['tail_mean']:.3g} m on average over "
         f"the last {pos['tail_s']:g} s ({pos['end']:.3g} m at the end)"
     )
-    if pos["tail_mean"] > max(LOST_M, d0 / 2):
+    bound = sc.sim.lost_m
+    if result.meta["lost"]:
         return Check(
             name,
             FAIL,
-            text + f": the robot does not come onto its reference (more than {LOST_M:g} m off at the end, "
-            "and not half as far as at the start)",
+            text + f": the robot does not come onto its reference (more than sim.lost_m = {bound:g} m off at the "
+            "end, and not half as far as at the start)",
         )
-    if pos["tail_mean"] > LOST_M:
-        return Check(name, WARN, text + f": still more than {LOST_M:g} m off at the end")
+    if bound and pos["tail_mean"] > bound:
+        return Check(name, WARN, text + f": still more than sim.lost_m = {bound:g} m off at the end")
     return Check(name, PASS, text)
 
 

@@ -23,6 +23,7 @@ import pandas as pd
 
 from sprayer_cosim.analysis.metrics import run_metrics
 from sprayer_cosim.cosim import __version__
+from sprayer_cosim.cosim.brake import Brake, stopping
 from sprayer_cosim.cosim.errors import PlantInterfaceError, RunDiverged, ScenarioError
 from sprayer_cosim.cosim.governor import ProgressGovernor, lateral_error
 from sprayer_cosim.cosim.identity import run_identity
@@ -219,8 +220,9 @@ def simulate(
     solve_time = np.full(n_rows, np.nan)
     status = np.full(n_rows, "", dtype=object)
     slack = np.full(n_rows, np.nan)
-    failures = 0
+    failures = fallbacks = stop_steps = 0  # failed solves; steps on the fallback; steps stopped (see meta)
     safe_stop = None  # when the controller stopped the robot, if it did
+    brake = None  # the safe stop's brake (cosim.brake), made when a stop needs it
     est_times: list[float] = []
     if est is not None:  # the estimate, its variances, the innovations and the NEES, at the control instants
         est_names = (*est.names, "v", "omega", "m_h")
@@ -287,13 +289,21 @@ def simulate(
             solve_time[row] = plan.solve_time
             status[row] = plan.status
             slack[row] = getattr(plan, "slack_max", np.nan)
-            failures += not getattr(plan, "ok", True)
-            if safe_stop is None and getattr(plan, "safe_stop", False):
-                safe_stop = t_k
+            ok = bool(getattr(plan, "ok", True))
+            stop, held = bool(getattr(plan, "safe_stop", False)), bool(getattr(plan, "held", False))
+            failures += not ok and not held
+            fallbacks += not ok and not stop
+            stop_steps += stop
             u_L, u_R = float(plan.u[0]), float(plan.u[1])
+            if stop:  # brake to rest within the current bound, not coast on the back-EMF
+                if safe_stop is None:
+                    safe_stop = t_k
+                    brake = Brake(sc.parameters, Ts, sc.mpc.safe_stop_current)
+                u_L, u_R = (float(x) for x in brake.duties(meas))
+            valve = 0.0 if not ok else None  # no spray while the controller is not in control
             for j in range(n_sub):
                 t = t_k + j * h
-                u = [u_L, u_R, signals[0](t), signals[1](t), signals[2](t)]
+                u = [u_L, u_R, signals[0](t), signals[1](t), signals[2](t) if valve is None else valve]
                 if u != u_set:  # an FMU's inputs hold their values: set them only when they change
                     plant.set_inputs(u)
                     u_set = u
@@ -344,8 +354,12 @@ def simulate(
         "realtime_factor": sc.duration / wall,
         "solve_time_median_s": float(np.median(st)),
         "solve_time_p95_s": float(np.percentile(st, 95)),
-        "solver_failures": int(failures),
+        "solver_failures": int(failures),  # solves that failed (held steps of a stop are none)
+        "fallback_steps": int(fallbacks),  # steps on the previous plan shifted (a failed solve, no stop)
+        "safe_stop_steps": int(stop_steps),  # steps stopped: the one that stopped, and those held after it
         "safe_stop_time_s": safe_stop,
+        "safe_stop": None if safe_stop is None else stopping(df["time"], df["v"], df["omega"], safe_stop),
+        "lost": None if safe_stop is not None else lost_robot(sc, df, metrics["position"]),  # stopped, not lost
         "estimator_time_median_s": float(np.median(est_times)) if est_times else None,
         "max_abs_v": float(np.max(np.abs(df["v"]))),
         "max_abs_omega": float(np.max(np.abs(df["omega"]))),
@@ -413,6 +427,26 @@ def _versions() -> dict[str, str]:
         "fmpy": fmpy.__version__,
         "pandas": pd.__version__,
     }
+
+
+def lost_robot(sc: Scenario, df: pd.DataFrame, position: dict) -> dict | None:
+    """Whether a tracking run lost its robot: it ends more than ``sim.lost_m`` from its reference.
+
+    Both the last position error and its mean over the run's tail must be
+    beyond the bound (one late swing out is no loss), and the tail's mean must
+    be more than half the error at the start (a robot that is closing in from
+    far is not lost). Then ``since_s`` is when the error last crossed the
+    bound; None for a run that did not lose it (and for velocity mode, which
+    tracks no pose).
+    """
+    bound = sc.sim.lost_m
+    error = np.hypot(df["e_x"].to_numpy(), df["e_y"].to_numpy())
+    far = position["end"] > bound and position["tail_mean"] > max(bound, error[0] / 2)
+    if sc.mode != "tracking" or not bound or not far:
+        return None
+    within = np.flatnonzero(error <= bound)
+    since = float(df["time"].iloc[within[-1] + 1]) if len(within) else 0.0
+    return {"since_s": since, "error_end_m": float(position["end"]), "error_start_m": float(error[0]), "bound_m": bound}
 
 
 def run_scenario(

@@ -71,10 +71,12 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     _number,
     _positive,
     c_unsupported,
+    signal_stream,
     unknown_key,
 )
 from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 from sprayer_cosim.cosim.estimation import EstimatorConfig
+from sprayer_cosim.cosim.schema import leaf_keys
 from sprayer_cosim.models.parameters import ParameterError, Parameters
 from sprayer_cosim.models.plant import rk4_step_limit
 from sprayer_cosim.models.trajectories import TrajectoryError, from_mapping
@@ -381,7 +383,7 @@ def _fields(cls, table: dict, prefix: str) -> dict:
     return out
 
 
-def _signal(name: str, table: Any) -> Signal:
+def _signal(name: str, table: Any, seed: int = 0) -> Signal:
     if not isinstance(table, dict):
         raise ScenarioError(f"inputs.{name} must be a table, got {table!r}")
     table = dict(table)
@@ -395,7 +397,9 @@ def _signal(name: str, table: Any) -> Signal:
     values = {k: _number(f"inputs.{name}.{k}", v) for k, v in table.items()}
     if kind == "noise" and (values.get("std", 0.0) < 0 or values.get("period", 0.1) <= 0):
         raise ScenarioError(f"inputs.{name}: a noise needs std >= 0 and period > 0")
-    return Signal(kind=kind, **values)
+    if "seed" in values and (values["seed"] != int(values["seed"]) or values["seed"] < 0):
+        raise ScenarioError(f"inputs.{name}.seed must be a non-negative integer, got {table['seed']!r}")
+    return Signal(kind=kind, **values, stream=signal_stream(name, seed, values.get("seed")))
 
 
 def validate(raw: dict, source: str = "built-in") -> Scenario:
@@ -437,7 +441,10 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     bad = sorted(set(inputs_raw) - set(SIGNAL_NAMES))
     if bad:
         raise ScenarioError(unknown_key(f"inputs.{bad[0]}", bad[0], SIGNAL_NAMES))
-    inputs = {k: _signal(k, inputs_raw.get(k, {"type": "constant", "value": 0.0})) for k in SIGNAL_NAMES}
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
+    inputs = {k: _signal(k, inputs_raw.get(k, {"type": "constant", "value": 0.0}), seed) for k in SIGNAL_NAMES}
     try:
         params = Parameters.from_mapping(_table(raw, "parameters"))
     except ParameterError as exc:
@@ -448,9 +455,6 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
             f"sim.h_int = {sim.h_int:g} s is above the FMU's RK4 stability limit {limit.h_max:.4g} s for this plant "
             f"(fastest pole {limit.pole.real:.0f} 1/s); the run would diverge. Use sim.h_int <= {limit.h_max:.4g}"
         )
-    seed = raw.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"seed must be a non-negative integer, got {seed!r}")
     path = PathConfig(**_fields(PathConfig, _table(raw, "path"), "path"))
     path.validate()
     if path.follow and (mode == "velocity" or ref.get("type") == "velocity"):
@@ -489,16 +493,5 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         estimator=estimator,
         plant=_plant(_table(raw, "plant"), source),
         path=path,
-        set_keys=frozenset(_dotted_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
+        set_keys=frozenset(leaf_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )
-
-
-def _dotted_keys(table: Mapping, prefix: str = "") -> list[str]:
-    """The leaf keys of a nested table, dotted: ``{"mpc": {"P": 8}}`` gives ``["mpc.P"]``."""
-    out = []
-    for k, v in table.items():
-        if isinstance(v, Mapping):
-            out += _dotted_keys(v, f"{prefix}{k}.")
-        else:
-            out.append(f"{prefix}{k}")
-    return out

@@ -28,7 +28,13 @@ TOP: list[Row] = [
     ("description", "string", "", "", "one line, shown by `cosim scenarios` and in the report"),
     ("mode", "string", "", "tracking, velocity", "tracking: the 9-state error model; velocity: the 4-state model"),
     ("duration", "float", "s", "> 0, a whole number of mpc.Ts", "simulated time"),
-    ("seed", "int", "", ">= 0", "seeds the measurement noise (and noise inputs)"),
+    (
+        "seed",
+        "int",
+        "",
+        ">= 0",
+        "seeds the measurement noise and every noise input without its own seed (each input its own stream)",
+    ),
     (
         "controller",
         "string",
@@ -81,7 +87,14 @@ MPC: dict[str, tuple[str, str, str, str]] = {
         "int",
         "solves",
         ">= 0",
-        "after this many failed solves in a row, duties 0 to the end of the run; 0: never (assumed)",
+        "after this many failed solves in a row, the robot brakes to rest and stays there, its spray valve "
+        "closed; 0: never (assumed)",
+    ),
+    "safe_stop_current": (
+        "float",
+        "A",
+        "> 0",
+        "the safe stop's braking current per motor (assumed: about half the stall current)",
     ),
 }
 
@@ -96,6 +109,14 @@ SIM: dict[str, tuple[str, str, str, str]] = {
         "the order of the data exchange: the controller reads the plant at the same instant (zero-delay), or "
         "its duties come from the plant outputs of the instant before, after an initial exchange (one-step-late: "
         "libcosim, Ecos) or from inputs starting at 0 (one-step-late-zero-start: FMPy's simulate_ssp)",
+    ),
+    "lost_m": (
+        "float",
+        "m",
+        ">= 0 (0: never)",
+        "a tracking run whose position error ends beyond this (at the end and over the tail), and not half as far "
+        "as it started, has lost the robot: run.json's `lost` says since when, `cosim run` warns and "
+        "`cosim review` fails (assumed)",
     ),
 }
 
@@ -172,7 +193,14 @@ INPUTS: list[Row] = [
     ("inputs.<name>.slope", "float", "per s", "finite", "ramp: the rate"),
     ("inputs.<name>.std", "float", "N, N.m or 1", ">= 0", "noise: standard deviation"),
     ("inputs.<name>.period", "float", "s", "> 0", "noise: how long each draw is held"),
-    ("inputs.<name>.seed", "int", "", "", "noise: its own seed"),
+    (
+        "inputs.<name>.seed",
+        "int",
+        "",
+        ">= 0",
+        "noise: its own seed (default: the scenario's seed; either way the stream also depends on the input's "
+        "name, so two inputs never share draws)",
+    ),
 ]
 
 
@@ -381,9 +409,11 @@ def default_comments(scenario, table: dict) -> dict[str, str]:
 
 def leaf_keys(table, prefix: str = "") -> list[str]:
     """The leaf keys of a nested table, dotted: ``{"mpc": {"P": 8}}`` gives ``["mpc.P"]``."""
+    from collections.abc import Mapping
+
     out = []
     for k, v in table.items():
-        if isinstance(v, dict):
+        if isinstance(v, Mapping):
             out += leaf_keys(v, f"{prefix}{k}.")
         else:
             out.append(f"{prefix}{k}")

@@ -165,6 +165,7 @@ def metric_row(result) -> dict[str, float]:
             "solve_time_p95_s": m["solve_time_p95_s"],
             "solver_failures": float(m["solver_failures"]),
             "safe_stop_time_s": math.nan if m["safe_stop_time_s"] is None else float(m["safe_stop_time_s"]),
+            "lost_since_s": math.nan if not m.get("lost") else float(m["lost"]["since_s"]),
         }
     )
     return out

@@ -53,7 +53,8 @@ OUTPUTS = (
         "1",
         0.0,
         "the solve: 0 solved; 1 no convergence and 2 numerical failure (the previous plan shifted applied); "
-        "3 safe stop (duties 0); 4 a non-finite measurement",
+        "3 safe stop (duties 0; this solve was the last failure); 4 a non-finite measurement; "
+        "5 stopped earlier (duties 0, no solve)",
     ),
     Variable("iterations", 23, "output", "1", 0.0, "interior-point iterations of the solve"),
     Variable(

@@ -277,7 +277,10 @@ def test_a_safe_stop_after_n_failed_solves_in_a_row(monkeypatch):
     status = status[status != ""]
     assert status.iloc[13].endswith("safe stop after 4 failed solves in a row")
     after = df["time"] >= 1.3 - 1e-9
-    assert (df.loc[after, ["u_L", "u_R"]].to_numpy() == 0.0).all()  # held at 0 to the end
+    assert r.meta["safe_stop"]["at_rest"]  # braked to rest (tests/test_safe_stop.py: the brake itself)
+    rest = df["time"] >= 1.3 + r.meta["safe_stop"]["time_s"]
+    assert np.abs(df.loc[rest, "v"]).max() < 0.01  # and held there, the brake's duties dying out
+    assert np.abs(df[["u_L", "u_R"]].iloc[-1].to_numpy()).max() < 1e-6
     assert (df.loc[~after & (df["time"] >= 1.0 + 1e-9), ["u_L", "u_R"]].abs().to_numpy() > 0).all()  # fallback
     assert abs(df["v"].iloc[-1]) < 0.5 * df.loc[df["time"] <= 1.3, "v"].abs().max()  # and the robot slows down
 

@@ -97,7 +97,7 @@ def test_a_run_that_comes_onto_its_reference_passes_and_one_still_far_warns():
     # from 4 m off, in 5 s, the robot more than halves its distance but is still more than 0.5 m away at the end
     slow = {c.name: c for c in review(load_scenario("circle-feasible", {"start.x": -3.0, "duration": 5.0}))}
     assert slow["closed loop from the start"].status == WARN, slow["closed loop from the start"]
-    assert "still more than 0.5 m off at the end" in slow["closed loop from the start"].detail
+    assert "still more than sim.lost_m = 0.5 m off at the end" in slow["closed loop from the start"].detail
     velocity = {c.name: c for c in review(load_scenario("velocity-step"))}
     assert velocity["start near the reference"].detail.startswith("velocity mode: the reference is v and omega")
     assert velocity["closed loop from the start"].status == "pass"

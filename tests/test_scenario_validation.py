@@ -48,6 +48,7 @@ OVERRIDES = [
     ("input-type", {"inputs.F_d.type": "sine"}, r"inputs.F_d.type must be constant, step, ramp or noise"),
     ("input-key", {"inputs.F_d.slope": 1.0}, r"unknown key 'inputs.F_d.slope' for a constant"),
     ("input-noise", {"inputs.T_d.type": "noise", "inputs.T_d.period": 0.0}, r"a noise needs std >= 0 and period"),
+    ("input-seed", {"inputs.T_d.type": "noise", "inputs.T_d.seed": 2.5}, r"inputs.T_d.seed must be a non-negative int"),
     ("top-key", {"seed": 1, "colour": 2}, r"unknown setting 'colour'"),
     ("name", {"name": "a/b"}, r"name must be a non-empty string without '/'"),
     ("mode", {"mode": "position"}, r"mode must be 'tracking' or 'velocity'"),
@@ -62,6 +63,7 @@ OVERRIDES = [
     ("seed", {"seed": -1}, r"seed must be a non-negative integer"),
     ("controller", {"controller": "pid"}, r"controller must be one of"),
     ("sim-exchange", {"sim.exchange": "gauss-seidel"}, r"sim.exchange must be one of zero-delay, one-step-late"),
+    ("sim-lost", {"sim.lost_m": -1.0}, r"sim.lost_m must be a distance >= 0 m \(0: never\), got -1.0"),
     (
         "c-terminal",
         {"controller": "ltv-mpc-c", "mpc.terminal": "lqr", "mpc.W": [10.0, 5.0, 10.0]},

@@ -29,7 +29,7 @@ def test_every_key_of_the_code_has_one_row_and_no_row_is_stale():
     signal_keys = {row[0].rsplit(".", 1)[1] for row in schema.INPUTS}
     assert (
         signal_keys
-        == (_fields(Signal) - {"kind"}) | {"type"}
+        == (_fields(Signal) - {"kind", "stream"}) | {"type"}  # the stream is derived (the seeds and the name)
         == {"type", *{k for v in SIGNAL_KEYS.values() for k in v}}
     )
     params = next(entries for table, entries in schema.rows() if table == "[parameters]")
@@ -85,6 +85,8 @@ OUTSIDE = [
     ("path.speed", -0.1, 0.0),
     ("path.wait", 0.0, 0.1),
     ("mpc.safe_stop_after", 2.5, 3),
+    ("mpc.safe_stop_current", 0.0, 0.5),
+    ("sim.lost_m", -0.1, 0.0),
     ("sim.record_step", 0.0, 0.05),
     ("sim.record_step", 0.03, 0.02),  # must divide Ts
     ("sim.h_int", 0.0, 0.005),

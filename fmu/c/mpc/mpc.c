@@ -378,9 +378,11 @@ static int cholesky_inverse(double *H, double *Rinv) {
 /* Saturation to [-1, 1]; a NaN (a model that extreme parameters broke) gives 0: the motors brake. */
 static double clip1(double v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : (v == v ? v : 0.0)); }
 
-/* The QP failed: the previous plan shifted by a stage (its last move repeated), else the clipped steady state. */
+/* The QP failed: the previous plan shifted by a stage (its last move repeated), else the clipped steady state;
+ * either way the move from the duty applied last within du_max, where it is set (LTVMPC._fallback). */
 static void fallback(MPCWork *w, double u[2]) {
     MPCMemory *m = &w->mem;
+    int r;
     if (m->has_plan != 0.0) {
         memmove(m->plan, m->plan + 2, (2 * P_ - 2) * sizeof(double));
         u[0] = clip1(m->plan[0]);
@@ -389,6 +391,12 @@ static void fallback(MPCWork *w, double u[2]) {
         u[0] = clip1(w->u_ref[0]);
         u[1] = clip1(w->u_ref[1]);
     }
+    if (MPC_QP_DU_MAX > 0.0)
+        for (r = 0; r < 2; r++) {
+            const double step = u[r] - m->last_u[r];
+            if (step > MPC_QP_DU_MAX) u[r] = m->last_u[r] + MPC_QP_DU_MAX;
+            if (step < -MPC_QP_DU_MAX) u[r] = m->last_u[r] - MPC_QP_DU_MAX;
+        }
 }
 
 /* -- the terminal weight: the LQR cost-to-go of the tail (LTVMPC.terminal_weight, W_x = W_y) ------------ */
@@ -712,7 +720,7 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
     if (mem->stopped != 0.0) {
         u[0] = u[1] = 0.0;
         mem->last_u[0] = mem->last_u[1] = 0.0;
-        diag->status = MPC_SAFE_STOP;
+        diag->status = MPC_SAFE_STOP_HELD;
         diag->solve_time = now() - t0;
         return;
     }
@@ -782,7 +790,10 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
             for (k = 0; k <= j; k++) v += w->Dflat[i * NU + k] * w->Rinv[k * NU + j];
             param[MPC_QP_OFF_D_W + i + j * 2 * P_] = v;
         }
-        param[MPC_QP_OFF_DELTA0 + i] = w->delta0[i];
+        /* a held move's increment is the steady duty's own change: held within the bound (held_increments) */
+        param[MPC_QP_OFF_DELTA0 + i] = i < 2 * M_ ? w->delta0[i]
+                                     : (w->delta0[i] > MPC_QP_DU_MAX ? MPC_QP_DU_MAX
+                                        : (w->delta0[i] < -MPC_QP_DU_MAX ? -MPC_QP_DU_MAX : w->delta0[i]));
     }
 #endif
     param[MPC_QP_CONST_COL] = 1.0;

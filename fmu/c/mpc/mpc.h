@@ -34,8 +34,9 @@ typedef enum {
     MPC_SOLVED = 0,
     MPC_MAX_ITER = 1,     /* the QP solver did not converge (e.g. infeasible): the fallback was applied */
     MPC_NUMERICAL = 2,    /* a factorisation failed: the fallback was applied */
-    MPC_SAFE_STOP = 3,    /* stopped: duties 0 to the end of the run */
-    MPC_BAD_INPUT = 4     /* a non-finite measurement: the fallback was applied */
+    MPC_SAFE_STOP = 3,    /* this solve failed the safe_stop_after-th time in a row: stopped, duties 0 */
+    MPC_BAD_INPUT = 4,    /* a non-finite measurement: the fallback was applied */
+    MPC_SAFE_STOP_HELD = 5 /* stopped at an earlier step: duties 0, no solve */
 } MPCStatus;
 
 /* One reference axis: offset + rate t + sum_k amp_k cos(freq_k t + phase_k). */
