@@ -103,11 +103,29 @@ def _first_crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:
     return float(t[k - 1] + (level - p0) / (p1 - p0) * (t[k] - t[k - 1]))
 
 
-def step_info(t, y, final: float | None = None, initial: float | None = None, band: float = 0.02) -> StepInfo:
+#: A step smaller than this share of the signal's own swing is no step to time (the signal returns near its start).
+STEP_OF_SWING = 0.05
+#: An overshoot below this share of the step is none: a response that reaches its final value without peaking.
+OVERSHOOT_TOL = 1e-3
+TIME_DOMAIN = ("rise_time", "settling_time", "peak_time", "overshoot_pct")
+
+
+def step_info(
+    t, y, final: float | None = None, initial: float | None = None, band: float = 0.02, angle: bool = False
+) -> StepInfo:
     """Rise (10-90 %), settling (``band``), peak time and overshoot of ``y``.
 
     ``final`` defaults to the mean of the last 5 % of the run and ``initial``
     to ``y[0]``. Works for rising and falling responses (an error decaying to 0).
+    A figure the signal cannot carry is NaN with its reason in ``notes``:
+
+    - an ``angle`` that wraps (jumps by more than pi between samples): no
+      time-domain figure is computed across the wrap;
+    - a change below ``STEP_OF_SWING`` of the signal's own largest excursion
+      from its start (it swings and comes back): no step to time;
+    - an overshoot below ``OVERSHOOT_TOL`` of the change counts as none (0 %),
+      and then there is no peak; nor is there one at the run's last sample
+      (the signal is still moving there).
     """
     t, y = _check(t, y)
     y0 = float(y[0]) if initial is None else float(initial)
@@ -115,10 +133,20 @@ def step_info(t, y, final: float | None = None, initial: float | None = None, ba
     ss = steady_state_value(t, y)
     delta = yf - y0
     notes: dict[str, str] = {}
+    swing = float(np.max(np.abs(y - y0)))
     scale = max(np.max(np.abs(y)), abs(yf), abs(y0), 1e-300)
-    if abs(delta) <= 1e-9 * scale:
-        reason = "the signal does not change (final value equals initial value)"
-        notes = {k: reason for k in ("rise_time", "settling_time", "peak_time", "overshoot_pct")}
+    reason = ""
+    if angle and np.any(np.abs(np.diff(y)) > math.pi):
+        k = int(np.flatnonzero(np.abs(np.diff(y)) > math.pi)[0])
+        reason = f"the angle wraps (by 2 pi) at t = {t[k + 1]:.3g} s: no figure across the wrap"
+    elif swing <= 1e-9 * scale:
+        reason = "the signal does not change"
+    elif abs(delta) <= STEP_OF_SWING * swing:
+        reason = (
+            f"the signal ends near where it began ({y0:.3g} to {yf:.3g}) after a swing of {swing:.3g}: no step to time"
+        )
+    if reason:
+        notes = dict.fromkeys(TIME_DOMAIN, reason)
         return StepInfo(math.nan, math.nan, math.nan, math.nan, ss, y0, yf, notes)
     progress = (y - y0) / delta
     t10 = _first_crossing(t, progress, 0.1)
@@ -137,16 +165,29 @@ def step_info(t, y, final: float | None = None, initial: float | None = None, ba
         if np.any(outside[tail]):
             settling = math.nan
             notes["settling_time"] = "the signal leaves the band within the last 5 % of the run: it does not settle"
+    excess = float(np.max(progress) - 1.0)
+    over = 100.0 * excess if excess > OVERSHOOT_TOL else 0.0
     k_peak = int(np.argmax(np.abs(y - y0)))
     peak = float(t[k_peak])
-    over = float(max(0.0, np.max(progress) - 1.0) * 100.0)
+    if excess <= OVERSHOOT_TOL:
+        peak = math.nan
+        notes["peak_time"] = (
+            f"no overshoot beyond {100 * OVERSHOOT_TOL:g} % of the change ({100 * max(excess, 0.0):.2g} %): "
+            "the response does not peak"
+        )
+    elif k_peak == len(t) - 1:
+        peak = math.nan
+        notes["peak_time"] = "the largest excursion is at the run's last sample: the signal is still moving"
     return StepInfo(rise, settling, peak, over, ss, y0, yf, notes)
 
 
-def signal_metrics(t, e) -> dict:
-    """Every metric of docs/design.md section 5 for one error signal (JSON-ready; NaN as None)."""
+def signal_metrics(t, e, angle: bool = False) -> dict:
+    """Every metric of docs/design.md section 5 for one error signal (JSON-ready; NaN as None).
+
+    ``angle``: the signal is an angle (wrapped to (-pi, pi]): its time-domain figures are not computed across a wrap.
+    """
     out: dict = dict(integral_indices(t, e))
-    info = step_info(t, e, final=0.0)
+    info = step_info(t, e, final=0.0, angle=angle)
     out.update(
         rise_time=info.rise_time,
         settling_time=info.settling_time,
@@ -213,7 +254,7 @@ def run_metrics(t, errors) -> dict:
 
     ``errors`` maps the names of :data:`ERROR_UNITS` to their time series.
     """
-    out: dict = {name: signal_metrics(t, errors[name]) for name in ERROR_UNITS}
+    out: dict = {name: signal_metrics(t, errors[name], angle=ERROR_UNITS[name] == "rad") for name in ERROR_UNITS}
     out["position"] = position_summary(t, errors["e_x"], errors["e_y"])
     out["units"] = {name: metric_units(u) for name, u in ERROR_UNITS.items()} | {"position": POSITION_UNITS}
     return out

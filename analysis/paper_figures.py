@@ -25,6 +25,36 @@ PAPER_FIGURES: dict[int, tuple[str, tuple[str, ...]]] = {
 }
 
 
+#: Which of our runs each of the paper's tables and figures is read as, and why that is a reading, not a fact.
+READINGS: dict[str, tuple[str, str]] = {
+    "Table 2, Figs. 8-9": (
+        "velocity-step",
+        "stated: the paper's velocity set-point of 1 m/s and 1 rad/s from rest",
+    ),
+    "Table 3, Figs. 10-11": (
+        "circle",
+        "**assumed**: the paper introduces the circle and the eight only 'in addition to tracking', and its e_y, "
+        "which 'achieves the desired trajectory which is 1 m', fits no circle from its stated start; Fig. 11 is the "
+        "circle",
+    ),
+    "Fig. 12": ("eight", "stated: the 8-shaped trajectory"),
+    "Fig. 13 and the averages of section 5.1": (
+        "velocity-disturbed",
+        "stated as the velocity set-point with the disturbance; the force's sign is **assumed** (-1 N, against the "
+        "motion: the sign whose indices grow, as the paper's do)",
+    ),
+    "Fig. 14 and the pose indices of section 5.1": (
+        "circle-disturbed, eight-disturbed",
+        "**assumed**: the paper shows 'disturbance rejection' without saying on which trajectory; we run both",
+    ),
+}
+
+
+def readings() -> list[str]:
+    """One line per table or figure of the paper: the run it is read as, and whether that is stated or assumed."""
+    return [f"**{what}** is read as **{runs}**: {why}." for what, (runs, why) in READINGS.items()]
+
+
 def _paper(pv: pd.DataFrame, table: str, scenario: str, signal: str, metric: str) -> float:
     row = pv[(pv.table == table) & (pv.scenario == scenario) & (pv.signal == signal) & (pv.metric == metric)]
     return float(row.value.iloc[0]) if len(row) else float("nan")

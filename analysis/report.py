@@ -30,6 +30,7 @@ from sprayer_cosim.analysis.document import Block, ReportError, Section, write_d
 from sprayer_cosim.analysis.figures import figure_path, render_figures
 from sprayer_cosim.analysis.files import unwritable_reason
 from sprayer_cosim.analysis.metrics import position_summary
+from sprayer_cosim.analysis.paper_figures import readings
 from sprayer_cosim.analysis.settings import assumptions_table, settings_table, weights_note
 from sprayer_cosim.analysis.sweep import build_batch_report, is_batch
 from sprayer_cosim.analysis.tables import (
@@ -62,10 +63,12 @@ TABLE_SCENARIOS = {
     "timedomain": ("velocity-step", "circle"),
 }
 NA_NOTE = (
-    "In the tables, 'n/a' marks a figure that is undefined for our run: a signal that starts at its final value "
-    "(e_y starts at 0 on the circle), or one that never settles into its 2 % band before the end."
+    "In the tables, 'n/a' marks a figure that is undefined for our run, and the last column says why: a signal "
+    "that ends near where it began (e_y on the circle swings out and comes back), an angle that wraps, a response "
+    "that does not overshoot (no peak), a peak at the run's last sample, or one that never settles into its 2 % "
+    "band before the end."
 )
-TABLE_COLUMNS = ["signal", "metric", "paper", "ours", "difference", "ratio"]
+TABLE_COLUMNS = ["signal", "metric", "paper", "ours", "difference", "ratio", "why n/a"]
 TITLE = "Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot"
 
 
@@ -80,22 +83,50 @@ PATH_NOTE = (
 )
 
 
-def counterfactual_demands(runs: dict[str, pd.DataFrame], metas: dict[str, dict], table: pd.DataFrame) -> list[str]:
-    """What each counterfactual demands of the robot, from its run: the voltage it applies, the inertia it assumes.
+def counterfactual_demands(
+    runs: dict[str, pd.DataFrame], metas: dict[str, dict], table: pd.DataFrame, facts: dict | None = None
+) -> list[str]:
+    """What each counterfactual demands of the robot, from its run: voltage and current, the inertia it assumes.
 
-    ``table`` is :func:`counterfactual_comparison`'s, which holds each run's rise time.
+    ``table`` is :func:`counterfactual_comparison`'s, which holds each run's rise time; ``facts`` the
+    model's (``model_facts.json``), for what Table 1's motors can do at all.
     """
+    facts = facts or {}
     rises = table.set_index(["signal", "metric"]).loc[("v", "rise_time")]
     out = []
     for name in COUNTERFACTUALS:
         df, params = runs[name], metas.get(name, {}).get("scenario", {}).get("parameters", {})
         u0 = params.get("U_0", math.nan)
         peak = float(df[["u_L", "u_R"]].abs().max().max()) * u0
+        current = float(df[["i_L", "i_R"]].abs().max().max()) if {"i_L", "i_R"} <= set(df) else math.nan
         rise = float(rises[name])
-        out.append(
+        line = (
             f"**{name}**: v rises (10-90 %) in {rise:.3f} s, applying up to {peak:.0f} V to the motors "
             f"(U_0 = {u0:g} V), with J_m = {params.get('J_m', math.nan):g} kg m^2 and a "
             f"{params.get('m_b', math.nan) + params.get('m_h0', math.nan):g} kg robot."
+        )
+        launch = facts.get("launch_current_A")
+        if name == "paper-unbounded" and launch and math.isfinite(current):
+            line += (
+                f" Its motors draw up to {current:.0f} A, {current / launch:.0f} times the {launch:.1f} A that "
+                f"Table 1's 24 V can drive through them at a launch: a drive no 24 V robot has."
+            )
+        alone = facts.get("jm_kgcm2_alone_full_voltage_rise_s")
+        if name == "paper-jm-kgcm2" and alone:
+            line += (
+                f" The kg cm^2 reading alone is not enough: on our {facts.get('robot_mass_kg', 40):g} kg robot even "
+                f"full voltage rises in {alone:.2f} s ({alone / 0.0723:.0f}x the paper's 0.0723 s); it takes the "
+                "5 kg robot as well. Both readings are needed."
+            )
+        out.append(line)
+    if facts.get("heaviest_for_paper_rise_kg"):
+        out.append(
+            f"**Whatever the gear and wheel.** Two of Table 1's motors give a launch of at most "
+            f"a_max = K_b i / sqrt(2 J_m m) ({facts['best_acceleration_mps2']:.2f} m/s^2 for our "
+            f"{facts['robot_mass_kg']:g} kg robot, at i = {facts['launch_current_A']:.1f} A; derived in "
+            f"docs/reproduction.md). The paper's 0.0723 s rise of 0.8 m/s needs {facts['paper_rise_needs_mps2']:.1f} "
+            f"m/s^2, so with Table 1's J_m no robot heavier than {facts['heaviest_for_paper_rise_kg']:.2f} kg can "
+            "show it: the argument needs no assumed chassis."
         )
     return out
 
@@ -365,6 +396,11 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
         from sprayer_cosim.analysis.consistency import paper_inconsistencies
         from sprayer_cosim.analysis.gaps import gaps
 
+        reading = (
+            "The paper does not say, for every table and figure, which run it shows. Which of ours each is compared "
+            "with is our reading; where the paper does not state it, it is marked assumed:"
+        )
+        sections.append(("Which run is which: our reading of the paper", 2, [("p", reading), ("ul", readings())]))
         sections.append(
             ("Where and why our figures differ from the paper's", 2, [("ul", gaps(facts, runs)), ("p", NA_NOTE)])
         )
@@ -379,7 +415,7 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
     if paper_blocks:
         sections.append(("The paper's figures, one for one", 2, paper_blocks))
     if counterfactual is not None:
-        demand = counterfactual_demands(runs, metas, counterfactual)
+        demand = counterfactual_demands(runs, metas, counterfactual, facts)
         sections.append(
             (COUNTERFACTUAL_TITLE, 2, [("p", COUNTERFACTUAL_NOTE), ("table", counterfactual), ("ul", demand)])
         )

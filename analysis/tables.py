@@ -18,11 +18,14 @@ from sprayer_cosim.analysis.metrics import integral_indices, position_error, pos
 
 TABLE_TITLES = {
     "table2": "Table 2: velocity tracking (velocity-step), integral indices of the velocity errors",
-    "table3": "Table 3: circle tracking (circle), integral indices of the pose errors",
-    "disturbance": "Section 5.1 / Fig. 14: circle with spraying and a 1 N force step at t = 2 s",
+    "table3": "Table 3: circle tracking (circle, an assumed reading), integral indices of the pose errors",
+    "disturbance": (
+        "Section 5.1 / Fig. 14: circle with spraying and a 1 N force step at t = 2 s (circle-disturbed, an assumed "
+        "reading)"
+    ),
     "velocity_disturbance": (
         "Section 5.1 / Fig. 13: the velocity set-point with spraying and a 1 N force step at t = 2 s, "
-        "the averages over e_v and e_omega"
+        "the averages over e_v and e_omega (the force's sign assumed)"
     ),
     "timedomain": "Time-domain figures: rise (10-90 %), settling (2 %), peak time, overshoot",
 }
@@ -37,21 +40,28 @@ def paper_values() -> pd.DataFrame:
 
 def our_value(runs: Mapping[str, pd.DataFrame], scenario: str, signal: str, metric: str) -> float:
     """Our figure for one row of the paper's tables, computed from the time series."""
+    return our_figure(runs, scenario, signal, metric)[0]
+
+
+def our_figure(runs: Mapping[str, pd.DataFrame], scenario: str, signal: str, metric: str) -> tuple[float, str]:
+    """Our figure for one row of the paper's tables, and why it is undefined where it is (else "")."""
     df = runs.get(scenario)
     if df is None:
-        return math.nan
+        return math.nan, f"no {scenario} run"
     t = df["time"].to_numpy()
     if signal.startswith("mean("):
         parts = signal[5:-1].split(";")
-        return float(np.mean([our_value(runs, scenario, p, metric) for p in parts]))
+        return float(np.mean([our_value(runs, scenario, p, metric) for p in parts])), ""
     y = df[signal].to_numpy()
     if metric in ("IAE", "ISE", "ITSE", "ITAE"):
-        return integral_indices(t, y)[metric]
+        return integral_indices(t, y)[metric], ""
+    if metric == "max_abs":
+        return float(np.max(np.abs(y))), ""
     if signal in SET_POINTS:
         info = step_info(t, y, final=SET_POINTS[signal], initial=0.0)
     else:
-        info = step_info(t, y, final=0.0)
-    return float(getattr(info, metric))
+        info = step_info(t, y, final=0.0, angle=signal == "e_alpha")
+    return float(getattr(info, metric)), info.notes.get(metric, "")
 
 
 def comparison(runs: Mapping[str, pd.DataFrame], table: str | None = None) -> pd.DataFrame:
@@ -61,7 +71,7 @@ def comparison(runs: Mapping[str, pd.DataFrame], table: str | None = None) -> pd
         pv = pv[pv["table"] == table]
     rows = []
     for r in pv.itertuples(index=False):
-        ours = our_value(runs, r.scenario, r.signal, r.metric)
+        ours, why = our_figure(runs, r.scenario, r.signal, r.metric)
         rows.append(
             {
                 "table": r.table,
@@ -72,6 +82,7 @@ def comparison(runs: Mapping[str, pd.DataFrame], table: str | None = None) -> pd
                 "ours": ours,
                 "difference": ours - r.value,
                 "ratio": ours / r.value if r.value else math.nan,
+                "why n/a": why if math.isnan(ours) else "",
                 "source": r.source,
             }
         )
@@ -82,8 +93,10 @@ COUNTERFACTUALS = ("paper-unbounded", "paper-jm-kgcm2")
 COUNTERFACTUAL_TITLE = "Counterfactuals: which reading of the paper reproduces its velocity step"
 COUNTERFACTUAL_NOTE = (
     "**Counterfactuals, not the robot.** Table 1's motors cannot give the paper's sub-0.1 s rise times at 24 V "
-    "(see 'Rise times' above). Two readings of the paper do: paper-unbounded drops the duty bound (the paper lists "
-    "only the speed bounds); since the FMU saturates the duty at 1, its supply U_0 is raised to 320 V, about 13 "
+    "(see 'Rise times' above). Two readings of the paper do: paper-unbounded drops the duty bound (the paper's "
+    "abstract and section 4.1 claim constraints on the motors' supply voltage, and section 5 that the inputs 'fall "
+    "within the bounds', but the only bounds it gives are on v and omega); since the FMU saturates the duty at 1, "
+    "its supply U_0 is raised to 320 V, about 13 "
     "times Table 1's 24 V, with L = 1e-4 (**assumed**: a duty nearly free). paper-jm-kgcm2 reads Table 1's rotor "
     "inertia 0.0025 as kg cm^2 (2.5e-7 kg m^2) on a 5 kg robot (our assumed chassis scaled to 5 kg, **assumed**). "
     "Table 2's and the time-domain rows of the velocity step, the paper's beside ours and each counterfactual's:"

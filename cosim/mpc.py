@@ -766,14 +766,16 @@ def dare_doubling(
     eye = np.eye(n)
     for _ in range(iterations):
         try:
-            T = np.linalg.solve(eye + G @ H, np.hstack([Ak, G]))
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging iteration is judged below, not warned of
+                T = np.linalg.solve(eye + G @ H, np.hstack([Ak, G]))
         except np.linalg.LinAlgError:
             return None
         MA, MG = T[:, :n], T[:, n:]
-        dH = Ak.T @ (H @ MA)
-        H = H + dH
-        G = G + Ak @ MG @ Ak.T
-        Ak = Ak @ MA
+        with np.errstate(over="ignore", invalid="ignore"):
+            dH = Ak.T @ (H @ MA)
+            H = H + dH
+            G = G + Ak @ MG @ Ak.T
+            Ak = Ak @ MA
         size = abs(H).max()
         if not size < np.inf:
             return None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -17,11 +18,19 @@ from sprayer_cosim.cosim.results import check_target, write_json, write_run
 from sprayer_cosim.cosim.runner import simulate
 from sprayer_cosim.cosim.scenario import MPCConfig, Scenario, load_scenario
 from sprayer_cosim.models.parameters import Parameters
-from sprayer_cosim.models.plant import body_velocity, initial_state, linear_model
+from sprayer_cosim.models.plant import (
+    best_acceleration,
+    body_velocity,
+    heaviest_for_rise,
+    initial_state,
+    launch_current,
+    linear_model,
+)
 from sprayer_cosim.models.plant import simulate as simulate_plant
 from sprayer_cosim.models.trajectories import figure_eight, paper_circle, reference
 
 BASELINE = "kanayama-pi"
+PAPER_V_RISE_S = 0.0723  # the paper's 10-90 % rise time of v (section 5, after Fig. 8)
 ESTIMATED = "estimated"
 PATH = "path"  # the paper's circle and figure-eight followed as paths (their progress governed)
 #: measurement noise of the estimated run (assumed: 1 cm and 0.01 rad on the pose, 0.2 rad/s on the encoders)
@@ -37,12 +46,25 @@ ESTIMATED_SETTINGS = {
 }
 
 
+def _full_voltage(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
+    """The straight launch from rest at both duties 1: time and speed over 10 s."""
+    t = np.linspace(0.0, 10.0, 10001)
+    res = simulate_plant(p, initial_state(p), (0.0, 10.0), np.array([1.0, 1.0, 0, 0, 0]), t_eval=t, rtol=1e-9)
+    return t, body_velocity(p, res.y[2], res.y[3])[0]
+
+
+def _rise_10_90(t: np.ndarray, v: np.ndarray, change: float = 1.0) -> float:
+    return float(t[np.argmax(v >= 0.9 * change)] - t[np.argmax(v >= 0.1 * change)])
+
+
+#: the paper's Table 1 rotor inertia 0.0025 read as kg cm^2 (the counterfactual paper-jm-kgcm2) [kg m^2]
+J_M_KG_CM2 = 2.5e-7
+
+
 def model_facts(p: Parameters | None = None) -> dict:
     """Figures the model computes that explain the gaps with the paper (for the report)."""
     p = p or Parameters()
-    t = np.linspace(0.0, 10.0, 10001)
-    res = simulate_plant(p, initial_state(p), (0.0, 10.0), np.array([1.0, 1.0, 0, 0, 0]), t_eval=t, rtol=1e-9)
-    v, _ = body_velocity(p, res.y[2], res.y[3])
+    t, v = _full_voltage(p)
     info = step_info(t, v)
     poles = np.sort(linear_model(p).poles().real)
     circle = reference(paper_circle(), np.linspace(0, 10, 1001))
@@ -59,6 +81,14 @@ def model_facts(p: Parameters | None = None) -> dict:
         "circle_omega_demand": float(np.abs(circle.omega).max()),
         "eight_v_peak": float(eight.v.max()),
         "bound": MPCConfig().v_max,  # the paper's |v|, |omega| bound, as the MPC applies it
+        # the best any gear and wheel can do with Table 1's motors (models.plant.best_acceleration)
+        "launch_current_A": launch_current(p),
+        "robot_mass_kg": p.m_b + p.m_h0,
+        "best_acceleration_mps2": best_acceleration(p, p.m_b + p.m_h0),
+        "paper_rise_needs_mps2": 0.8 / PAPER_V_RISE_S,
+        "heaviest_for_paper_rise_kg": heaviest_for_rise(p, PAPER_V_RISE_S),
+        # Table 1's J_m read as kg cm^2 on our robot, without the 5 kg chassis of the counterfactual run
+        "jm_kgcm2_alone_full_voltage_rise_s": _rise_10_90(*_full_voltage(dataclasses.replace(p, J_m=J_M_KG_CM2))),
     }
 
 

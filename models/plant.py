@@ -288,3 +288,34 @@ def simulate(
         u = np.asarray(inputs, dtype=float)
         fun = lambda t, s: rhs(s, u, p)  # noqa: E731
     return solve_ivp(fun, t_span, np.asarray(s0, float), method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
+
+
+def launch_current(p: Parameters) -> float:
+    """Each motor's current at a launch from rest at full voltage [A]: both shafts still, no back-EMF.
+
+    Both armatures share the source resistance R_z, so U_0 = (R_a + 2 R_z) i.
+    """
+    return p.U_0 / (p.R_a + 2.0 * p.R_z)
+
+
+def best_acceleration(p: Parameters, mass: float, current: float | None = None) -> float:
+    """The largest launch acceleration of a ``mass`` [kg] on two such motors, over every gear and wheel [m/s^2].
+
+    With an effective radius r = r_w / P_G, two motors of torque K_b i give a
+    force 2 K_b i / r, and each rotor's inertia J_m weighs J_m / r^2 at the
+    chassis: a(r) = 2 K_b i r / (m r^2 + 2 J_m). Its maximum, at
+    r = sqrt(2 J_m / m), is K_b i / sqrt(2 J_m m): no choice of gear or wheel
+    does better (chassis friction and the wheels' own inertia only lower it).
+    """
+    i = launch_current(p) if current is None else current
+    return p.K_b * i / (2.0 * p.J_m * mass) ** 0.5
+
+
+def heaviest_for_rise(p: Parameters, rise_time: float, change: float = 1.0, current: float | None = None) -> float:
+    """The heaviest robot [kg] whose speed can rise 10-90 % of ``change`` [m/s] in ``rise_time`` [s], any gear.
+
+    The rise needs a mean acceleration of 0.8 ``change`` / ``rise_time``, and
+    no gear gives more than :func:`best_acceleration`: m <= (K_b i t_r / (0.8 dv))^2 / (2 J_m).
+    """
+    i = launch_current(p) if current is None else current
+    return (p.K_b * i * rise_time / (0.8 * change)) ** 2 / (2.0 * p.J_m)

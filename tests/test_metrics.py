@@ -88,7 +88,8 @@ def test_a_falling_response_has_the_rising_ones_figures(tau):
     assert info.initial == 3.0 and info.final == 1.0
     assert info.rise_time == pytest.approx(tau * math.log(9), rel=1e-4)
     assert info.settling_time == pytest.approx(tau * math.log(50), rel=1e-4)
-    assert info.overshoot_pct == 0.0 and info.peak_time == pytest.approx(t[-1])  # farthest from the start: the end
+    assert info.overshoot_pct == 0.0 and math.isnan(info.peak_time)  # no overshoot: no peak (not the run's end)
+    assert info.notes == {"peak_time": "no overshoot beyond 0.1 % of the change (0 %): the response does not peak"}
 
 
 def test_the_defaults_take_the_first_sample_and_the_last_twentieth():
@@ -159,7 +160,7 @@ def test_no_change_is_judged_against_the_signals_own_scale():
     t = np.linspace(0, 10, 10001)
     # a change of 1e-4 on a signal at 1e6: below 1e-9 of its scale, so no change
     info = step_info(t, 1e6 + 1e-4 * (1 - np.exp(-t)), final=1e6 + 1e-4, initial=1e6)
-    reason = "the signal does not change (final value equals initial value)"
+    reason = "the signal does not change"
     assert info.notes == {k: reason for k in ("rise_time", "settling_time", "peak_time", "overshoot_pct")}
     assert all(math.isnan(x) for x in (info.rise_time, info.settling_time, info.peak_time, info.overshoot_pct))
     # a spike inside the run counts in the scale too; exactly 1e-9 of it is still no change
@@ -168,7 +169,7 @@ def test_no_change_is_judged_against_the_signals_own_scale():
     assert math.isnan(step_info(t, y, final=1e-9, initial=0.0).rise_time)
     # and a step of 1e-12 on a signal of that size is a step: the scale is the signal's, not 1
     info = step_info(t, 1e-12 * (1 - np.exp(-t)), final=1e-12, initial=0.0)
-    assert info.rise_time == pytest.approx(math.log(9), rel=1e-3) and not info.notes
+    assert info.rise_time == pytest.approx(math.log(9), rel=1e-3) and set(info.notes) == {"peak_time"}  # no overshoot
 
 
 def test_signal_metrics_are_json_ready_with_their_reasons():
@@ -180,12 +181,13 @@ def test_signal_metrics_are_json_ready_with_their_reasons():
     assert m["overshoot_pct"] is None and m["IAE"] == 0.0 and m["max_abs"] == 0.0
     assert set(m["notes"]) == {"rise_time", "settling_time", "peak_time", "overshoot_pct"}
     assert json.loads(json.dumps(m, allow_nan=False)) == m  # no NaN left
-    m = signal_metrics(t, np.exp(-t))
-    assert "notes" not in m and m["peak_time"] == 10.0 and m["overshoot_pct"] == 0.0
+    m = signal_metrics(t, np.exp(-t))  # a decay that never overshoots: no peak (its farthest point is the end)
+    assert m["notes"] == {"peak_time": "no overshoot beyond 0.1 % of the change (0 %): the response does not peak"}
+    assert m["peak_time"] is None and m["overshoot_pct"] == 0.0
     assert m["settling_time"] == pytest.approx(math.log(50), abs=0.01) and m["ITAE"] == pytest.approx(1.0, rel=1e-3)
     assert m["steady_state_error"] == pytest.approx(np.exp(-t[t >= 9.5]).mean()) and m["max_abs"] == 1.0
     assert list(m) == ["IAE", "ISE", "ITSE", "ITAE", "rise_time", "settling_time", "peak_time", "overshoot_pct",
-                       "steady_state_error", "max_abs"]  # fmt: skip
+                       "steady_state_error", "max_abs", "notes"]  # fmt: skip
 
 
 def test_a_repeated_time_stamp_and_a_non_finite_value_are_refused_by_name():
@@ -241,19 +243,17 @@ def test_the_last_twentieth_of_a_run_not_starting_at_zero(at, settled):
     info = step_info(t, y, final=1.0, initial=0.0)
     if settled is None:
         assert math.isnan(info.settling_time)
-        assert info.notes == {
-            "settling_time": "the signal leaves the band within the last 5 % of the run: it does not settle"
-        }
+        assert info.notes["settling_time"] == (
+            "the signal leaves the band within the last 5 % of the run: it does not settle")  # fmt: skip
     else:
-        assert info.settling_time == settled and not info.notes
+        assert info.settling_time == settled and "settling_time" not in info.notes
 
 
 def test_the_notes_say_which_end_is_outside_the_band():
     t = np.arange(10.0)
     y = np.array([0.0, 1, 1, 1, 1, 1, 1, 1, 1, 0.5])  # outside at the very end
-    assert step_info(t, y, final=1.0, initial=0.0).notes == {
-        "settling_time": "the signal is outside the 2 % band at the end of the run"
-    }
+    assert step_info(t, y, final=1.0, initial=0.0).notes["settling_time"] == (
+        "the signal is outside the 2 % band at the end of the run")  # fmt: skip
     t = np.arange(100.0)
     y = np.ones_like(t)
     y[0], y[-2] = 0.0, 0.5  # outside one sample before the end: back in, but within the last 5 %
@@ -307,3 +307,43 @@ def test_small_integer_types_are_evaluated_as_floats_not_in_their_own_type():
     assert position_summary(t, y, y)["tail_s"] == 4.0
     e_x, e_y = np.full(t.size, 100, dtype=np.int8), np.ones(t.size, dtype=np.int8)  # int8's hypot is float16's
     assert position_error(tf, e_x, e_y).end == pytest.approx(math.hypot(100, 1), rel=1e-12)
+
+
+def test_a_wrapping_angle_gets_no_time_domain_figure_across_the_wrap():
+    """The circle's e_alpha wraps from -pi to pi on its way: a 10-90 % crossing there would be an artefact."""
+    t = np.linspace(0.0, 4.0, 401)
+    unwrapped = 1.5 - 1.0 * t  # from 1.5 rad down through -pi at t = 4.64... wraps once here at -pi
+    angle = (unwrapped + 2.5 + np.pi) % (2 * np.pi) - np.pi
+    info = step_info(t, angle, final=0.0, angle=True)
+    jump = t[1 + np.flatnonzero(np.abs(np.diff(angle)) > np.pi)[0]]
+    assert all(math.isnan(getattr(info, k)) for k in ("rise_time", "settling_time", "peak_time", "overshoot_pct"))
+    assert info.notes["rise_time"] == f"the angle wraps (by 2 pi) at t = {jump:.3g} s: no figure across the wrap"
+    assert not math.isnan(step_info(t, angle, final=0.0).rise_time)  # the same numbers as a non-angle: computed
+    smooth = step_info(t, 1.5 * np.exp(-t), final=0.0, angle=True)  # an angle that does not wrap: computed
+    assert smooth.rise_time == pytest.approx(math.log(9), rel=1e-2)
+
+
+def test_a_signal_that_swings_and_returns_has_no_step_to_time():
+    t = np.linspace(0.0, 10.0, 1001)
+    y = 0.695 * np.sin(np.pi * t / 10.0) ** 2  # 0 out to 0.695 and back to 0, as the circle's e_y
+    info = step_info(t, y, final=0.0)
+    reason = "the signal ends near where it began (0 to 0) after a swing of 0.695: no step to time"
+    assert info.notes == dict.fromkeys(("rise_time", "settling_time", "peak_time", "overshoot_pct"), reason)
+    # a change just above 5 % of the swing is a step again
+    step = step_info(t, y + 0.036 * t / 10.0, final=0.036, initial=0.0)
+    assert "rise_time" not in step.notes or "no step" not in step.notes["rise_time"]
+
+
+def test_an_overshoot_below_the_tolerance_is_none_and_a_peak_at_the_end_is_no_peak():
+    t = np.linspace(0.0, 6.0, 601)
+    tiny = 1.0 - np.exp(-3 * t) + 6e-11 * np.exp(-((t - 5.69) ** 2) / 0.01)  # omega's 6e-11 "overshoot"
+    info = step_info(t, tiny, final=1.0, initial=0.0)
+    assert info.overshoot_pct == 0.0 and math.isnan(info.peak_time)
+    assert info.notes["peak_time"].startswith("no overshoot beyond 0.1 % of the change")
+    rising = 1.2 * (1.0 - np.exp(-t / 4.0))  # still rising at the end, past its "final" 0.5: the peak is the end
+    late = step_info(t, rising, final=0.5, initial=0.0)
+    assert math.isnan(late.peak_time) and late.overshoot_pct > 0
+    assert late.notes["peak_time"] == "the largest excursion is at the run's last sample: the signal is still moving"
+    real = step_info(t, 1.0 - np.exp(-2 * t) * np.cos(3 * t), final=1.0, initial=0.0)  # a real overshoot
+    t_peak = (math.pi - math.atan(2 / 3)) / 3  # d/dt of e^(-2t) cos 3t is zero where tan 3t = -2/3
+    assert real.peak_time == pytest.approx(t_peak, abs=0.01) and "peak_time" not in real.notes

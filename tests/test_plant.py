@@ -91,3 +91,27 @@ def test_disturbance_matrix_and_loaded_steady_state_match_the_nonlinear_rhs():
     E = disturbance_matrix(p)
     d0 = rhs(s, np.array([*u, 0.0, 0.0, 0.0]), p)[:4]
     np.testing.assert_allclose(ds[:4] - d0, E @ [F_d, T_d], rtol=1e-12, atol=1e-9)
+
+
+def test_the_best_launch_over_every_gear_is_the_closed_form():
+    """a(r) = 2 K_b i r / (m r^2 + 2 J_m) maximised numerically over the effective radius r, against the closed form
+    K_b i / sqrt(2 J_m m)."""
+    from scipy.optimize import minimize_scalar
+
+    from sprayer_cosim.models.plant import best_acceleration, heaviest_for_rise, launch_current
+
+    p = Parameters()
+    i = launch_current(p)
+    assert i == pytest.approx(p.U_0 / (p.R_a + 2 * p.R_z)) and i == pytest.approx(5.0)
+    for m in (0.4, 5.0, 40.0):
+
+        def minus_a(r, m=m):
+            return -2 * p.K_b * i * r / (m * r**2 + 2 * p.J_m)
+
+        res = minimize_scalar(minus_a, bounds=(1e-6, 1.0), method="bounded", options={"xatol": 1e-12})
+        assert best_acceleration(p, m) == pytest.approx(-res.fun, rel=1e-8)
+    assert best_acceleration(p, 40.0) == pytest.approx(1.118, abs=1e-3)
+    m = heaviest_for_rise(p, 0.0723)
+    assert m == pytest.approx(0.408, abs=1e-3)
+    assert best_acceleration(p, m) == pytest.approx(0.8 / 0.0723, rel=1e-12)  # exactly the rise's mean acceleration
+    assert heaviest_for_rise(p, 0.0723, current=2 * i) == pytest.approx(4 * m)  # the square of the current

@@ -5,16 +5,18 @@ import base64
 import hashlib
 import io
 import json
+import math
 import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from PIL import Image
 
 from sprayer_cosim.analysis.figures import png_title
-from sprayer_cosim.analysis.metrics import step_info
+from sprayer_cosim.analysis.metrics import integral_indices, step_info
 from sprayer_cosim.analysis.paper_figures import PAPER_FIGURES
 from sprayer_cosim.analysis.tables import comparison, paper_values
 from sprayer_cosim.cosim.catalog import builtin_scenarios
@@ -77,7 +79,7 @@ def test_fig13s_values_are_compared_on_the_disturbed_velocity_run(results):
     table = pd.read_csv(results / "tables" / "velocity_disturbance.csv")
     assert list(table.metric) == ["IAE", "ISE", "ITSE", "ITAE"] and set(table.signal) == {"mean(e_v;e_omega)"}
     df = pd.read_parquet(results / "velocity-disturbed" / "timeseries.parquet")
-    assert df["F_d"].iloc[0] == 0.0 and df["F_d"].iloc[-1] == 1.0 and df["m_h"].iloc[-1] < df["m_h"].iloc[0]
+    assert df["F_d"].iloc[0] == 0.0 and df["F_d"].iloc[-1] == -1.0 and df["m_h"].iloc[-1] < df["m_h"].iloc[0]
     t = df["time"].to_numpy()
     iae = [sum(0.5 * (e[k] + e[k + 1]) * (t[k + 1] - t[k]) for k in range(len(t) - 1)) for e in
            (df["e_v"].abs().to_numpy(), df["e_omega"].abs().to_numpy())]  # fmt: skip
@@ -292,20 +294,22 @@ def test_the_papers_contradictions_are_flagged_with_their_arithmetic_and_vanish_
 
     pv = paper_values()
     found = paper_inconsistencies(pv)
-    assert len(found) == 4
+    assert len(found) == 7
     md = (results / "report.md").read_text()
     assert all(sentence in md for sentence in found)
-    assert "0.90 s for e_y" in md and "0.1 x 0.0723 = 0.00723" in md
+    assert "0.90 s for e_y" in md and "0.1 x 0.0723 = 0.00723" in md and "until t = 0.472 s" in md
 
     def corrected(table, signal, metric, value):
         fixed = pv.copy()
         fixed.loc[(fixed.table == table) & (fixed.signal == signal) & (fixed.metric == metric), "value"] = value
         return paper_inconsistencies(fixed)
 
-    assert len(corrected("table3", "e_y", "ITSE", 0.001516)) == 3  # the decimal point moved: that check is silent
-    assert len(corrected("disturbance", "e_alpha", "IAE", 0.0282)) == 3
-    assert len(corrected("text", "e_y", "ITAE", 0.008602)) == 3
-    assert len(corrected("table2", "e_v", "IAE", 0.0080)) == 3
+    assert len(corrected("table3", "e_y", "ITSE", 0.001516)) == 6  # the decimal point moved: that check is silent
+    assert len(corrected("disturbance", "e_alpha", "IAE", 0.0282)) == 6
+    assert len(corrected("text", "e_y", "ITAE", 0.008602)) == 6
+    assert len(corrected("table2", "e_v", "IAE", 0.0080)) == 6
+    assert len(corrected("timedomain", "e_x", "settling_time", 0.5)) == 6
+    assert len(corrected("text", "e_v", "max_abs", 1.0)) == 6
 
 
 def test_the_report_sets_time_tracking_against_path_following(results):
@@ -345,3 +349,38 @@ def test_the_velocity_lag_is_reported_against_the_lag_free_models(results):
         metrics = json.loads((results / name / "metrics.json").read_text())
         assert row[2] == pytest.approx(metrics["position"]["IAE"], rel=1e-9)
     assert table["IAE position [m s]"].iloc[2] < table["IAE position [m s]"].iloc[0]
+
+
+def test_the_papers_reading_marks_what_is_assumed_and_tells_the_counterfactuals_whole(results):
+    md = (results / "report.md").read_text()
+    # artefacts are no results: each time-domain figure the signal cannot carry reads n/a, with its reason
+    t = pd.read_csv(results / "tables" / "timedomain.csv").set_index(["signal", "metric"])
+    assert math.isnan(t.loc[("e_alpha", "rise_time"), "ours"])
+    assert t.loc[("e_alpha", "rise_time"), "why n/a"].startswith("the angle wraps (by 2 pi) at t = ")
+    assert math.isnan(t.loc[("omega", "peak_time"), "ours"]) and math.isnan(t.loc[("v", "peak_time"), "ours"])
+    assert t.loc[("omega", "peak_time"), "why n/a"].startswith("no overshoot beyond 0.1 % of the change")
+    assert "no step to time" in t.loc[("e_y", "rise_time"), "why n/a"]
+    m = json.loads((results / "circle" / "metrics.json").read_text())
+    assert "swing of" in m["e_y"]["notes"]["rise_time"] and "does not change" not in json.dumps(m["e_y"])
+    # the readings of which run is which, marked
+    assert "## Which run is which: our reading of the paper" in md
+    assert "**Table 3, Figs. 10-11** is read as **circle**: **assumed**" in md
+    assert "(circle, an assumed reading)" in md
+    # the counterfactuals, told whole: the current, both readings, and the bound for any gear
+    assert "Its motors draw up to" in md and "times the 5.0 A that Table 1's 24 V can drive" in md
+    assert "The kg cm^2 reading alone is not enough" in md and "Both readings are needed." in md
+    assert "no robot heavier than 0.41 kg can show it" in md
+    assert "lists only the speed bounds" not in md and "claim constraints on the motors' supply voltage" in md
+
+    # the disturbance opposes the motion, as the paper's grown indices need: ours grow too
+    def mean_iae(name):
+        ts = pd.read_parquet(results / name / "timeseries.parquet")
+        return np.mean([integral_indices(ts["time"], ts[e])["IAE"] for e in ("e_v", "e_omega")])
+
+    assert mean_iae("velocity-disturbed") > mean_iae("velocity-step")
+
+
+def test_the_reproduction_page_says_the_lag_free_model_is_controllable():
+    text = (Path(__file__).resolve().parent.parent / "docs" / "reproduction.md").read_text()
+    assert "loses rank" not in text and "it has rank 7 (fully controllable)" in text
+    assert "a_max = 2 K_b i r* / (4 J_m) = K_b i / sqrt(2 J_m m)" in text

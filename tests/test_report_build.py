@@ -431,7 +431,8 @@ def test_the_reproductions_report_has_every_section_in_order(paper_dir, drawn):
     from sprayer_cosim.analysis.tables import COUNTERFACTUAL_TITLE, ESTIMATION_TITLE, LAG_TITLE
 
     assert headings == [
-        "Summary", "Runs", "Settings of each run", "Where and why our figures differ from the paper's",
+        "Summary", "Runs", "Settings of each run", "Which run is which: our reading of the paper",
+        "Where and why our figures differ from the paper's",
         "The paper's numbers against each other", *TABLE_TITLES.values(), "The paper's figures, one for one",
         COUNTERFACTUAL_TITLE, BASELINE_TITLE, ESTIMATION_TITLE, report.PATH_TITLE, LAG_TITLE, "Assumptions",
         "Figures of every run", "Machine and versions"]  # fmt: skip
@@ -443,8 +444,12 @@ def test_the_reproductions_report_has_every_section_in_order(paper_dir, drawn):
                              "settings", "baseline", "estimation", "velocity_lag", "counterfactuals"))  # fmt: skip
     t2 = pd.read_csv(paper_dir / "tables" / "table2.csv")
     assert list(t2.columns) == ["table", "scenario", "signal", "metric", "paper", "ours", "difference", "ratio",
-                                "source"]  # fmt: skip
-    assert "| signal | metric | paper | ours | difference | ratio |\n" in md  # the tables show six columns
+                                "why n/a", "source"]  # fmt: skip
+    assert "| signal | metric | paper | ours | difference | ratio | why n/a |\n" in md  # seven columns
+    from sprayer_cosim.analysis.paper_figures import readings
+
+    section = md.split("## Which run is which: our reading of the paper\n", 1)[1].split("\n## ", 1)[0]
+    assert all(f"- {line}" in section for line in readings()) and section.count("**assumed**") >= 3
     assert report.NA_NOTE in md and report.PATH_NOTE in md
 
 
@@ -493,7 +498,7 @@ def test_each_section_of_the_reproduction_carries_its_text_and_each_table_file_i
         text = (paper_dir / "tables" / f"{key}.md").read_text()
         assert text.startswith(f"## {title}\n\n| "), key
         if key in TABLE_TITLES:  # the paper's tables show the six columns a reader compares
-            assert text.split("\n")[2] == "| signal | metric | paper | ours | difference | ratio |", key
+            assert text.split("\n")[2] == "| signal | metric | paper | ours | difference | ratio | why n/a |", key
     assert all(job[2].parent == paper_dir / "figures" for job in drawn.jobs)
     job = drawn.job("velocity-step")
     assert job[4] == "the velocity step" and job[1][2] == "the velocity step"

@@ -41,19 +41,34 @@ def with_values(changes: dict[tuple[str, str, str], float], pv: pd.DataFrame = P
 # ---------------------------------------------------------------------------------------------- consistency
 
 
-def test_the_four_contradictions_of_the_printed_values_with_their_arithmetic():
+def test_the_seven_contradictions_of_the_printed_values_with_their_arithmetic():
     found = paper_inconsistencies(PV)
-    assert len(found) == 4
-    itse, iae_ise, itae, rise = found
+    assert len(found) == 7
+    itse, iae_ise, itae, rise, settle, max_v, max_omega = found
     # ITSE/ISE per pose error of Table 3: e_y's 0.01516 / 0.01676 against e_x's and e_alpha's
     r = {s: printed("table3", s, "ITSE") / printed("table3", s, "ISE") for s in ("e_x", "e_y", "e_alpha")}
     assert itse.startswith("**Table 3, ITSE of e_y = 0.01516.** ITSE/ISE")
     assert f"is {r['e_y']:.2f} s for e_y against {r['e_x']:.2f} s, {r['e_alpha']:.2f} s for the other" in itse
-    assert itse.endswith(f"0.001516 would give {r['e_y'] / 10:.2f} s. Likely a misplaced decimal point; the "
-                         "tables keep the printed value.")  # fmt: skip
+    column = [printed("table3", s, "ITSE") for s in ("e_x", "e_y", "e_alpha")]
+    assert f"0.001516 would give {r['e_y'] / 10:.2f} s: a decimal point out of place, it seems." in itse
+    # the paper's own average was computed with the printed value: the arithmetic, checked here
+    assert printed("text", "mean(e_x;e_y;e_alpha)", "ITSE") == pytest.approx(np.mean(column), abs=1e-7)
+    assert (f"The paper's own average ITSE, 0.0055179, is the mean of the column with the printed 0.01516 "
+            f"({np.mean(column):.7f}; with 0.001516 it would be {np.mean([column[0], column[1] / 10, column[2]]):.7f})"
+            ": the value was in the paper's arithmetic") in itse  # fmt: skip
+    assert itse.endswith("The tables keep the printed value.")
     assert iae_ise.startswith("**circle-disturbed, IAE of e_alpha = 0.00282** is below its own ISE = 0.01129.")
-    assert iae_ise.endswith("For errors below 1 (rad, m or m/s), e^2 <= |e| at every instant, so ISE <= IAE: the two "
-                            "cannot both hold.")  # fmt: skip
+    assert "Where |e| <= 1 (rad, m or m/s) at every instant, e^2 <= |e|, so ISE <= IAE." in iae_ise
+    assert "The paper puts the largest e_alpha of its circle at 0.15 (Fig. 10, before the disturbance)" in iae_ise
+    assert iae_ise.endswith("(Ours start elsewhere: our circle begins with e_alpha = pi/2 = 1.57 rad, and e_x = 1 m.)")
+    # Fig. 10: e_x >= cos 2t - 1.2 t stays above 0.02 until 0.472 s (the root, checked here by its definition)
+    from sprayer_cosim.analysis.consistency import earliest_settling
+
+    root = earliest_settling()
+    assert math.cos(2 * root) - 1.2 * root == pytest.approx(0.02, abs=1e-12) and round(root, 3) == 0.472
+    assert settle.startswith("**Fig. 10, settling time of e_x = 0.3646 s.**") and "until t = 0.472 s" in settle
+    assert max_v.startswith("**Fig. 9, maximum |e_v| = 0.1.**") and "its maximum cannot be 0.1." in max_v
+    assert max_omega.startswith("**Fig. 9, maximum |e_omega| = 0.162.**") and "rises 10-90 % in 0.071 s" in max_omega
     assert itae.startswith("**Section 5.1, ITAE of e_y with the disturbance:** the text gives 0.008602 as the")
     assert "two sentences later 0.01081 for the same biggest error" in itae
     assert rise.startswith("**Table 2, IAE of e_v = 0.006463.** From rest to the set-point 1")
@@ -67,8 +82,21 @@ def test_each_contradiction_falls_silent_at_its_threshold_and_speaks_beyond_it()
         ("disturbance", "e_alpha", "IAE"): 0.0282,
         ("text", "e_y", "ITAE"): 0.008602,
         ("table2", "e_v", "IAE"): 0.00723,  # exactly 0.1 x 0.0723: not below it
+        ("timedomain", "e_x", "settling_time"): 0.5,
+        ("text", "e_v", "max_abs"): 0.9,  # exactly 0.9: a rise from rest can have it
+        ("text", "e_omega", "max_abs"): 1.0,
     }
     assert paper_inconsistencies(with_values(base)) == []
+    from sprayer_cosim.analysis.consistency import earliest_settling
+
+    bound = earliest_settling()  # settling at the bound holds; below it does not
+    assert paper_inconsistencies(with_values(base | {("timedomain", "e_x", "settling_time"): bound})) == []
+    (s,) = paper_inconsistencies(with_values(base | {("timedomain", "e_x", "settling_time"): bound - 1e-6}))
+    assert s.startswith("**Fig. 10, settling time of e_x")
+    other = earliest_settling(0.05, 1.0)  # another band and bound: the root of cos 2t - t = 0.05
+    assert math.cos(2 * other) - other == pytest.approx(0.05, abs=1e-12) and 0.49 < other < 0.50
+    (s,) = paper_inconsistencies(with_values(base | {("text", "e_v", "max_abs"): 0.8999}))
+    assert s.startswith("**Fig. 9, maximum |e_v| = 0.8999.**")
     # ITSE/ISE of one error exactly 5x the largest other: not flagged; a little above: flagged (ratios in powers of
     # two, so that 5x is exact; ISE = 2^-7 stays below each IAE)
     ise = 2.0**-7
@@ -116,7 +144,7 @@ def test_a_value_the_paper_lacks_reads_as_missing_not_as_another_rows():
     # a row with no scenario asked for is found whatever its scenario
     moved = PV.copy()  # Table 3's odd ITSE, flagged, under another scenario name: still found and flagged
     moved.loc[(moved.table == "table3") & (moved.signal == "e_y") & (moved.metric == "ITSE"), "scenario"] = "x"
-    assert paper_inconsistencies(moved) == paper_inconsistencies(PV) and len(paper_inconsistencies(PV)) == 4
+    assert paper_inconsistencies(moved) == paper_inconsistencies(PV) and len(paper_inconsistencies(PV)) == 7
 
 
 # ---------------------------------------------------------------------------------------------- findings

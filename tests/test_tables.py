@@ -57,7 +57,12 @@ def test_our_value_per_kind_of_row():
     assert our_value(runs, "velocity-step", "omega", "settling_time") == pytest.approx(0.25 * math.log(50), abs=1e-3)
     # an error decays to 0 from its first value: e_x = 0.3 exp(-t) has the rise time ln 9
     assert our_value(runs, "circle", "e_x", "rise_time") == pytest.approx(math.log(9), rel=1e-3)
-    assert our_value(runs, "circle", "e_x", "peak_time") == 10.0  # the largest excursion from its first value
+    # a decay that never overshoots has no peak, and the comparison says why
+    assert math.isnan(our_value(runs, "circle", "e_x", "peak_time"))
+    assert tables.our_figure(runs, "circle", "e_x", "peak_time")[1].startswith("no overshoot beyond 0.1 %")
+    assert tables.our_figure(runs, "circle", "e_x", "IAE")[1] == "" and tables.our_figure({}, "circle", "e_x", "IAE")[
+        1] == "no circle run"  # fmt: skip
+    assert our_value(runs, "circle", "e_alpha", "max_abs") == pytest.approx(0.1)  # the largest |e| of the run
     mean = our_value(runs, "velocity-step", "mean(e_v;e_omega)", "IAE")
     assert mean == pytest.approx((0.5 + 0.25) / 2, rel=1e-4)  # the mean of the two IAEs: tau each
     assert math.isnan(our_value(runs, "velocity-disturbed", "e_v", "IAE"))  # no such run
@@ -77,11 +82,14 @@ def test_comparison_has_every_paper_row_with_its_arithmetic():
     runs = {"velocity-step": run(), "circle": run(2.0)}
     c = comparison(runs)
     assert len(c) == len(pv) and list(c.columns) == [
-        "table", "scenario", "signal", "metric", "paper", "ours", "difference", "ratio", "source"]  # fmt: skip
+        "table", "scenario", "signal", "metric", "paper", "ours", "difference", "ratio", "why n/a",
+        "source"]  # fmt: skip
+    assert (c["why n/a"] != "").equals(c.ours.isna())  # a reason exactly where ours is undefined
     np.testing.assert_array_equal(c["paper"], pv["value"])
     assert list(c["source"]) == list(pv["source"])
     present = c.scenario.isin(runs)
-    assert c[present].ours.notna().all() and c[~present].ours.isna().all()
+    defined = c.metric != "peak_time"  # these made-up runs never overshoot: no peak
+    assert c[present & defined].ours.notna().all() and c[~present].ours.isna().all()
     np.testing.assert_allclose(c.difference, c.ours - c.paper)
     np.testing.assert_allclose(c.ratio, c.ours / c.paper)
     row = c[(c.table == "table3") & (c.signal == "e_x") & (c.metric == "IAE")].iloc[0]
