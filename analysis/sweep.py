@@ -143,6 +143,53 @@ def distribution(table: pd.DataFrame, metric: str, label: str | None = None) -> 
     return fig, stats
 
 
+#: The metrics whose largest value is the worst case (errors and effort; not the machine's timing).
+WORST_METRICS = ("IAE.position", "position_error_tail_mean", "IAE.e_v", "IAE.e_omega", "max_abs_v")
+
+
+def spread_figure(table: pd.DataFrame, metrics: list[str]) -> plt.Figure:
+    """One violin per metric over the finished runs, each with its median, and its worst run marked and named."""
+    ok = table[table["status"] == "ok"]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 4.5), layout="constrained", squeeze=False)
+    for ax, m in zip(axes[0], metrics, strict=True):
+        values = ok[m].dropna().to_numpy(float)
+        if len(values) > 1 and np.ptp(values) > 0:
+            ax.violinplot(values, showmedians=True, showextrema=True)
+        else:
+            ax.plot([1] * len(values), values, "o", color="C0")
+        if len(values):
+            worst = ok.loc[ok[m].idxmax()]
+            ax.plot([1], [worst[m]], "v", color="C3", ms=8)
+            ax.annotate(f"worst: run {int(worst['index'])}", (1, worst[m]), xytext=(6, 0), textcoords="offset points",
+                        fontsize=7, color="C3", va="center")  # fmt: skip
+        ax.set(xticks=[], ylabel=metric_label(table, m), title=f"{len(values)} runs")
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle("The spread over the Monte Carlo runs (median and extremes; the worst run marked)")
+    return fig
+
+
+def worst_cases(table: pd.DataFrame, metrics: list[str]) -> pd.DataFrame:
+    """Per metric: the finished run with its largest value, that value, the median, and the run's settings."""
+    ok = plain_settings(table[table["status"] == "ok"])
+    settings = [c for c in ok.columns if c.startswith("setting.")]
+    rows = []
+    for m in metrics:
+        if not ok[m].notna().any():
+            continue
+        worst = ok.loc[ok[m].idxmax()]
+        rows.append(
+            {
+                "metric": m,
+                "unit": KEY_METRICS.get(m, ("", ""))[1],
+                "worst run": int(worst["index"]),
+                "worst": float(worst[m]),
+                "median": float(ok[m].median()),
+                "its settings": ", ".join(f"{c[8:]} = {_text(worst[c])}" for c in settings),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def describe(values: np.ndarray) -> dict[str, float]:
     if not len(values):
         return {k: math.nan for k in ("runs", "mean", "std", "min", "p5", "p50", "p95", "max")}
@@ -237,6 +284,17 @@ def build_batch_report(directory: Path) -> dict[str, Path]:
     )
     sections.append(("Metrics over all finished runs", 2, [("table", stats)]))
     figures: list = []
+    spread = [m for m in WORST_METRICS if m in metrics]
+    if design == "montecarlo" and spread and len(ok):
+        worst = worst_cases(table, spread)
+        stem = "spread"
+        png = save(spread_figure(table, spread), figure_path(fig_dir, stem), stem)
+        text = (
+            "Each metric's spread over the runs, and the run where it is worst, with the settings that run drew "
+            "(the controller keeps its nominal model: what it does not model, it meets as it comes)."
+        )
+        sections.append(("Robustness: the spread and the worst case", 2, [("p", text), ("table", worst)]))
+        figures.append(("the spread over the runs", png))
     for m in metrics:
         label = metric_label(table, m)
         if design == "montecarlo":

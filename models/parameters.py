@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-Rule = Literal["positive", "nonnegative"]
+Rule = Literal["positive", "nonnegative", "any"]
 
 
 class ParameterError(ValueError):
@@ -37,8 +37,8 @@ class ParameterSpec:
         SI unit.
     source : str
         ``"paper Table 1"`` or ``"assumed"`` (with the reason in ``note``).
-    rule : {"positive", "nonnegative"}
-        The physical rule a value must obey (and be finite).
+    rule : {"positive", "nonnegative", "any"}
+        The physical rule a value must obey (and be finite; ``any``: finite only).
     description : str
         What the parameter is.
     note : str
@@ -98,7 +98,23 @@ SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("rho", 1000.0, "kg/m3", ASSUMED, "positive", "herbicide density", "water-based spray"),
     ParameterSpec("A_pipe", 1.0e-5, "m2", ASSUMED, "nonnegative", "spray pipe cross-section", "gives 0.05 kg/s"),
     ParameterSpec("v_flow", 5.0, "m/s", ASSUMED, "nonnegative", "flow speed in the pipe", "0.5 kg drained in 10 s"),
+    # the ground (beyond the paper): each 0 by default, which leaves the paper's plant exactly as it is
+    ParameterSpec(
+        "C_rr",
+        0.0,
+        "1",
+        ASSUMED,
+        "nonnegative",
+        "Coulomb rolling resistance coefficient (force C_rr m g cos(slope) against the motion)",
+        "0: none, the paper's plant; about 0.05-0.15 on field soil",
+    ),
+    ParameterSpec("grade_x", 0.0, "1", ASSUMED, "any", "ground slope along world x (rise over run)", "0: flat"),
+    ParameterSpec("grade_y", 0.0, "1", ASSUMED, "any", "ground slope along world y (rise over run)", "0: flat"),
 )
+
+#: gravity [m/s^2], and the speed below which Coulomb rolling resistance fades to 0 (tanh(v / V_COULOMB)) [m/s]
+GRAVITY = 9.81
+V_COULOMB = 0.01
 
 SPEC_BY_NAME: dict[str, ParameterSpec] = {s.name: s for s in SPECS}
 
@@ -130,6 +146,9 @@ class Parameters:
     rho: float = SPEC_BY_NAME["rho"].value
     A_pipe: float = SPEC_BY_NAME["A_pipe"].value
     v_flow: float = SPEC_BY_NAME["v_flow"].value
+    C_rr: float = SPEC_BY_NAME["C_rr"].value
+    grade_x: float = SPEC_BY_NAME["grade_x"].value
+    grade_y: float = SPEC_BY_NAME["grade_y"].value
 
     def __post_init__(self) -> None:
         for spec in SPECS:

@@ -15,12 +15,13 @@ corrected as docs/design.md lists.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.parameters import GRAVITY, V_COULOMB, Parameters
 
 if TYPE_CHECKING:
     import control
@@ -252,13 +253,30 @@ def rhs(s: np.ndarray, u: np.ndarray, p: Parameters) -> np.ndarray:
     i_sum = i_L + i_R
     di_L = (p.U_0 * u_L - p.R_a * i_L - p.R_z * i_sum - p.K_b * w_L) / p.L_a
     di_R = (p.U_0 * u_R - p.R_a * i_R - p.R_z * i_sum - p.K_b * w_R) / p.L_a
-    r1 = p.K_b * i_sum - k.a_l * w_L - k.a_r * w_R + p.r_G * F_d
+    v, omega = body_velocity(p, w_L, w_R)
+    F = F_d + ground_force(p, p.m_b + max(m_h, 0.0), v, alpha)
+    r1 = p.K_b * i_sum - k.a_l * w_L - k.a_r * w_R + p.r_G * F
     r2 = p.K_b * (p.L_L * i_L - p.L_R * i_R) - k.c_l * w_L + k.c_r * w_R - p.r_G * T_d
     dw_L = (k.d_r * r1 + k.b_r * r2) / k.S
     dw_R = (k.d_l * r1 - k.b_l * r2) / k.S
-    v, omega = body_velocity(p, w_L, w_R)
     dm = -p.spray_rate * spray if m_h > 0.0 else 0.0
     return np.array([di_L, di_R, dw_L, dw_R, v * np.cos(alpha), v * np.sin(alpha), omega, dm])
+
+
+def ground_force(p: Parameters, mass: float, v: float, alpha: float) -> float:
+    """The ground's force along the heading [N]: the slope's share of the weight, and Coulomb rolling resistance.
+
+    On the plane z = grade_x x + grade_y y the heading alpha climbs at
+    s = grade_x cos(alpha) + grade_y sin(alpha), so gravity pulls back with
+    m g s / sqrt(1 + s^2); the ground carries m g / sqrt(1 + grade_x^2 +
+    grade_y^2), and rolling resistance C_rr times that opposes the motion,
+    smoothly through v = 0 (tanh(v / V_COULOMB)). All 0 at the defaults: the
+    paper's plant. (The model has no lateral dynamics: the slope across the
+    heading only loads the wheels, which it does not model.)
+    """
+    s = p.grade_x * math.cos(alpha) + p.grade_y * math.sin(alpha)
+    normal = mass * GRAVITY / math.sqrt(1.0 + p.grade_x**2 + p.grade_y**2)
+    return -mass * GRAVITY * s / math.sqrt(1.0 + s * s) - p.C_rr * normal * math.tanh(v / V_COULOMB)
 
 
 def initial_state(p: Parameters, x0: float = 0.0, y0: float = 0.0, alpha0: float = 0.0) -> np.ndarray:

@@ -22,6 +22,9 @@ def test_every_design_row_present_with_unit_and_source():
         "rho",
         "A_pipe",
         "v_flow",
+        "C_rr",
+        "grade_x",
+        "grade_y",
     }
     assert all(s.unit for s in SPECS)
 

@@ -116,7 +116,7 @@ def test_every_documented_range_is_enforced(key, outside, inside):
 
 @pytest.mark.parametrize("spec", SPECS, ids=[s.name for s in SPECS])
 def test_every_parameter_rule_is_enforced(spec):
-    bad = 0.0 if spec.rule == "positive" else -1.0
+    bad = {"positive": 0.0, "nonnegative": -1.0}.get(spec.rule, float("nan"))  # "any": finite only
     with pytest.raises((ScenarioError, ParameterError)):
         load_scenario("circle-feasible", {f"parameters.{spec.name}": bad})
 

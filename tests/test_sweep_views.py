@@ -193,7 +193,8 @@ def test_the_batch_report_of_a_grid_and_of_a_monte_carlo_batch(tmp_path):
     md = build_batch_report(crowd)["md"].read_text()
     failed_rows = md.split("## Failed runs", 1)[1].split("##", 1)[0].strip().splitlines()[2:]
     assert len(failed_rows) == 50  # the first 50 failures, not all 60
-    assert sorted(p.name for p in (mc / "figures").iterdir()) == ["IAE_position-vs-mpc_W.png", "dist-IAE_position.png"]
+    assert sorted(p.name for p in (mc / "figures").iterdir()) == [
+        "IAE_position-vs-mpc_W.png", "dist-IAE_position.png", "spread.png"]  # fmt: skip
     bare = tmp_path / "bare"
     bare.mkdir()
     batch(2, 1, failed=0).to_parquet(bare / "runs.parquet")
@@ -275,3 +276,32 @@ def test_an_unfinished_batch_is_reported_from_its_rows(tmp_path):
     assert "Re-run the same `cosim batch` command to resume it." in md
     assert "**design**: grid, 4 runs over the setting(s) mpc.W, mpc.P" in md
     assert not (tmp_path / "runs.parquet").exists()  # the report writes no batch table of its own
+
+
+def test_a_monte_carlo_report_names_the_worst_run_of_each_metric(tmp_path):
+    from sprayer_cosim.analysis.sweep import spread_figure, worst_cases
+
+    t = batch(4, 5, failed=2).assign(**{"setting.parameters.C_rr": np.linspace(0.0, 0.1, 20)})
+    worst = worst_cases(t, ["IAE.position"])
+    ok = t[t.status == "ok"]
+    k = int(ok.loc[ok["IAE.position"].idxmax(), "index"])
+    assert list(worst.columns) == ["metric", "unit", "worst run", "worst", "median", "its settings"]
+    row = worst.iloc[0]
+    assert (row["metric"], row["unit"], row["worst run"]) == ("IAE.position", "m s", k)
+    assert row["worst"] == ok["IAE.position"].max() and row["median"] == ok["IAE.position"].median()
+    assert f"parameters.C_rr = {ok.loc[ok['index'] == k, 'setting.parameters.C_rr'].iloc[0]:g}" in row["its settings"]
+    assert worst_cases(t, ["IAE.e_v"]).empty  # a metric never computed has no worst case
+    fig = spread_figure(t, ["IAE.position"])
+    ax = fig.axes[0]
+    assert ax.get_title() == f"{len(ok)} runs" and ax.collections  # the violin
+    (mark,) = [line for line in ax.lines if line.get_marker() == "v"]
+    assert list(mark.get_ydata()) == [ok["IAE.position"].max()] and ax.texts[0].get_text() == f"worst: run {k}"
+    t.to_parquet(tmp_path / "runs.parquet")
+    (tmp_path / "sweep.json").write_text(json.dumps({"design": "montecarlo"}))
+    md = build_batch_report(tmp_path)["md"].read_text()
+    assert "## Robustness: the spread and the worst case" in md and f"| IAE.position | m s | {k} |" in md
+    assert (tmp_path / "figures" / "spread.png").exists()
+    grid = tmp_path / "grid"
+    grid.mkdir()
+    t.to_parquet(grid / "runs.parquet")
+    assert "Robustness" not in build_batch_report(grid)["md"].read_text()  # a grid has no worst case to name

@@ -10,6 +10,9 @@
 
 static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
+#define GRAVITY 9.81   /* m/s^2 (models/parameters.py GRAVITY) */
+#define V_COULOMB 0.01 /* m/s: Coulomb rolling resistance fades to 0 below it (models/parameters.py V_COULOMB) */
+
 void model_initial_state(const double *p, double *s) {
     s[0] = 0.0; /* the robot starts at rest, motors unpowered */
     s[1] = 0.0;
@@ -37,11 +40,16 @@ void model_derivatives(const double *p, const double *s, double *ds) {
     const double d_l = J_m * L_L + p[IDX_J_B] * rG2_D, d_r = J_m * L_R + p[IDX_J_B] * rG2_D;
     const double S = b_l * d_r + b_r * d_l;
     const double i_sum = i_L + i_R;
-    /* the two balance equations of the chassis with the motor shafts */
-    const double r1 = K_b * i_sum - a_l * w_L - a_r * w_R + r_G * p[IDX_F_d];
-    const double r2 = K_b * (L_L * i_L - L_R * i_R) - c_l * w_L + c_r * w_R - r_G * p[IDX_T_d];
     const double v = r_G * (L_R * w_L + L_L * w_R) / D;
     const double omega = r_G * (w_R - w_L) / D;
+    /* the ground along the heading (models/plant.py ground_force): the slope's pull and Coulomb rolling resistance */
+    const double gx = p[IDX_grade_x], gy = p[IDX_grade_y], slope = gx * cos(alpha) + gy * sin(alpha);
+    const double normal = m * GRAVITY / sqrt(1.0 + gx * gx + gy * gy);
+    const double F = p[IDX_F_d] - m * GRAVITY * slope / sqrt(1.0 + slope * slope) -
+                     p[IDX_C_rr] * normal * tanh(v / V_COULOMB);
+    /* the two balance equations of the chassis with the motor shafts */
+    const double r1 = K_b * i_sum - a_l * w_L - a_r * w_R + r_G * F;
+    const double r2 = K_b * (L_L * i_L - L_R * i_R) - c_l * w_L + c_r * w_R - r_G * p[IDX_T_d];
 
     ds[0] = (p[IDX_U_0] * u_L - p[IDX_R_a] * i_L - p[IDX_R_z] * i_sum - K_b * w_L) / p[IDX_L_a];
     ds[1] = (p[IDX_U_0] * u_R - p[IDX_R_a] * i_R - p[IDX_R_z] * i_sum - K_b * w_R) / p[IDX_L_a];
