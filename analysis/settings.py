@@ -64,6 +64,8 @@ def settings_table(metas: dict[str, dict]) -> pd.DataFrame:
                 ),
                 "terminal": mpc.get("terminal", "") if _is_mpc(meta) else "not used",
                 "parameters the run set": ", ".join(f"{k} = {params.get(k):g}" for k in own) or "none",
+                "controller's model": ", ".join(f"{k} = {v:g}" for k, v in sc.get("model", {}).items())
+                or "the plant's parameters",
             }
         )
     return pd.DataFrame(rows)

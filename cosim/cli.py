@@ -73,7 +73,7 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
     why = c_unsupported(sc.mpc)
     if why:
         raise CLIError(f"--controller: SprayerMPC.fmu does not support {why}")
-    starts = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    starts = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)
     print(controller_fmu(sc.mpc, args.fmi, out=args.out, starts=starts if args.scenario else None))
     return 0
 

@@ -38,6 +38,7 @@ TOP_KEYS = {
     "estimator",
     "plant",
     "path",
+    "model",
 }
 DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
 #: the plant's interface, as SprayerRobot.fmu names it: what the master reads, sets and parameterises
@@ -324,6 +325,9 @@ class Scenario:
     estimator: EstimatorConfig = EstimatorConfig()
     plant: PlantConfig = PlantConfig()
     path: PathConfig = PathConfig()
+    #: what the controller, the estimator, the path governor and the brake believe of the plant: the plant's
+    #: [parameters] with the scenario's [model] over them (so a Monte Carlo over the plant can keep a nominal model)
+    model_overrides: tuple[tuple[str, float], ...] = ()
     #: the dotted keys that the scenario's files or overrides set (the rest are defaults; reports mark the
     #: defaults that the paper does not give as assumed, and only those)
     set_keys: frozenset[str] = frozenset()
@@ -331,6 +335,11 @@ class Scenario:
     @property
     def reference(self) -> Harmonic:
         return from_mapping(self.reference_spec)
+
+    @property
+    def model(self) -> Parameters:
+        """What the controller (its model, estimator, governor and brake) believes: the plant's, [model] over them."""
+        return self.parameters.replace(**dict(self.model_overrides)) if self.model_overrides else self.parameters
 
     @property
     def n_steps(self) -> int:
@@ -360,6 +369,7 @@ class Scenario:
             "sim": dataclasses.asdict(self.sim),
             "inputs": {k: s.as_dict() for k, s in self.inputs.items()},
             "parameters": self.parameters.as_dict(),
+            "model": dict(self.model_overrides),
             "plant": self.plant.as_dict(),
             "path": dataclasses.asdict(self.path),
             "set_keys": sorted(self.set_keys),

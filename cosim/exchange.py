@@ -209,7 +209,7 @@ def export_ssp(
             if controller_ssv:  # the packaged controller, or one generated for the scenario's QP structure
                 mpc_fmu = controller_fmu_for(sc.mpc, fmi_version)
                 zf.write(mpc_fmu, f"resources/{controller_fmu.MODEL_IDENTIFIER}.fmu")
-                mpc_values = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+                mpc_values = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)
                 zf.writestr(f"resources/{controller_ssv}", ssv_text(sc.name, mpc_values))
         os.replace(tmp, target)
     except BaseException:

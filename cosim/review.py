@@ -100,7 +100,7 @@ def unconstrained_gain(ctl: LTVMPC, ref_point) -> np.ndarray:
 
 def review(sc: Scenario) -> list[Check]:
     """Every check of the design of scenario ``sc``."""
-    ctl = LTVMPC(sc.mpc, sc.parameters, sc.mode)
+    ctl = LTVMPC(sc.mpc, sc.model, sc.mode)
     c = sc.mpc
     checks: list[Check] = [integration_step(sc)]
     t = np.arange(sc.n_steps + 1) * c.Ts
@@ -108,7 +108,7 @@ def review(sc: Scenario) -> list[Check]:
     if sc.path.follow:  # the reference the MPC gets: the path at its governed progress (s <= t)
         from sprayer_cosim.cosim.governor import ProgressGovernor
 
-        ref = ProgressGovernor(sc.reference, sc.path, c, sc.parameters, s_max=sc.duration).at(t)
+        ref = ProgressGovernor(sc.reference, sc.path, c, sc.model, s_max=sc.duration).at(t)
 
     # 1. the reference against the bounds
     v_peak, w_peak = float(np.max(np.abs(ref.v))), float(np.max(np.abs(ref.omega)))
@@ -301,12 +301,12 @@ def _observability(sc: Scenario) -> Check:
     from sprayer_cosim.cosim.runner import make_estimator
 
     est = make_estimator(sc)
-    est._relinearise(sc.parameters.m_h0)
+    est._relinearise(sc.model.m_h0)
     ranks = []
     for tk in _sample_times(sc):
         rp = reference(sc.reference, float(tk))
         s = est.reference_state(float(rp.x), float(rp.y), float(rp.alpha), float(rp.v), float(rp.omega))
-        _, u = steady_state(sc.parameters, float(rp.v), float(rp.omega))
+        _, u = steady_state(sc.model, float(rp.v), float(rp.omega))
         F = est.jacobian(s, u)
         H = est._H
         obs = np.vstack([H @ np.linalg.matrix_power(F, k) for k in range(est.n)])

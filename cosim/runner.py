@@ -58,7 +58,7 @@ def make_estimator(sc: Scenario):
     from sprayer_cosim.cosim.estimation import KalmanEstimator
 
     m = sc.measurement
-    return KalmanEstimator(sc.estimator, sc.parameters, sc.mpc.Ts, m.outputs, m.noise_std, sc.start, m.delay)
+    return KalmanEstimator(sc.estimator, sc.model, sc.mpc.Ts, m.outputs, m.noise_std, sc.start, m.delay)
 
 
 def make_plant(sc: Scenario) -> FMUPlant:
@@ -96,12 +96,12 @@ def make_controller(sc: Scenario):
     if sc.controller == "kanayama-pi":
         from sprayer_cosim.cosim.baseline import KanayamaPI
 
-        return KanayamaPI(sc.mpc, sc.parameters, sc.mode)
+        return KanayamaPI(sc.mpc, sc.model, sc.mode)
     if sc.controller == "ltv-mpc-c":
         from sprayer_cosim.cosim.mpc_c import CompiledMPC
 
-        return CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, sc.sim.fmi_version)
-    return LTVMPC(sc.mpc, sc.parameters, sc.mode)
+        return CompiledMPC(sc.mpc, sc.model, sc.mode, sc.reference, sc.sim.fmi_version)
+    return LTVMPC(sc.mpc, sc.model, sc.mode)
 
 
 class DivergenceGuard:
@@ -243,7 +243,7 @@ def simulate(
         y = plant.outputs()
         governor = None
         if sc.path.follow:
-            governor = ProgressGovernor(traj, sc.path, sc.mpc, sc.parameters, s_max=sc.duration + (P + 1) * Ts)
+            governor = ProgressGovernor(traj, sc.path, sc.mpc, sc.model, s_max=sc.duration + (P + 1) * Ts)
         else:  # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
             grid = (np.arange(N) * Ts)[:, None] + np.arange(P + 1) * Ts
             ref_all = reference(traj, grid.ravel())
@@ -298,7 +298,7 @@ def simulate(
             if stop:  # brake to rest within the current bound, not coast on the back-EMF
                 if safe_stop is None:
                     safe_stop = t_k
-                    brake = Brake(sc.parameters, Ts, sc.mpc.safe_stop_current)
+                    brake = Brake(sc.model, Ts, sc.mpc.safe_stop_current)
                 u_L, u_R = (float(x) for x in brake.duties(meas))
             valve = 0.0 if not ok else None  # no spray while the controller is not in control
             for j in range(n_sub):

@@ -217,6 +217,7 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "mpc": {f.name for f in dataclasses.fields(MPCConfig)},
         "sim": {f.name for f in dataclasses.fields(SimConfig)},
         "parameters": set(Parameters.__dataclass_fields__),
+        "model": set(Parameters.__dataclass_fields__),
         "start": {"x", "y", "alpha"},
         "inputs": {n: {"type", *(k for keys in SIGNAL_KEYS.values() for k in keys)} for n in SIGNAL_NAMES},
         "measurement": {"delay": None, "outputs": None, "noise": set(MEASURABLE)},
@@ -449,6 +450,12 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         params = Parameters.from_mapping(_table(raw, "parameters"))
     except ParameterError as exc:
         raise ScenarioError(f"parameters: {exc}") from None
+    model_table = _table(raw, "model")
+    try:
+        Parameters.from_mapping(model_table, base=params)
+    except ParameterError as exc:
+        raise ScenarioError(f"model: {exc}") from None
+    model = tuple(sorted((k, float(v)) for k, v in model_table.items()))
     limit = rk4_step_limit(params)
     if sim.h_int > limit.h_max:
         raise ScenarioError(
@@ -486,6 +493,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         sim=sim,
         inputs=inputs,
         parameters=params,
+        model_overrides=model,
         seed=seed,
         source=source,
         controller=controller,

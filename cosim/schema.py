@@ -246,6 +246,23 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
         (f"parameters.{s.name}", "float", s.unit, s.value, s.rule, f"{s.description} ({s.source})") for s in SPECS
     ]
     out.append(("[parameters]", params))
+    out.append(
+        (
+            "[model]",
+            [
+                (
+                    "model.<parameter>",
+                    "float",
+                    "the parameter's",
+                    "",
+                    "the parameter's rule",
+                    "what the controller believes of that plant parameter (its MPC, estimator, path governor and "
+                    "safe-stop brake); default: the plant's [parameters] value. A Monte Carlo over the plant keeps "
+                    "a nominal controller by fixing these",
+                )
+            ],
+        )
+    )
     return out
 
 
@@ -377,6 +394,8 @@ def show(scenario) -> str:
         del d["plant"]  # the package's own plant
     if not d["path"]["follow"]:
         del d["path"]  # time tracking, the paper's
+    if not d.get("model"):
+        d.pop("model", None)  # the controller's model is the plant's
     d["inputs"] = {  # only the keys of each input's kind
         name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
         for name, sig in d["inputs"].items()

@@ -205,3 +205,21 @@ def test_the_doubling_riccati_solution_is_scipys(v, omega, du_weight):
     oracle = solve_discrete_are(A, B, Q(0.3), R, s=S)
     np.testing.assert_allclose(P, oracle, rtol=0, atol=1e-10 * np.abs(oracle).max())
     assert dare_doubling(np.eye(2) * 2.0, np.zeros((2, 2)), np.eye(2), np.eye(2), np.zeros((2, 2))) is None  # none
+
+
+@pytest.mark.parametrize("controller", ["ltv-mpc", "ltv-mpc-c", "kanayama-pi"])
+def test_the_controller_keeps_its_model_while_the_plant_differs(controller, monkeypatch):
+    """[model] is what the controller believes: a 45 kg plant under a controller built for 30 kg."""
+    from sprayer_cosim.cosim import runner
+
+    sc = load_scenario("circle-feasible", {"parameters.m_b": 45.0, "model.m_b": 30.0, "controller": controller})
+    assert (sc.parameters.m_b, sc.model.m_b) == (45.0, 30.0) and sc.model.K_v == sc.parameters.K_v
+    built = runner.make_controller(sc)
+    believed = getattr(built, "params", None) or getattr(built, "parameters", None)
+    if believed is not None:
+        assert believed.m_b == 30.0
+    r = simulate(sc, controller=built)
+    table = {row["name"]: row["value"] for row in r.meta["parameter_table"]}
+    assert table["m_b"] == 45.0 and r.meta["scenario"]["model"] == {"m_b": 30.0}  # the plant ran at 45 kg
+    same = simulate(load_scenario("circle-feasible", {"parameters.m_b": 45.0, "controller": controller}))
+    assert not np.array_equal(r.timeseries["x"], same.timeseries["x"])  # a controller that knows differs

@@ -59,6 +59,7 @@ OVERRIDES = [
     ("reference", {"reference.raduis": 2.0}, r"raduis"),
     ("inputs-name", {"inputs.F_x.value": 1.0}, r"unknown key 'inputs.F_x'"),
     ("parameters", {"parameters.m_b": -3.0}, r"parameters: "),
+    ("model", {"model.m_b": -3.0}, r"model: parameter m_b must be positive \(body mass\), got -3.0"),
     ("h-int-unstable", {"sim.h_int": 0.05}, r"above the FMU's RK4 stability limit"),
     ("seed", {"seed": -1}, r"seed must be a non-negative integer"),
     ("controller", {"controller": "pid"}, r"controller must be one of"),

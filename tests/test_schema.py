@@ -24,7 +24,8 @@ def test_every_key_of_the_code_has_one_row_and_no_row_is_stale():
     assert set(schema.MPC) == _fields(MPCConfig)
     assert set(schema.SIM) == _fields(SimConfig)
     assert set(schema.ESTIMATOR) == _fields(EstimatorConfig)
-    tables = {"reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant", "path"}
+    tables = {"reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant", "path",
+              "model"}  # fmt: skip
     assert {row[0] for row in schema.TOP} == TOP_KEYS - tables
     signal_keys = {row[0].rsplit(".", 1)[1] for row in schema.INPUTS}
     assert (

@@ -27,6 +27,7 @@ VALUES = (
     [f"mpc.{f.name}" for f in dataclasses.fields(MPCConfig)]
     + [f"sim.{f.name}" for f in dataclasses.fields(SimConfig)]
     + [f"parameters.{n}" for n in Parameters.__dataclass_fields__]
+    + [f"model.{n}" for n in Parameters.__dataclass_fields__]
     + ["start.x", "start.y", "start.alpha", "measurement.delay", "measurement.outputs", "plant.fmu"]
     + [f"measurement.noise.{n}" for n in MEASURABLE]
     + [f"estimator.{f.name}" for f in dataclasses.fields(EstimatorConfig)]
@@ -36,7 +37,7 @@ VALUES = (
     + sorted(
         TOP_KEYS
         - {"base", "mpc", "sim", "parameters", "start", "inputs", "measurement", "estimator"}
-        - {"reference", "plant", "path"}
+        - {"reference", "plant", "path", "model"}
     )  # fmt: skip
 )
 
