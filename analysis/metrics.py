@@ -136,9 +136,9 @@ def step_info(
     swing = float(np.max(np.abs(y - y0)))
     scale = max(np.max(np.abs(y)), abs(yf), abs(y0), 1e-300)
     reason = ""
-    if angle and np.any(np.abs(np.diff(y)) > math.pi):
-        k = int(np.flatnonzero(np.abs(np.diff(y)) > math.pi)[0])
-        reason = f"the angle wraps (by 2 pi) at t = {t[k + 1]:.3g} s: no figure across the wrap"
+    wraps = np.flatnonzero(np.abs(np.diff(y)) > math.pi) if angle else []
+    if len(wraps):
+        reason = f"the angle wraps (by 2 pi) at t = {t[wraps[0] + 1]:.3g} s: no figure across the wrap"
     elif swing <= 1e-9 * scale:
         reason = "the signal does not change"
     elif abs(delta) <= STEP_OF_SWING * swing:

@@ -31,7 +31,6 @@ for label, extra in (
             over = {
                 **NOISY,
                 "estimator.type": "ekf",
-                **extra,
                 "seed": seed,
                 "start.x": 1.0,
                 "duration": 6.0,

@@ -706,7 +706,7 @@ class LTVMPC:
         """Duties 0 from now on; the master brakes the robot to rest (:mod:`cosim.brake`)."""
         seq = np.zeros((2, self.config.P))
         self._last_u = seq[:, 0]
-        return Plan(seq[:, 0], seq, status, time.perf_counter() - t0, float("nan"), False, True, held)
+        return Plan(seq[:, 0], seq, status, time.perf_counter() - t0, float("nan"), ok=False, safe_stop=True, held=held)
 
     def _value(self, var: cp.Variable) -> np.ndarray:
         return var.value if self._compiled is None else self._compiled.value(var)

@@ -300,10 +300,10 @@ def simulate(
                     safe_stop = t_k
                     brake = Brake(sc.model, Ts, sc.mpc.safe_stop_current)
                 u_L, u_R = (float(x) for x in brake.duties(meas))
-            valve = 0.0 if not ok else None  # no spray while the controller is not in control
             for j in range(n_sub):
                 t = t_k + j * h
-                u = [u_L, u_R, signals[0](t), signals[1](t), signals[2](t) if valve is None else valve]
+                # the valve closed while the controller is not in control (a fallback, a stop)
+                u = [u_L, u_R, signals[0](t), signals[1](t), signals[2](t) if ok else 0.0]
                 if u != u_set:  # an FMU's inputs hold their values: set them only when they change
                     plant.set_inputs(u)
                     u_set = u

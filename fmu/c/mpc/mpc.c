@@ -375,6 +375,9 @@ static int cholesky_inverse(double *H, double *Rinv) {
     return 0;
 }
 
+/* v within [lo, hi]. */
+static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
 /* Saturation to [-1, 1]; a NaN (a model that extreme parameters broke) gives 0: the motors brake. */
 static double clip1(double v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : (v == v ? v : 0.0)); }
 
@@ -392,11 +395,7 @@ static void fallback(MPCWork *w, double u[2]) {
         u[1] = clip1(w->u_ref[1]);
     }
     if (MPC_QP_DU_MAX > 0.0)
-        for (r = 0; r < 2; r++) {
-            const double step = u[r] - m->last_u[r];
-            if (step > MPC_QP_DU_MAX) u[r] = m->last_u[r] + MPC_QP_DU_MAX;
-            if (step < -MPC_QP_DU_MAX) u[r] = m->last_u[r] - MPC_QP_DU_MAX;
-        }
+        for (r = 0; r < 2; r++) u[r] = m->last_u[r] + clamp(u[r] - m->last_u[r], -MPC_QP_DU_MAX, MPC_QP_DU_MAX);
 }
 
 /* -- the terminal weight: the LQR cost-to-go of the tail (LTVMPC.terminal_weight, W_x = W_y) ------------ */
@@ -791,9 +790,7 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
             param[MPC_QP_OFF_D_W + i + j * 2 * P_] = v;
         }
         /* a held move's increment is the steady duty's own change: held within the bound (held_increments) */
-        param[MPC_QP_OFF_DELTA0 + i] = i < 2 * M_ ? w->delta0[i]
-                                     : (w->delta0[i] > MPC_QP_DU_MAX ? MPC_QP_DU_MAX
-                                        : (w->delta0[i] < -MPC_QP_DU_MAX ? -MPC_QP_DU_MAX : w->delta0[i]));
+        param[MPC_QP_OFF_DELTA0 + i] = i < 2 * M_ ? w->delta0[i] : clamp(w->delta0[i], -MPC_QP_DU_MAX, MPC_QP_DU_MAX);
     }
 #endif
     param[MPC_QP_CONST_COL] = 1.0;
