@@ -92,6 +92,10 @@ class MPCConfig:
     # the corridor's slack weight (assumed): heavier ones destabilise the linearised pose model when the robot is
     # outside the corridor (measured on circle-feasible: 100 and more make it diverge)
     corridor_weight: float = 10.0
+    # a soft bound on each motor's current |i_L|, |i_R| [A] over the horizon (a slack with slack_weight); 0: none,
+    # the paper's eq. 27, which bounds no current. A value for a robot of one's own: its motors' rated current
+    # (assumed; the paper gives none), below the stall current U_0 / (R_a + R_z) = 5.5 A of Table 1's motors
+    i_max: float = 0.0
 
     def validate(self) -> None:
         if not isinstance(self.P, int) or self.P < 1:
@@ -129,6 +133,8 @@ class MPCConfig:
             raise ScenarioError(f"mpc.safe_stop_after must be an integer >= 0 (0: never), got {n!r}")
         if self.terminal not in ("lqr", "none"):
             raise ScenarioError(f"mpc.terminal must be 'lqr' or 'none', got {self.terminal!r}")
+        if not _finite(self.i_max) or self.i_max < 0:
+            raise ScenarioError(f"mpc.i_max must be a current >= 0 A (0: no bound), got {self.i_max!r}")
         if not _finite(self.corridor) or self.corridor < 0:
             raise ScenarioError(f"mpc.corridor must be >= 0 m (0: none), got {self.corridor!r}")
         if self.velocity_model not in ("lagged", "current", "trapezoid"):
@@ -150,6 +156,7 @@ class MPCConfig:
             or self.du_max > 0
             or self.velocity_model != "lagged"
             or self.corridor > 0
+            or self.i_max > 0
         )
 
 

@@ -67,7 +67,7 @@ def structure_key(config: MPCConfig, mode: Mode) -> tuple:
     """
     c = config
     corridor = (c.corridor, c.corridor_weight) if mode == "tracking" and c.corridor > 0 else None
-    return (mode, c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_bound, corridor)
+    return (mode, c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_bound, corridor, c.i_max)
 
 
 _CACHE = threading.local()  # per thread: a compiled problem's parameter values are set, then solved
@@ -96,6 +96,8 @@ class _SharedProblem:
     p_delta0: cp.Parameter | None
     p_Gn: cp.Parameter | None = None
     p_hn: cp.Parameter | None = None
+    p_Gi: cp.Parameter | None = None
+    p_hi: cp.Parameter | None = None
     compiled: CompiledQP | None = None
 
 
@@ -143,9 +145,17 @@ def _condensed_problem(c: MPCConfig, mode: Mode = "tracking") -> _SharedProblem:
         lateral = p_Gn @ w + p_hn
         cons += [S_n >= 0, lateral <= c.corridor + S_n, lateral >= -c.corridor - S_n]
         cost = cost + c.corridor_weight * (cp.sum_squares(S_n) + cp.sum(S_n))
+    p_Gi = p_hi = None
+    if c.i_max > 0:  # |i_L(i)|, |i_R(i)| <= i_max + slack, i = 1..P: the motor currents, states of the model
+        p_Gi = cp.Parameter((2 * P, 2 * m), name="G_i")  # the currents' map of w
+        p_hi = cp.Parameter(2 * P, name="h_i")  # the currents at w = 0
+        S_i = cp.Variable(2 * P, name="slack_i")
+        current = p_Gi @ w + p_hi
+        cons += [S_i >= 0, current <= c.i_max + S_i, current >= -c.i_max - S_i]
+        cost = cost + c.slack_weight * (cp.sum_squares(S_i) + cp.sum(S_i))
     problem = cp.Problem(cp.Minimize(cost), cons)
     assert problem.is_dcp(dpp=True), "MPC problem must be DPP so that solves never re-canonicalise"
-    return _SharedProblem(problem, w, S, p_qw, p_Rinv, p_Gw, p_hv, p_ulo, p_uhi, p_Dw, p_delta0, p_Gn, p_hn)
+    return _SharedProblem(problem, w, S, p_qw, p_Rinv, p_Gw, p_hv, p_ulo, p_uhi, p_Dw, p_delta0, p_Gn, p_hn, p_Gi, p_hi)
 
 
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
@@ -351,6 +361,7 @@ class LTVMPC:
             bk=np.stack([ca * Ts, sa * Ts]),
             u_ref=u_ref[:, :P],
             v_ref=r[:, 1:],
+            i_ref=x_ref[0:2, 1:],
         )
         self._last_stages = stages
         if self.formulation == "condensed":
@@ -559,6 +570,7 @@ class LTVMPC:
         z0 = st.z0
         # x_D(i) - x_ref(i) = A^i z(0) + sum_{j<i} A^(i-1-j) d_D(j), stages 0..P
         xa = (self._Apow_flat @ z0[0:4] + self._T_flat @ st.dD.T.reshape(-1)).reshape(P + 1, 4)
+        self._xa = xa
         if self.mode == "velocity":
             Gv = self._Vx[1:].reshape(2 * P, -1)
             hv = (xa[1:] @ self._Cd.T).reshape(-1)
@@ -682,6 +694,9 @@ class LTVMPC:
             h3 = hy.reshape(P, 3)
             v[self._shared.p_Gn] = (sn[:, None] * G3[:, 0] + cs[:, None] * G3[:, 1]) @ Rinv
             v[self._shared.p_hn] = sn * h3[:, 0] + cs * h3[:, 1]
+        if self._shared.p_Gi is not None:  # the currents at stages 1..P: the steady state's plus the error's
+            v[self._shared.p_Gi] = self._Mx[1:, 0:2].reshape(2 * P, -1) @ Rinv
+            v[self._shared.p_hi] = (st.i_ref.T + self._xa[1:, 0:2]).reshape(-1)
 
     def _solve_qp(self) -> str:
         try:
@@ -746,6 +761,7 @@ class Stages:
     bk: np.ndarray  # (2, P) pose block: cos(a_r) Ts, sin(a_r) Ts
     u_ref: np.ndarray  # (2, P) steady-state duties
     v_ref: np.ndarray  # (2, P) (v_r, omega_r) at stages 1..P
+    i_ref: np.ndarray | None = None  # (2, P) the steady-state currents at stages 1..P (for mpc.i_max)
 
 
 def dare_doubling(

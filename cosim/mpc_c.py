@@ -73,6 +73,7 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
         "mpc_du_weight_R": config.du_weight[1],
         "mpc_du_max": config.du_max,
         "mpc_du_soft": 1.0 if config.du_max > 0 and config.du_bound == "soft" else 0.0,
+        "mpc_i_max": config.i_max,
     }
     for name, ax in (("x", reference.x), ("y", reference.y)):
         if len(ax.terms) > TERMS:
@@ -93,7 +94,8 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
 def _qp_structure(config: MPCConfig) -> tuple:
     """What the generated QP is made of (cosim.mpc.structure_key without the parts C refuses)."""
     c = config
-    return (c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, c.du_max > 0 and c.du_bound == "soft")
+    soft = c.du_max > 0 and c.du_bound == "soft"
+    return (c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, soft, c.i_max)
 
 
 def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | None = None, starts=None) -> Path:

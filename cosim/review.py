@@ -64,7 +64,7 @@ def _stages_at(ctl: LTVMPC, ref_point, z0: np.ndarray) -> Stages:
     c = ctl.config
     P = c.P
     v, w, a = float(ref_point.v), float(ref_point.omega), float(ref_point.alpha)
-    _, u_ref = ctl.steady_states(np.full(P + 1, v), np.full(P + 1, w))
+    x_ref, u_ref = ctl.steady_states(np.full(P + 1, v), np.full(P + 1, w))
     return Stages(
         z0=z0,
         dD=np.zeros((4, P)),
@@ -73,6 +73,7 @@ def _stages_at(ctl: LTVMPC, ref_point, z0: np.ndarray) -> Stages:
         bk=np.tile([[np.cos(a) * c.Ts], [np.sin(a) * c.Ts]], P),
         u_ref=u_ref[:, :P],
         v_ref=np.tile([[v], [w]], P),
+        i_ref=x_ref[0:2, 1:],
     )
 
 

@@ -83,6 +83,14 @@ MPC: dict[str, tuple[str, str, str, str]] = {
         "a soft corridor on the predicted lateral error (stay on the row; a slack at slack_weight); 0: none",
     ),
     "corridor_weight": ("float", "", "> 0", "the corridor slack's weight (assumed; 100 and more destabilise)"),
+    "i_max": (
+        "float",
+        "A",
+        ">= 0",
+        "a soft bound on each motor's |current| at the controller's samples over the horizon (a slack at "
+        "slack_weight; Python and C); 0: none, the paper's eq. 27. Set it to your motors' rated current; between "
+        "samples the current can rise past it (8 % on velocity-step at 3 A)",
+    ),
     "safe_stop_after": (
         "int",
         "solves",

@@ -127,6 +127,15 @@ _SETTINGS = (
     ),
     Variable("mpc_du_soft", 218, "parameter", "1", 0.0, "1: that bound with a slack (structural)"),
     Variable(
+        "mpc_i_max",
+        219,
+        "parameter",
+        "A",
+        0.0,
+        "soft bound on each motor's |current| over the horizon, 0: none (structural)",
+        rule="nonnegative",
+    ),
+    Variable(
         "mpc_safe_stop_after",
         213,
         "parameter",

@@ -92,6 +92,7 @@ OVERRIDES = [
     ("mpc-safe-stop", {"mpc.safe_stop_after": -1}, r"mpc.safe_stop_after must be an integer >= 0"),
     ("mpc-terminal", {"mpc.terminal": "dare"}, r"mpc.terminal must be 'lqr' or 'none'"),
     ("mpc-corridor", {"mpc.corridor": -1.0}, r"mpc.corridor must be >= 0 m"),
+    ("mpc-i-max", {"mpc.i_max": -3.0}, r"mpc.i_max must be a current >= 0 A \(0: no bound\), got -3.0"),
     ("mpc-velocity-model", {"mpc.velocity_model": "euler"}, r"mpc.velocity_model must be 'lagged', 'current'"),
     ("mpc-lag-free-lqr", {"mpc.velocity_model": "current", "mpc.terminal": "lqr"}, r"cost-to-go of eq. 21"),
     ("sim-fmi", {"sim.fmi_version": 1}, r"sim.fmi_version must be 2 or 3"),

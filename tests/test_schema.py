@@ -80,6 +80,7 @@ OUTSIDE = [
     ("mpc.terminal", "dare", "none"),
     ("mpc.safe_stop_after", -1, 0),
     ("mpc.corridor", -0.01, 0.0),
+    ("mpc.i_max", -0.01, 0.0),
     ("mpc.corridor_weight", 0.0, 1.0),
     ("path.margin", 0.0, 1.0),
     ("path.margin", 1.01, 0.5),

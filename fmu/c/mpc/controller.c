@@ -82,6 +82,7 @@ CoreStatus model_setup(CoreInstance *inst) {
     s.du_weight[1] = v[IDX_mpc_du_weight_R];
     s.du_max = v[IDX_mpc_du_max];
     s.du_soft = (int)v[IDX_mpc_du_soft];
+    s.i_max = v[IDX_mpc_i_max];
     s.R_a = v[IDX_R_a];
     s.L_a = v[IDX_L_a];
     s.K_b = v[IDX_K_b];

@@ -282,6 +282,13 @@ const char *mpc_check(const MPCSettings *s, char *why, int size) {
                      s->du_weight[i]);
             return why;
         }
+    if (s->i_max != MPC_QP_I_MAX) {
+        snprintf(why, size,
+                 "this controller's QP has i_max = %g built in; generate it for others with "
+                 "cosim build-fmu --controller --scenario",
+                 MPC_QP_I_MAX);
+        return why;
+    }
     if (s->du_max != MPC_QP_DU_MAX || s->du_soft != MPC_QP_DU_SOFT) {
         snprintf(why, size,
                  "this controller's QP has du_max = %g (soft: %d) built in; generate it for others with "
@@ -614,6 +621,8 @@ static void condense(MPCWork *w, const double z0[9]) {
             aa[i] = aa[i - 1] + Ts * va[2 * (i - 1) + 1];
         }
         memcpy(xa, xn, sizeof xa);
+        for (r = 0; r < 2; r++) /* the currents at no move: the steady state's plus the error's */
+            w->hi[2 * (i - 1) + r] = w->x_of_ref[r * 2] * r1[0] + w->x_of_ref[r * 2 + 1] * r1[1] + xa[r];
         if (!tracking) { /* velocity mode: the outputs are C_D xa(i) */
             for (r = 0; r < 2; r++) {
                 double v = 0.0;
@@ -792,6 +801,18 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
         /* a held move's increment is the steady duty's own change: held within the bound (held_increments) */
         param[MPC_QP_OFF_DELTA0 + i] = i < 2 * M_ ? w->delta0[i] : clamp(w->delta0[i], -MPC_QP_DU_MAX, MPC_QP_DU_MAX);
     }
+#endif
+#ifdef MPC_QP_OFF_G_I /* a bound on the currents: G_i = (the currents' rows of Mx, stages 1..P) Rinv, and h_i */
+    for (i = 0; i < P_; i++)
+        for (r = 0; r < 2; r++) {
+            const double *row = w->Mx + ((i + 1) * 4 + r) * NU;
+            for (j = 0; j < NU; j++) {
+                double v = 0.0;
+                for (k = 0; k <= j; k++) v += row[k] * w->Rinv[k * NU + j];
+                param[MPC_QP_OFF_G_I + 2 * i + r + j * 2 * P_] = v;
+            }
+            param[MPC_QP_OFF_H_I + 2 * i + r] = w->hi[2 * i + r];
+        }
 #endif
     param[MPC_QP_CONST_COL] = 1.0;
     ok = ipm_solve(&w->ipm, param);

@@ -54,6 +54,7 @@ typedef struct {
     int terminal;                     /* 1: the LQR cost-to-go of the tail as terminal weight; 0: none (eq. 27) */
     double du_weight[2], du_max;      /* weights on the duty increments; their bound per step (0: none) */
     int du_soft;                      /* the bound with a slack (structural, as du_max) */
+    double i_max;                     /* a soft bound on each motor's |current| [A] (structural); 0: none */
     /* plant parameters of the prediction model (models/parameters.py's names) */
     double R_a, L_a, K_b, R_z, U_0, J_m, K_r, P_G, r_w, m_b, m_h0, J_B, L_L, L_R, K_v, K_w;
     MPCAxis ref_x, ref_y;
@@ -108,6 +109,7 @@ typedef struct {
     /* one step's data */
     double r[2 * (MPC_P + 1)], alpha_r[MPC_P + 1], pos_r[2 * (MPC_P + 1)], u_ref[2 * MPC_P], delta0[2 * MPC_P];
     double Gy[3 * MPC_P * MPC_NU], hy[3 * MPC_P], Gv[2 * MPC_P * MPC_NU], hv[2 * MPC_P];
+    double hi[2 * MPC_P]; /* the predicted currents at stages 1..P with no move (for i_max) */
     double H[MPC_NU * MPC_NU], g[MPC_NU], Rinv[MPC_NU * MPC_NU];
     double param[MPC_QP_NPARAM + 1];
     IPMWork ipm;

@@ -24,6 +24,7 @@
 #define MPC_QP_U_MAX 1.0
 #define MPC_QP_SLACK_WEIGHT 10000.0
 #define MPC_QP_DU_MAX 0.0
+#define MPC_QP_I_MAX 0.0
 
 extern const int mpc_qp_q_ptr[];
 extern const int mpc_qp_q_col[];
