@@ -258,3 +258,29 @@ def run_metrics(t, errors) -> dict:
     out["position"] = position_summary(t, errors["e_x"], errors["e_y"])
     out["units"] = {name: metric_units(u) for name, u in ERROR_UNITS.items()} | {"position": POSITION_UNITS}
     return out
+
+
+def supply_summary(t, u_L, u_R, i_L, i_R, U_bat=None, SoC=None) -> dict:
+    """What a run drew from its supply: the energy [Wh], the peak current, and the battery's end (where recorded).
+
+    The drives draw I_bat = u_L i_L + u_R i_R (their PWM averaged, lossless)
+    at the terminal voltage U_bat; the energy is the trapezoidal integral of
+    U_bat I_bat over the run, a current fed back (braking) counted as
+    returned to the pack. Without a U_bat column (a plant that has none) the
+    energy is n/a.
+    """
+    t = np.asarray(t, float)
+    i_bat = np.asarray(u_L, float) * np.asarray(i_L, float) + np.asarray(u_R, float) * np.asarray(i_R, float)
+    out = {
+        "max_abs_motor_current_A": float(np.max(np.abs(np.concatenate([np.asarray(i_L), np.asarray(i_R)])))),
+        "max_supply_current_A": float(np.max(i_bat)),
+        "energy_Wh": None,
+        "U_bat_min_V": None,
+        "SoC_end": None,
+    }
+    if U_bat is not None:
+        out["energy_Wh"] = _trapz(np.asarray(U_bat, float) * i_bat, t) / 3600.0
+        out["U_bat_min_V"] = float(np.min(U_bat))
+    if SoC is not None:
+        out["SoC_end"] = float(np.asarray(SoC)[-1])
+    return out

@@ -266,8 +266,23 @@ def _run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
                 if stop
                 else ""
             )
+            + _supply_sentence(meta)
         )
     return items
+
+
+def _supply_sentence(meta: dict) -> str:
+    """The battery's part of a run's line, where the run modelled one (Q_bat or R_bat set; else the paper's ideal
+    supply, of which nothing is said)."""
+    params = {row["name"]: row["value"] for row in meta.get("parameter_table", [])}
+    supply = meta.get("supply") or {}
+    if not (params.get("Q_bat") or params.get("R_bat")) or supply.get("energy_Wh") is None:
+        return ""
+    return (
+        f" Its battery gave {supply['energy_Wh']:.3g} Wh, its terminals sagging to {supply['U_bat_min_V']:.3g} V"
+        f" (from {params.get('U_0', 24.0):g} V full), its charge {100 * supply['SoC_end']:.3g} % at the end;"
+        f" the motors drew up to {supply['max_abs_motor_current_A']:.3g} A."
+    )
 
 
 #: What each of `cosim reproduce`'s variant runs (``<scenario>.<variant>``) changes in its scenario.

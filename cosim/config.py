@@ -44,6 +44,8 @@ DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wh
 #: the plant's interface, as SprayerRobot.fmu names it: what the master reads, sets and parameterises
 PLANT_OUTPUTS = ("x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h")
 PLANT_INPUTS = ("u_L", "u_R", "F_d", "T_d", "spray")
+#: outputs beyond the paper's that the master records where the plant FMU has them (the battery, the slip)
+PLANT_EXTRA_OUTPUTS = ("SoC", "U_bat", "I_bat", "slip_L", "slip_R")
 PLANT_PARAMETERS = (*Parameters.__dataclass_fields__, "x0", "y0", "alpha0", "h_int")
 PLANT_NAMES = (*PLANT_INPUTS, *PLANT_OUTPUTS, *PLANT_PARAMETERS)
 MAX_HORIZON = 500  # prediction steps: beyond that the condensed matrices (2P x 2m, P x P) stop being small

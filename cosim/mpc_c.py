@@ -44,6 +44,7 @@ class FMUController(FMUPlant):
 
     input_names = MEASURED
     output_names = ("u_L", "u_R", "status", "iterations", "slack_max", "solve_time")
+    extra_outputs = ()
     role = "controller"
 
 

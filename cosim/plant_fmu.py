@@ -32,7 +32,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Slave
 
-from sprayer_cosim.cosim.config import PLANT_INPUTS, PLANT_OUTPUTS
+from sprayer_cosim.cosim.config import PLANT_EXTRA_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
 from sprayer_cosim.cosim.errors import FMUError, PlantInterfaceError, did_you_mean
 from sprayer_cosim.fmu import fmu_path
 
@@ -78,6 +78,8 @@ class FMUPlant:
     #: the variables a communication step sets and reads, in our names and in this order
     input_names: tuple[str, ...] = INPUT_NAMES
     output_names: tuple[str, ...] = OUTPUT_NAMES
+    #: outputs beyond :attr:`output_names` that :meth:`extras` reads where the FMU has them (a foreign plant need not)
+    extra_outputs: tuple[str, ...] = PLANT_EXTRA_OUTPUTS
     role = "plant"
 
     def __init__(
@@ -95,6 +97,8 @@ class FMUPlant:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.names = dict(names or {})
         self._check_interface()
+        self.extra_names = tuple(n for n in self.extra_outputs if self.has(n))
+        self._extra_vr = [self.vr[self.name_of(n)] for n in self.extra_names]
         self._unzip = extract(str(self.path), include=lambda name: not name.startswith(("sources/", "documentation/")))
         atexit.register(shutil.rmtree, self._unzip, ignore_errors=True)
         self.messages: list[tuple[int, str, str]] = []
@@ -253,6 +257,10 @@ class FMUPlant:
             return np.asarray(self.call(self._get, self._out_vr))
         self._fast_call(0)
         return self._out_buf.copy()
+
+    def extras(self) -> np.ndarray:
+        """The outputs in :attr:`extra_names` order (the battery's and the slip's, where the FMU has them)."""
+        return np.asarray(self.call(self._get, self._extra_vr)) if self._extra_vr else np.empty(0)
 
     def do_step(self, t: float, h: float) -> None:
         if self._fast is None:

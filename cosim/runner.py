@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sprayer_cosim.analysis.metrics import run_metrics
+from sprayer_cosim.analysis.metrics import run_metrics, supply_summary
 from sprayer_cosim.cosim import __version__
 from sprayer_cosim.cosim.brake import Brake, stopping
 from sprayer_cosim.cosim.errors import PlantInterfaceError, RunDiverged, ScenarioError
@@ -216,6 +216,7 @@ def simulate(
     fmu_parameters, unset = plant_parameters(sc, plant)
     n_rows = N * n_sub + 1
     outs = np.empty((n_rows, len(OUTPUT_NAMES)))
+    extras = np.empty((n_rows, len(plant.extra_names)))  # the battery and the slip, where the plant has them
     ins = np.empty((n_rows, 5))
     solve_time = np.full(n_rows, np.nan)
     status = np.full(n_rows, "", dtype=object)
@@ -308,6 +309,8 @@ def simulate(
                     plant.set_inputs(u)
                     u_set = u
                 outs[row + j] = y
+                if plant.extra_names:
+                    extras[row + j] = plant.extras()
                 ins[row + j] = u
                 if governor is not None:
                     s_rec[row + j] = s_path
@@ -319,6 +322,8 @@ def simulate(
         guard.check(N * Ts, y)
         s_rec[-1] = s_path
         outs[-1] = y
+        if plant.extra_names:
+            extras[-1] = plant.extras()
         ins[-1] = ins[-2]
     finally:
         if own_plant:
@@ -340,6 +345,7 @@ def simulate(
         ref_rec = governor.at(s_rec)  # as the MPC was given it
         extra["path_s"] = s_rec
         extra["e_lat"] = lateral_error(ref_rec, outs[:, 0], outs[:, 1])
+    extra |= {name: extras[:, k] for k, name in enumerate(plant.extra_names)}
     df = _frame(t, outs, ins, traj, solve_time, status, slack, extra, ref_rec)
     metrics = run_metrics(df["time"].to_numpy(), {c: df[c].to_numpy() for c in ERROR_COLUMNS})
     st = solve_time[np.isfinite(solve_time)]
@@ -365,6 +371,9 @@ def simulate(
         "max_abs_omega": float(np.max(np.abs(df["omega"]))),
         "max_abs_duty": float(np.max(np.abs(df[["u_L", "u_R"]].to_numpy()))),
         "max_slack": float(np.nanmax(slack)) if np.any(np.isfinite(slack)) else None,
+        "supply": supply_summary(
+            df["time"], df["u_L"], df["u_R"], df["i_L"], df["i_R"], df.get("U_bat"), df.get("SoC")
+        ),
         "fmu": str(plant.path),
         "fmu_guid": plant.md.guid,
         "fmu_parameters_not_set": unset,

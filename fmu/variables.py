@@ -3,7 +3,7 @@
 Both the model description (``modelDescription.xml``) and the C header
 (``config.h``) are generated from :data:`VARIABLES`; nothing types the list a
 second time. Value references are explicit and stable: inputs 1-5, outputs
-10-19, physical parameters from 100 in the order of the parameter table,
+10-24, physical parameters from 100 in the order of the parameter table,
 the initial pose 140-142 and the integration step 150.
 
 Standard library only: the FMU is built before numpy is installed.
@@ -84,6 +84,12 @@ OUTPUTS = (
     Variable("omega_L", 17, "output", "rad/s", 0.0, "left motor-shaft speed", display_unit="rpm"),
     Variable("omega_R", 18, "output", "rad/s", 0.0, "right motor-shaft speed", display_unit="rpm"),
     Variable("m_h", 19, "output", "kg", 0.0, "herbicide mass in the tank"),
+    # beyond the paper: the battery and the wheels' slip (a master need not read them)
+    Variable("SoC", 20, "output", "1", 1.0, "battery state of charge (constant when Q_bat = 0)"),
+    Variable("U_bat", 21, "output", "V", 24.0, "supply voltage at the battery's terminals (U_0 when ideal)"),
+    Variable("I_bat", 22, "output", "A", 0.0, "supply current drawn by the two motor drives, u_L i_L + u_R i_R"),
+    Variable("slip_L", 23, "output", "1", 0.0, "left wheel's longitudinal slip (0 when mu = 0: rolling)"),
+    Variable("slip_R", 24, "output", "1", 0.0, "right wheel's longitudinal slip (0 when mu = 0: rolling)"),
 )
 
 PARAMETERS = tuple(
@@ -118,7 +124,7 @@ VARIABLES: tuple[Variable, ...] = INPUTS + OUTPUTS + PARAMETERS
 BY_NAME: dict[str, Variable] = {v.name: v for v in VARIABLES}
 
 #: The states of the model, in the order of the C core (model.c) and the Python oracle (models.plant).
-STATES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
+STATES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h", "SoC", "v_c", "omega_c")
 
 #: Base-unit exponents (kg, m, s, A, rad) of every unit used, for <UnitDefinitions>, in Modelica's spelling.
 UNITS: dict[str, dict[str, int]] = {
@@ -141,6 +147,7 @@ UNITS: dict[str, dict[str, int]] = {
     "N.s/m": {"kg": 1, "s": -1},
     "kg/m3": {"kg": 1, "m": -3},
     "m2": {"m": 2},
+    "A.h": {"s": 1, "A": 1, "factor": 3600},
 }
 
 

@@ -110,11 +110,62 @@ SPECS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec("grade_x", 0.0, "1", ASSUMED, "any", "ground slope along world x (rise over run)", "0: flat"),
     ParameterSpec("grade_y", 0.0, "1", ASSUMED, "any", "ground slope along world y (rise over run)", "0: flat"),
+    # the battery (beyond the paper): Q_bat = R_bat = 0 and a full pack leave the paper's ideal U_0 supply
+    ParameterSpec(
+        "Q_bat",
+        0.0,
+        "A.h",
+        ASSUMED,
+        "nonnegative",
+        "battery capacity; the state of charge drains with the supply current",
+        "0: an ideal source that never drains, the paper's; about 20 A h for a small field robot's pack",
+    ),
+    ParameterSpec(
+        "R_bat",
+        0.0,
+        "Ohm",
+        ASSUMED,
+        "nonnegative",
+        "battery internal resistance: the supply sags by R_bat times its current",
+        "0: no sag, the paper's; about 0.05-0.2 Ohm for a 24 V pack",
+    ),
+    ParameterSpec(
+        "ocv_drop",
+        0.15,
+        "1",
+        ASSUMED,
+        "nonnegative",
+        "open-circuit voltage lost from full to empty, as a fraction of U_0 (the curve in docs/design.md)",
+        "a lead-acid or NMC pack loses about 15 % of its voltage over its charge",
+    ),
+    ParameterSpec("SoC0", 1.0, "1", ASSUMED, "nonnegative", "initial state of charge (0..1)", "a full pack"),
+    # traction (beyond the paper): mu = 0 is rolling without slip, the paper's plant
+    ParameterSpec(
+        "mu",
+        0.0,
+        "1",
+        ASSUMED,
+        "nonnegative",
+        "peak traction coefficient of wheel on ground (longitudinal slip; the traction curve in docs/design.md)",
+        "0: rolling without slip, the paper's; about 0.6-0.8 on dry soil, 0.3-0.4 on wet clay",
+    ),
+    ParameterSpec(
+        "s_0",
+        0.1,
+        "1",
+        ASSUMED,
+        "positive",
+        "slip constant of the traction curve F = mu N (1 - exp(-s / s_0)) (Janosi-Hanamoto's form)",
+        "about 0.05-0.2 on agricultural soil",
+    ),
 )
 
 #: gravity [m/s^2], and the speed below which Coulomb rolling resistance fades to 0 (tanh(v / V_COULOMB)) [m/s]
 GRAVITY = 9.81
 V_COULOMB = 0.01
+#: the speed [m/s] below which a wheel's slip is measured against it, not against the wheel's own speed (so the
+#: slip stays finite at rest)
+V_SLIP = 0.1
 
 SPEC_BY_NAME: dict[str, ParameterSpec] = {s.name: s for s in SPECS}
 
@@ -149,6 +200,12 @@ class Parameters:
     C_rr: float = SPEC_BY_NAME["C_rr"].value
     grade_x: float = SPEC_BY_NAME["grade_x"].value
     grade_y: float = SPEC_BY_NAME["grade_y"].value
+    Q_bat: float = SPEC_BY_NAME["Q_bat"].value
+    R_bat: float = SPEC_BY_NAME["R_bat"].value
+    ocv_drop: float = SPEC_BY_NAME["ocv_drop"].value
+    SoC0: float = SPEC_BY_NAME["SoC0"].value
+    mu: float = SPEC_BY_NAME["mu"].value
+    s_0: float = SPEC_BY_NAME["s_0"].value
 
     def __post_init__(self) -> None:
         for spec in SPECS:
@@ -219,6 +276,8 @@ def check_value(name: str, value: float) -> None:
         raise ParameterError(f"parameter {name} must be positive ({spec.description}), got {value!r}")
     if spec.rule == "nonnegative" and value < 0:
         raise ParameterError(f"parameter {name} must be non-negative ({spec.description}), got {value!r}")
+    if name in ("SoC0", "ocv_drop") and value > 1:
+        raise ParameterError(f"parameter {name} must be at most 1 ({spec.description}), got {value!r}")
 
 
 def assumed_parameters() -> list[ParameterSpec]:

@@ -1,8 +1,12 @@
 """The plant: DC motors, chassis and kinematics (docs/design.md section 2).
 
-State order (8 states), shared with the FMU::
+State order (11 states), shared with the FMU::
 
-    s = [i_L, i_R, omega_L, omega_R, x, y, alpha, m_h]
+    s = [i_L, i_R, omega_L, omega_R, x, y, alpha, m_h, SoC, v_c, omega_c]
+
+The last three are beyond the paper: the battery's state of charge, and the
+chassis' own speeds, which part from the wheels' when they slip (``mu > 0``).
+Rolling without slip (``mu = 0``, the default) they follow the wheels'.
 
 Inputs: duties ``u_L, u_R`` (saturated to [-1, 1]), disturbance force ``F_d``
 [N] along the heading, yaw torque ``T_d`` [N m], spray valve ``spray`` in [0, 1].
@@ -21,12 +25,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sprayer_cosim.models.parameters import GRAVITY, V_COULOMB, Parameters
+from sprayer_cosim.models.parameters import GRAVITY, V_COULOMB, V_SLIP, Parameters
 
 if TYPE_CHECKING:
     import control
 
-STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
+STATE_NAMES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h", "SoC", "v_c", "omega_c")
 INPUT_NAMES = ("u_L", "u_R", "F_d", "T_d", "spray")
 N_STATES = len(STATE_NAMES)
 
@@ -150,6 +154,10 @@ def rk4_step_limit(p: Parameters) -> StepLimit:
     2.785 / 200 = 14 ms. Found by bisection to a relative 1e-9.
     """
     poles = np.concatenate([np.linalg.eigvals(linear_matrices(p, m_h)[0]) for m_h in (0.0, p.m_h0)])
+    if p.mu > 0:  # slipping wheels: the traction's stiffness, greatest at rest (as the FMU's stability.c takes it)
+        s0, u0, d = initial_state(p), np.zeros(5), 1e-6
+        J = np.column_stack([(rhs(s0 + d * e, u0, p) - rhs(s0 - d * e, u0, p)) / (2 * d) for e in np.eye(len(s0))])
+        poles = np.concatenate([poles, np.linalg.eigvals(J)])
     poles = poles[np.abs(poles) > 0]
     fastest = poles[np.argmax(np.abs(poles))]
     lo, hi = 0.0, 4.0 / float(np.max(np.abs(poles)))  # RK4's real stability interval ends at -2.785
@@ -234,33 +242,94 @@ def body_velocity(p: Parameters, omega_L, omega_R):
 
 
 def rhs(s: np.ndarray, u: np.ndarray, p: Parameters) -> np.ndarray:
-    """Nonlinear right-hand side ds/dt of the 8-state plant.
+    """Nonlinear right-hand side ds/dt of the 11-state plant.
 
     Parameters
     ----------
-    s : ndarray, shape (8,)
+    s : ndarray, shape (11,)
         State, see :data:`STATE_NAMES`.
     u : ndarray, shape (5,)
         Inputs [u_L, u_R, F_d, T_d, spray]; duties and spray are saturated here.
     p : Parameters
     """
-    i_L, i_R, w_L, w_R, _x, _y, alpha, m_h = s
+    i_L, i_R, w_L, w_R, _x, _y, alpha, m_h, soc, v_c, omega_c = s
     u_L = min(max(u[0], -1.0), 1.0)
     u_R = min(max(u[1], -1.0), 1.0)
     F_d, T_d = u[2], u[3]
     spray = min(max(u[4], 0.0), 1.0)
-    k = coefficients(p, max(m_h, 0.0))
+    mass = p.m_b + max(m_h, 0.0)
     i_sum = i_L + i_R
-    di_L = (p.U_0 * u_L - p.R_a * i_L - p.R_z * i_sum - p.K_b * w_L) / p.L_a
-    di_R = (p.U_0 * u_R - p.R_a * i_R - p.R_z * i_sum - p.K_b * w_R) / p.L_a
-    v, omega = body_velocity(p, w_L, w_R)
-    F = F_d + ground_force(p, p.m_b + max(m_h, 0.0), v, alpha)
-    r1 = p.K_b * i_sum - k.a_l * w_L - k.a_r * w_R + p.r_G * F
-    r2 = p.K_b * (p.L_L * i_L - p.L_R * i_R) - k.c_l * w_L + k.c_r * w_R - p.r_G * T_d
-    dw_L = (k.d_r * r1 + k.b_r * r2) / k.S
-    dw_R = (k.d_l * r1 - k.b_l * r2) / k.S
+    i_bat = u_L * i_L + u_R * i_R
+    U = supply_voltage(p, soc, i_bat)
+    di_L = (U * u_L - p.R_a * i_L - p.R_z * i_sum - p.K_b * w_L) / p.L_a
+    di_R = (U * u_R - p.R_a * i_R - p.R_z * i_sum - p.K_b * w_R) / p.L_a
+    dsoc = -i_bat / (3600.0 * p.Q_bat) if p.Q_bat > 0.0 and soc > 0.0 else 0.0
     dm = -p.spray_rate * spray if m_h > 0.0 else 0.0
-    return np.array([di_L, di_R, dw_L, dw_R, v * np.cos(alpha), v * np.sin(alpha), omega, dm])
+    if p.mu > 0.0:  # the wheels slip: the chassis has speeds of its own, driven by the traction forces
+        F = F_d + ground_force(p, mass, v_c, alpha)
+        F_L, F_R = traction(p, mass, w_L, w_R, v_c, omega_c)
+        dw_L = (p.K_b * i_L - p.K_r * w_L - p.r_G * F_L) / p.J_m
+        dw_R = (p.K_b * i_R - p.K_r * w_R - p.r_G * F_R) / p.J_m
+        dv = (F_L + F_R - p.K_v * v_c + F) / mass
+        domega = (p.L_R * F_R - p.L_L * F_L - p.K_w * omega_c + T_d) / p.J_B
+        v, omega = v_c, omega_c
+    else:  # rolling: the paper's eqs. 25-26, the chassis' speeds those of the wheels (eqs. 7-8)
+        k = coefficients(p, max(m_h, 0.0))
+        v, omega = body_velocity(p, w_L, w_R)
+        F = F_d + ground_force(p, mass, v, alpha)
+        r1 = p.K_b * i_sum - k.a_l * w_L - k.a_r * w_R + p.r_G * F
+        r2 = p.K_b * (p.L_L * i_L - p.L_R * i_R) - k.c_l * w_L + k.c_r * w_R - p.r_G * T_d
+        dw_L = (k.d_r * r1 + k.b_r * r2) / k.S
+        dw_R = (k.d_l * r1 - k.b_l * r2) / k.S
+        dv, domega = body_velocity(p, dw_L, dw_R)
+    return np.array([di_L, di_R, dw_L, dw_R, v * np.cos(alpha), v * np.sin(alpha), omega, dm, dsoc, dv, domega])
+
+
+def open_circuit_voltage(p: Parameters, soc: float) -> float:
+    """The battery's open-circuit voltage at state of charge ``soc`` [V] (assumed curve, ``ocv_drop`` deep).
+
+    U_oc = U_0 (1 - ocv_drop ((1 - SoC) + (1 - SoC)^8) / 2): nearly linear
+    over most of the charge, with the knee of a real pack near empty; U_0 when
+    full. At SoC = 0 the pack's protection cuts the supply (0 V).
+    """
+    if soc <= 0.0:
+        return 0.0
+    d = 1.0 - min(soc, 1.0)
+    return p.U_0 * (1.0 - p.ocv_drop * 0.5 * (d + d**8))
+
+
+def supply_voltage(p: Parameters, soc: float, i_bat: float) -> float:
+    """The voltage at the battery's terminals [V]: the open-circuit voltage less R_bat times the current drawn."""
+    return open_circuit_voltage(p, soc) - p.R_bat * i_bat
+
+
+def traction(p: Parameters, mass: float, w_L: float, w_R: float, v_c: float, omega_c: float) -> tuple[float, float]:
+    """The ground's traction force on each wheel [N], forward, from its longitudinal slip (``mu > 0``).
+
+    Each wheel's contact point moves at v_c - L_L omega_c (left) and
+    v_c + L_R omega_c (right); its rim at r_G omega_j. The slip
+    s = (r_G omega_j - v_j) / max(|r_G omega_j|, |v_j|, V_SLIP) and the
+    traction F = mu N_j sign(s) (1 - exp(-|s| / s_0)), Janosi and Hanamoto's
+    curve, with the weight shared by the wheels as they stand (N_L = N L_R /
+    D, N_R = N L_L / D; assumed: no load transfer).
+    """
+    normal = mass * GRAVITY / math.sqrt(1.0 + p.grade_x**2 + p.grade_y**2)
+    out = []
+    for w, v_j, share in ((w_L, v_c - p.L_L * omega_c, p.L_R), (w_R, v_c + p.L_R * omega_c, p.L_L)):
+        s = slip(p, w, v_j)
+        out.append(math.copysign(p.mu * normal * share / p.D * (1.0 - math.exp(-abs(s) / p.s_0)), s))
+    return out[0], out[1]
+
+
+def slip(p: Parameters, w: float, v_j: float) -> float:
+    """A wheel's longitudinal slip: (rim speed - ground speed) / max(|rim|, |ground|, V_SLIP)."""
+    rim = p.r_G * w
+    return (rim - v_j) / max(abs(rim), abs(v_j), V_SLIP)
+
+
+def steady_slip(p: Parameters, force: float, normal: float) -> float:
+    """The slip at which a wheel carrying ``normal`` [N] transmits ``force`` [N] (the traction curve inverted)."""
+    return math.copysign(p.s_0 * math.log(1.0 - abs(force) / (p.mu * normal)), force)
 
 
 def ground_force(p: Parameters, mass: float, v: float, alpha: float) -> float:
@@ -280,8 +349,8 @@ def ground_force(p: Parameters, mass: float, v: float, alpha: float) -> float:
 
 
 def initial_state(p: Parameters, x0: float = 0.0, y0: float = 0.0, alpha0: float = 0.0) -> np.ndarray:
-    """The FMU's start state: at rest at pose (x0, y0, alpha0), tank at ``m_h0``."""
-    return np.array([0.0, 0.0, 0.0, 0.0, x0, y0, alpha0, p.m_h0])
+    """The FMU's start state: at rest at pose (x0, y0, alpha0), tank at ``m_h0``, charge at ``SoC0``."""
+    return np.array([0.0, 0.0, 0.0, 0.0, x0, y0, alpha0, p.m_h0, p.SoC0, 0.0, 0.0])
 
 
 def simulate(
@@ -296,7 +365,7 @@ def simulate(
     """Integrate the nonlinear plant with ``solve_ivp`` (the FMU's oracle).
 
     ``inputs`` is a constant vector of 5 inputs or a function of time returning one.
-    Returns the ``solve_ivp`` result (``.t``, ``.y`` with shape (8, n)).
+    Returns the ``solve_ivp`` result (``.t``, ``.y`` with shape (11, n)).
     """
     from scipy.integrate import solve_ivp
 

@@ -18,6 +18,7 @@ from sprayer_cosim.models.plant import initial_state
 from sprayer_cosim.models.plant import simulate as oracle
 
 ROOT = Path(__file__).resolve().parent.parent
+#: the paper's plant's states, the Modelica model's (the battery's and the chassis' own speeds are beyond it)
 STATES = ("i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h")
 
 
@@ -192,7 +193,7 @@ def test_modelica_plant_agrees_with_the_fmu_and_the_oracle_over_segments():
         (0.6, 1.0, 1.0, 0.0, -0.5, 0.5),
     ]
     s = initial_state(p)
-    start = dict(zip(("i_L0", "i_R0", "omega_L0", "omega_R0", "x0", "y0", "alpha0", "m_hstart"), s, strict=True))
+    start = dict(zip(("i_L0", "i_R0", "omega_L0", "omega_R0", "x0", "y0", "alpha0", "m_hstart"), s[:8], strict=True))
     plant = FMUPlant()
     plant.initialize({})
     t = 0.0
@@ -206,14 +207,15 @@ def test_modelica_plant_agrees_with_the_fmu_and_the_oracle_over_segments():
             )
             mo = run.to_dataframe()[[f"robot.{n}" for n in STATES]].iloc[-1].to_numpy()
             # the oracle and the FMU over the same segment
-            ref = oracle(p, s, (0.0, dur), np.array(u), rtol=1e-12, atol=1e-12).y[:, -1]
+            full = oracle(p, s, (0.0, dur), np.array(u), rtol=1e-12, atol=1e-12).y[:, -1]
+            ref = full[:8]
             plant.set_inputs(u)
             plant.do_step(t, dur)
             fmu = np.array(plant.get_real(list(STATES)))
             scale = np.abs(ref) + 1e-6
             assert np.max(np.abs(mo - ref) / scale) < 1e-6, (dur, u)
             assert np.max(np.abs(mo - fmu) / scale) < 1e-6, (dur, u)
-            s, t = ref, t + dur
+            s, t = full, t + dur
             start = dict(zip(start, mo, strict=True))
     finally:
         plant.close()

@@ -21,7 +21,9 @@ from sprayer_cosim.fmu.build import generate_config_h, instantiation_token
 from sprayer_cosim.models.parameters import SPECS, Parameters
 from sprayer_cosim.models.plant import initial_state, simulate
 
-STATE_OUTPUTS = ["i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h"]
+#: the outputs that are the model's states (models.plant.STATE_NAMES), in their order: rolling without slip the
+#: chassis' speeds v_c, omega_c are the outputs v, omega
+STATE_OUTPUTS = ["i_L", "i_R", "omega_L", "omega_R", "x", "y", "alpha", "m_h", "SoC", "v", "omega"]
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -104,7 +106,8 @@ def test_model_description_and_c_header_come_from_one_table(fmu_file):
         assert float(by_name[s.name].start) == s.value
     design = {
         "input": {"u_L", "u_R", "F_d", "T_d", "spray"},
-        "output": {"x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h"},
+        "output": {"x", "y", "alpha", "v", "omega", "i_L", "i_R", "omega_L", "omega_R", "m_h"}
+        | {"SoC", "U_bat", "I_bat", "slip_L", "slip_R"},
     }
     for causality, names in design.items():
         assert {v.name for v in md.modelVariables if v.causality == causality} == names

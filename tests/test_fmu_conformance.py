@@ -104,7 +104,7 @@ def test_model_description_declares_what_importers_need(version):
         unknowns = md.findall("ModelStructure/Outputs/Unknown") + md.findall("ModelStructure/InitialUnknowns/Unknown")
         variables = {v.get("name"): v for v in md.find("ModelVariables")}
         values = {n: v.find("Real") for n, v in variables.items()}
-    assert len(unknowns) == 20 and all(u.get("dependencies") == "" for u in unknowns)  # no phantom algebraic loops
+    assert len(unknowns) == 30 and all(u.get("dependencies") == "" for u in unknowns)  # no phantom algebraic loops
     for name in ("R_a", "L_a", "m_b", "h_int"):  # positive: min is the smallest positive double, 0 is out
         assert 0 < float(values[name].get("min")) < 1e-300
     assert float(values["m_h0"].get("min")) == 0.0  # non-negative

@@ -25,6 +25,12 @@ def test_every_design_row_present_with_unit_and_source():
         "C_rr",
         "grade_x",
         "grade_y",
+        "Q_bat",
+        "R_bat",
+        "ocv_drop",
+        "SoC0",
+        "mu",
+        "s_0",
     }
     assert all(s.unit for s in SPECS)
 

@@ -84,7 +84,7 @@ def test_disturbance_matrix_and_loaded_steady_state_match_the_nonlinear_rhs():
     p = Parameters()
     F_d, T_d = -30.0, 1.5
     x, u = steady_state(p, 0.8, 0.2, None, F_d, T_d)
-    s = np.array([*x, 0.0, 0.0, 0.3, p.m_h0])
+    s = np.array([*x, 0.0, 0.0, 0.3, p.m_h0, 1.0, 0.0, 0.0])
     ds = rhs(s, np.array([*u, F_d, T_d, 0.0]), p)
     np.testing.assert_allclose(ds[:4], 0.0, atol=1e-9)  # an equilibrium of the full plant under the load
     A, B, _ = linear_matrices(p)

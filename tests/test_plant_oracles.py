@@ -80,12 +80,12 @@ def test_the_coefficients_are_eqs_25_and_26():
 def test_the_linear_model_is_the_jacobian_of_the_rhs_on_an_asymmetric_robot():
     rng = np.random.default_rng(4)
     for m_h in (0.0, 3.0):
-        s = np.concatenate([rng.normal(0, 2, 4), [0.3, -0.2, 0.5, m_h]])
+        s = np.concatenate([rng.normal(0, 2, 4), [0.3, -0.2, 0.5, m_h, 1.0, 0.0, 0.0]])
         u = np.array([0.2, -0.3, 0.0, 0.0, 0.0])
         eps = 1e-6
         A, B, C = linear_matrices(ODD, m_h)
         E = disturbance_matrix(ODD, m_h)
-        J = np.column_stack([(rhs(s + eps * e, u, ODD) - rhs(s - eps * e, u, ODD))[:4] / (2 * eps) for e in np.eye(8)])
+        J = np.column_stack([(rhs(s + eps * e, u, ODD) - rhs(s - eps * e, u, ODD))[:4] / (2 * eps) for e in np.eye(11)])
         np.testing.assert_allclose(A, J[:, :4], rtol=1e-7, atol=1e-7)
         Ju = np.column_stack([(rhs(s, u + eps * e, ODD) - rhs(s, u - eps * e, ODD))[:4] / (2 * eps) for e in np.eye(5)])
         np.testing.assert_allclose(B, Ju[:, :2], rtol=1e-7, atol=1e-9)
@@ -112,7 +112,7 @@ def test_the_steady_state_maps_are_the_steady_state_in_its_parts():
         x, u = steady_state(ODD, v, om, 2.0, F, T)
         np.testing.assert_allclose(maps.x_of_ref @ [v, om] + maps.x_of_d @ [F, T], x, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(maps.u_of_ref @ [v, om] + maps.u_of_d @ [F, T], u, rtol=1e-12, atol=1e-12)
-        s = np.concatenate([x, [0, 0, 0, 5.0]])  # it holds: the shaft speeds and currents do not change
+        s = np.concatenate([x, [0, 0, 0, 5.0, 1.0, 0, 0]])  # it holds: the shaft speeds and currents do not change
         np.testing.assert_allclose(rhs(s, np.array([*u, F, T, 0.0]), ODD)[:4], 0.0, atol=1e-9)
 
 
@@ -136,7 +136,7 @@ def test_the_model_is_re_derived_once_the_tank_has_moved_a_step():
 
 def test_the_rhs_saturates_and_drains_as_the_fmu_does():
     s = initial_state(ODD, 1.0, 2.0, 0.3)
-    assert list(s) == [0, 0, 0, 0, 1.0, 2.0, 0.3, ODD.m_h0]
+    assert list(s) == [0, 0, 0, 0, 1.0, 2.0, 0.3, ODD.m_h0, ODD.SoC0, 0, 0]
     over, at = rhs(s, np.array([3.0, -3.0, 0, 0, 5.0]), ODD), rhs(s, np.array([1.0, -1.0, 0, 0, 1.0]), ODD)
     np.testing.assert_array_equal(over, at)  # duties and spray saturate at their bounds
     assert at[7] == -ODD.spray_rate and rhs(s, np.array([0, 0, 0, 0, -1.0]), ODD)[7] == 0.0
@@ -159,7 +159,7 @@ def test_the_step_limit_holds_for_the_empty_tank_where_a_light_robot_is_fastest(
 
 def test_the_linear_model_is_named_and_the_start_is_at_rest_at_the_origin():
     assert linear_model(ODD).name == "sprayer_dynamics"
-    assert list(initial_state(ODD)) == [0, 0, 0, 0, 0, 0, 0, ODD.m_h0]
+    assert list(initial_state(ODD)) == [0, 0, 0, 0, 0, 0, 0, ODD.m_h0, ODD.SoC0, 0, 0]
 
 
 def test_both_duties_saturate_on_both_sides_and_a_nearly_empty_tank_still_drains():
