@@ -307,7 +307,53 @@ def png_title(path: Path | bytes) -> str | None:
         return im.text.get("Title")
 
 
-_KINDS = {"run": run_figure, "controllers": controllers_figure, "paper": paper_figure, "path": path_following_figure}
+def field_figure(df: pd.DataFrame, scenario: dict, name: str) -> plt.Figure:
+    """A field run at a glance: the dose that landed (L/ha) over the rows, and the path driven, spray on or off."""
+    from matplotlib.collections import LineCollection
+
+    from sprayer_cosim.analysis.dose import dose_map, plan_of, target_mask
+
+    plan = plan_of(scenario)
+    spray = scenario["spray"]
+    m = dose_map(df, plan, spray, scenario["parameters"]["rho"])
+    rate = float(spray["rate"])
+    x0, x1, y0, y1 = m.extent
+    panel = min(max(11.0 * (y1 - y0) / (x1 - x0), 1.5), 6.0)  # each panel's height at the field's aspect [in]
+    fig, (a, b) = plt.subplots(2, 1, figsize=(12, 2 * panel + 1.6), sharex=True, sharey=True)
+    im = a.imshow(m.dose, origin="lower", extent=m.extent, cmap="viridis", vmin=0.0, vmax=1.5 * rate)
+    fig.colorbar(im, ax=a, label="dose [L/ha]", fraction=0.03, pad=0.01)
+    X, Y = m.centres()
+    a.contour(X, Y, target_mask(plan, spray["swath"], X, Y).astype(float), levels=[0.5], colors="w", linewidths=0.8)
+    a.set_title(f"{name}: the dose that landed (target {rate:g} L/ha; white: the rows' target bands)")
+    a.set_ylabel("y [m]")
+    t = np.linspace(0.0, plan.path.duration, 4000)
+    px, py = plan.path.position(t)
+    b.plot(px, py, color="0.6", linestyle="--", linewidth=0.8, label="planned path")
+    on = np.asarray(df["spray_on"], bool) if "spray_on" in df else np.asarray(df["spray"]) > 0
+    pts = np.column_stack([df["x"], df["y"]])
+    segs = np.stack([pts[:-1], pts[1:]], axis=1)
+    colors = np.where(on[:-1, None], np.array([[0.0, 0.55, 0.2, 1.0]]), np.array([[0.85, 0.2, 0.1, 1.0]]))
+    b.add_collection(LineCollection(segs, colors=colors, linewidths=1.6))
+    b.plot([], [], color=(0.0, 0.55, 0.2), label="driven, spraying")
+    b.plot([], [], color=(0.85, 0.2, 0.1), label="driven, valve closed")
+    shape = "corners rounded" if plan.turn == "corners" else f"{plan.turn} turns"
+    b.set_title(f"the path driven: {shape} at radius {plan.radius:.2f} m")
+    b.set_xlabel("x [m]")
+    b.set_ylabel("y [m]")
+    b.legend(loc="upper right", fontsize="small")
+    for ax in (a, b):
+        ax.set_aspect("equal")
+    fig.tight_layout()
+    return fig
+
+
+_KINDS = {
+    "field": field_figure,
+    "run": run_figure,
+    "controllers": controllers_figure,
+    "paper": paper_figure,
+    "path": path_following_figure,
+}
 
 
 def render(job: tuple) -> Path:
@@ -317,7 +363,7 @@ def render(job: tuple) -> Path:
 
 
 #: rough relative cost of drawing each kind, for sharing the jobs out
-_COST = {"run": 3.0, "controllers": 2.0, "paper": 1.0, "path": 1.5}
+_COST = {"field": 3.0, "run": 3.0, "controllers": 2.0, "paper": 1.0, "path": 1.5}
 #: what starting a helper process costs (interpreter and imports), in the same units
 _START_COST = 6.0
 

@@ -295,6 +295,73 @@ VARIANTS = {
 }
 
 
+def _field_metrics(directory: Path, name: str) -> dict | None:
+    """A field run's metrics (metrics.json's "field"), or None for a run that sprayed no field."""
+    path = Path(directory) / name / "metrics.json"
+    return json.loads(path.read_text()).get("field") if path.exists() else None
+
+
+def field_tables(field: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The field's metrics beside their targets, and a row per crop row."""
+    rate = field["target_l_ha"]
+    area = field["target_m2"]
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "**missed**"
+
+    f = field
+    share = 100 * f["off_target_kg"] / max(f["released_kg"], 1e-12)
+    nan = float("nan")
+    t = [
+        ("mean dose [L/ha]", f["dose_mean_l_ha"], f"{rate:g}", verdict(abs(f["dose_mean_ratio"] - 1) <= 0.05)),
+        ("dose CV over the rows' bands [%]", 100 * f["dose_cv"], "<= 10 (ISO 16122-2)", verdict(f["dose_cv"] <= 0.1)),
+        (
+            "under-dosed (< 80 %) [m^2]",
+            f["under_dosed_m2"],
+            f"0 of {area:.3g}",
+            f"{100 * f['under_dosed_m2'] / area:.2g} %",
+        ),
+        (
+            "over-dosed (> 120 %) [m^2]",
+            f["over_dosed_m2"],
+            f"0 of {area:.3g}",
+            f"{100 * f['over_dosed_m2'] / area:.2g} %",
+        ),
+        ("sprayed off target [kg]", f["off_target_kg"], "0", f"{share:.2g} % of what was sprayed"),
+        ("rows completed", f["rows_completed"], f"{f['rows']}", verdict(f["rows_completed"] == f["rows"])),
+        ("lateral error in the rows, rms [m]", f["lateral_rms_m"], "<= 0.05", verdict(f["lateral_rms_m"] <= 0.05)),
+        ("lateral error in the rows, max [m]", f["lateral_max_m"], "", ""),
+        ("mission time [s]", nan if f["mission_time_s"] is None else f["mission_time_s"], "", ""),
+        ("energy from the supply [Wh]", f.get("energy_Wh") or nan, "", ""),
+        ("tank left [kg]", f["tank_left_kg"], "> 0", verdict(not f["tank_dry"])),
+        ("steps with the flow outside the nozzle's range", f["clipped_steps"], "0", verdict(f["clipped_steps"] == 0)),
+    ]
+    targets = pd.DataFrame(t, columns=["metric", "value", "target", "verdict"])
+    rows = pd.DataFrame(field["per_row"]).rename(
+        columns={
+            "lateral_rms_m": "lateral rms [m]",
+            "lateral_max_m": "lateral max [m]",
+            "dose_mean_l_ha": "dose on its centreline [L/ha]",
+            "dose_cv": "its CV",
+        }
+    )
+    return targets, rows
+
+
+def field_finding(name: str, field: dict) -> str:
+    """One paragraph: what the field run did, in the engineer's terms."""
+    done = f"{field['rows_completed']} of {field['rows']} rows"
+    time = f"in {field['mission_time_s']:.0f} s" if field["mission_time_s"] is not None else "without finishing"
+    dry = " **The tank ran dry**: the rest was left unsprayed." if field["tank_dry"] else ""
+    return (
+        f"**{name}** sprayed {done} {time}: a mean dose of {field['dose_mean_l_ha']:.1f} L/ha against "
+        f"{field['target_l_ha']:g}, a CV of {100 * field['dose_cv']:.1f} % over the rows' bands (ISO 16122-2 asks "
+        f"a boom for 10 %), {field['under_dosed_m2']:.2g} m^2 under-dosed and {field['over_dosed_m2']:.2g} m^2 "
+        f"over-dosed of {field['target_m2']:.3g} m^2; {field['off_target_kg']:.2g} kg went off target. Turns: "
+        f"{field['turn_reason']}. The dose map's cells are {100 * field['cell_m']:g} cm.{dry}"
+    )
+
+
 def run_description(name: str, meta: dict) -> str:
     """A run's figure title: its scenario's description, or what a variant run (``circle.path``) changes.
 
@@ -464,6 +531,17 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
             f"eq. 21: {lag['IAE position [m s]'].iloc[0]:.3f} m s)."
         )
         sections.append((LAG_TITLE, 2, [("p", LAG_NOTE), ("p", finding), ("table", lag)]))
+    for name in runs:
+        field = _field_metrics(directory, name)
+        if field is not None:
+            stem = f"{name}.field"
+            jobs.append(("field", (runs[name], metas[name]["scenario"], name), figure_path(fig_dir, stem), stem, stem))
+            targets, rows = field_tables(field)
+            write_table(tables_dir, f"{name}.field", targets, f"{name}: the field's metrics against their targets")
+            write_table(tables_dir, f"{name}.rows", rows, f"{name}: each row")
+            blocks: list[Block] = [("p", field_finding(name, field)), ("img", stem, figure_path(fig_dir, stem))]
+            blocks += [("table", targets), ("table", rows)]
+            sections.append((f"The field: {name}", 2, blocks))
     sections.append(("Assumptions", 2, [("table", assumptions_table(metas))]))
     sections.append(("Figures of every run", 2, []))
     sections += [(name, 3, [("img", name, figure_path(fig_dir, name))]) for name in runs]

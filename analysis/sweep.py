@@ -31,6 +31,11 @@ KEY_METRICS = {
     "IAE.e_omega": ("IAE of e_omega", "rad"),
     "max_abs_v": ("max |v|", "m/s"),
     "solve_time_median_s": ("controller time per step, median", "s"),
+    # a field's (metrics.json's "field", analysis/dose.py): what a field engineer tunes with
+    "dose_cv.field": ("dose CV over the rows' bands", "1"),
+    "dose_mean_ratio.field": ("mean dose over its target", "1"),
+    "mission_time_s.field": ("mission time", "s"),
+    "lateral_rms_m.field": ("lateral error in the rows, rms", "m"),
 }
 #: Metrics set by the machine's timing noise, not by the setting: drawn as points, never joined into a trend.
 TIMING_METRICS = ("solve_time_median_s", "solve_time_p95_s", "wall_time_s")
@@ -144,7 +149,15 @@ def distribution(table: pd.DataFrame, metric: str, label: str | None = None) -> 
 
 
 #: The metrics whose largest value is the worst case (errors and effort; not the machine's timing).
-WORST_METRICS = ("IAE.position", "position_error_tail_mean", "IAE.e_v", "IAE.e_omega", "max_abs_v")
+WORST_METRICS = (
+    "IAE.position",
+    "position_error_tail_mean",
+    "IAE.e_v",
+    "IAE.e_omega",
+    "max_abs_v",
+    "dose_cv.field",
+    "lateral_rms_m.field",
+)
 
 
 def spread_figure(table: pd.DataFrame, metrics: list[str]) -> plt.Figure:

@@ -39,6 +39,8 @@ TOP_KEYS = {
     "plant",
     "path",
     "model",
+    "field",
+    "spray",
 }
 DEFAULT_MEASURED = ("x", "y", "alpha", "omega_L", "omega_R")  # pose plus the wheel encoders
 #: the plant's interface, as SprayerRobot.fmu names it: what the master reads, sets and parameterises
@@ -247,6 +249,74 @@ class PathConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class FieldConfig:
+    """``[field]``: a field of straight rows, or a waypoint path, driven under path following (docs/field.md)."""
+
+    rows: int = 0  # the rows' count; 0: no field (then waypoints, if any)
+    length: float = 20.0  # [m]
+    spacing: float = 0.75  # centre to centre [m]
+    heading: float = 0.0  # the first row's direction of travel [rad]
+    origin: tuple[float, float] = (0.0, 0.0)  # where the first row's centreline starts [m]
+    side: str = "left"  # where the next rows lie, seen along the first row
+    headland: float = 3.0  # room beyond each row's end for the turn [m]
+    turn_radius: float = 0.0  # [m]; 0: the least the working speed allows, speed / (path.margin omega_max)
+    lead_in: float = 1.0  # straight before the first row [m] (the robot comes up to speed)
+    run_out: float = 1.0  # straight after the last row [m]
+    speed: float = 0.5  # the working ground speed [m/s] (assumed: a spot sprayer's pace)
+    waypoints: tuple[tuple[float, float], ...] = ()  # a path of points instead of rows; every leg is sprayed
+    waypoints_file: str = ""  # a CSV of x,y beside the scenario, instead of waypoints
+
+    @property
+    def active(self) -> bool:
+        return self.rows > 0 or bool(self.waypoints)
+
+    def validate(self) -> None:
+        if isinstance(self.rows, bool) or not isinstance(self.rows, int) or self.rows < 0:
+            raise ScenarioError(f"field.rows must be an integer >= 0 (0: no rows), got {self.rows!r}")
+        for key in ("length", "spacing", "headland", "speed"):
+            _positive(f"field.{key}", getattr(self, key))
+        for key in ("turn_radius", "lead_in", "run_out"):
+            if not _finite(getattr(self, key)) or getattr(self, key) < 0:
+                raise ScenarioError(f"field.{key} must be >= 0 m, got {getattr(self, key)!r}")
+        if self.side not in ("left", "right"):
+            raise ScenarioError(f"field.side must be 'left' or 'right', got {self.side!r}")
+        if self.rows and self.waypoints:
+            raise ScenarioError("field.rows and field.waypoints are two fields: give one (rows = 0 for waypoints)")
+
+
+@dataclasses.dataclass(frozen=True)
+class SprayConfig:
+    """``[spray]``: the nozzle, its rate control and its valve logic (docs/field.md); used with a [field]."""
+
+    rate: float = 200.0  # the target application rate [L/ha] (assumed: a herbicide band rate)
+    swath: float = 0.75  # the sprayed width per pass [m], at most the row spacing
+    pattern: str = "trapezoid"  # across the swath: uniform, trapezoid or gaussian
+    edge: float = 0.2  # a trapezoid's ramps, as a fraction of the swath on each side (assumed)
+    tau: float = 0.05  # the nozzle's flow lag [s] (assumed: a solenoid nozzle valve)
+    flow_min: float = 0.05  # the nozzle's flow range [L/min] (assumed)
+    flow_max: float = 1.5
+    v_min: float = 0.1  # the valve closes below this ground speed [m/s] (assumed)
+
+    def validate(self, spray_rate_l_min: float) -> None:
+        for key in ("rate", "swath", "tau", "flow_max"):
+            _positive(f"spray.{key}", getattr(self, key))
+        for key in ("flow_min", "v_min"):
+            if not _finite(getattr(self, key)) or getattr(self, key) < 0:
+                raise ScenarioError(f"spray.{key} must be >= 0, got {getattr(self, key)!r}")
+        if self.pattern not in ("uniform", "trapezoid", "gaussian"):
+            raise ScenarioError(f"spray.pattern must be uniform, trapezoid or gaussian, got {self.pattern!r}")
+        if not _finite(self.edge) or not 0 <= self.edge < 1:
+            raise ScenarioError(f"spray.edge must be in [0, 1), got {self.edge!r}")
+        if self.flow_min >= self.flow_max:
+            raise ScenarioError(f"spray.flow_min ({self.flow_min:g}) must be below spray.flow_max ({self.flow_max:g})")
+        if self.flow_max > spray_rate_l_min * (1 + 1e-9):
+            raise ScenarioError(
+                f"spray.flow_max = {self.flow_max:g} L/min is beyond what the valve passes fully open, "
+                f"{spray_rate_l_min:.3g} L/min (rho A_pipe v_flow)"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
 class PlantConfig:
     """``[plant]``: the co-simulation FMU the master drives, if not the package's own SprayerRobot.fmu.
 
@@ -334,6 +404,10 @@ class Scenario:
     estimator: EstimatorConfig = EstimatorConfig()
     plant: PlantConfig = PlantConfig()
     path: PathConfig = PathConfig()
+    field: FieldConfig = FieldConfig()
+    spray: SprayConfig = SprayConfig()
+    #: the field's path (models.field.FieldPlan), when there is a field; set by the scenario's validation
+    field_plan: Any = dataclasses.field(default=None, compare=False, repr=False)
     #: what the controller, the estimator, the path governor and the brake believe of the plant: the plant's
     #: [parameters] with the scenario's [model] over them (so a Monte Carlo over the plant can keep a nominal model)
     model_overrides: tuple[tuple[str, float], ...] = ()
@@ -343,6 +417,8 @@ class Scenario:
 
     @property
     def reference(self) -> Harmonic:
+        if self.field_plan is not None:
+            return self.field_plan.path
         return from_mapping(self.reference_spec)
 
     @property
@@ -381,6 +457,11 @@ class Scenario:
             "model": dict(self.model_overrides),
             "plant": self.plant.as_dict(),
             "path": dataclasses.asdict(self.path),
+            **(
+                {"field": dataclasses.asdict(self.field), "spray": dataclasses.asdict(self.spray)}
+                if self.field.active
+                else {}
+            ),
             "set_keys": sorted(self.set_keys),
         }
 

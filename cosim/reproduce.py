@@ -92,11 +92,17 @@ def model_facts(p: Parameters | None = None) -> dict:
     }
 
 
+def study_scenarios() -> list[str]:
+    """The built-in scenarios of the paper's study (and circle-feasible): every one but the fields."""
+    return [n for n in builtin_scenarios() if not load_scenario(n).field.active]
+
+
 def reproduce_runs() -> list[tuple[str, Scenario]]:
     """Every run of `cosim reproduce`, in order: (result folder name, validated scenario)."""
-    names = builtin_scenarios()
-    # validate all before running any; every scenario runs with the MPC, then with the classical baseline
-    runs = [(n, load_scenario(n)) for n in names]
+    # validate all before running any; every scenario runs with the MPC, then with the classical baseline. The
+    # fields (`cosim run field`) are the robot's job, not the paper's study: they are not part of it
+    runs = [(n, sc) for n in builtin_scenarios() if not (sc := load_scenario(n)).field.active]
+    names = [n for n, _ in runs]
     runs += [(f"{n}.{BASELINE}", load_scenario(n, {"controller": BASELINE})) for n in names]
     # beyond the paper: the same disturbed circle with a noisy pose-plus-encoder measurement, an EKF with
     # disturbance states, and the offset-free target (the report compares it with the full-state MPC)

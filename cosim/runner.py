@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from sprayer_cosim.analysis.dose import field_metrics
 from sprayer_cosim.analysis.metrics import run_metrics, supply_summary
 from sprayer_cosim.cosim import __version__
 from sprayer_cosim.cosim.brake import Brake, stopping
@@ -30,6 +31,7 @@ from sprayer_cosim.cosim.identity import run_identity
 from sprayer_cosim.cosim.mpc import LTVMPC, Plan
 from sprayer_cosim.cosim.plant_fmu import OUTPUT_NAMES, FMUPlant
 from sprayer_cosim.cosim.scenario import Scenario, load_scenario
+from sprayer_cosim.cosim.sprayer import Sprayer
 from sprayer_cosim.models.parameters import SPECS
 from sprayer_cosim.models.trajectories import ReferencePoint, reference, wrap_angle
 
@@ -238,6 +240,13 @@ def simulate(
     s_rec = np.zeros(n_rows)
     signals = [sc.inputs["F_d"], sc.inputs["T_d"], sc.inputs["spray"]]
     guard = DivergenceGuard(sc)
+    sprayer = Sprayer(sc, h) if sc.field_plan is not None else None
+    if sprayer is not None:  # the sprayer's record: commanded flow [L/min], valve open, flow outside the range
+        spray_cols = {
+            "flow_cmd": np.zeros(n_rows),
+            "spray_on": np.zeros(n_rows, bool),
+            "spray_clipped": np.zeros(n_rows, bool),
+        }
     try:
         plant.initialize(fmu_parameters)
         u_set = None
@@ -250,6 +259,7 @@ def simulate(
             ref_all = reference(traj, grid.ravel())
             ref_rows = [np.asarray(getattr(ref_all, f)).reshape(grid.shape) for f in ("x", "y", "alpha", "v", "omega")]
         s_path = 0.0  # the governed reference's progress along the path (path following)
+        finish = sc.field_plan.path.duration if sc.field_plan is not None else None
         s_ctrl = np.zeros(N + 1)
         for k in range(N):
             t_k = k * Ts
@@ -304,7 +314,13 @@ def simulate(
             for j in range(n_sub):
                 t = t_k + j * h
                 # the valve closed while the controller is not in control (a fallback, a stop)
-                u = [u_L, u_R, signals[0](t), signals[1](t), signals[2](t) if ok else 0.0]
+                if sprayer is None:
+                    valve = signals[2](t) if ok else 0.0
+                else:  # the valve's logic, the rate control and the nozzle, from the outputs now
+                    valve, cmd, on, clip = sprayer.step(dict(zip(OUTPUT_NAMES, y, strict=True)), ok)
+                    spray_cols["flow_cmd"][row + j], spray_cols["spray_on"][row + j] = cmd, on
+                    spray_cols["spray_clipped"][row + j] = clip
+                u = [u_L, u_R, signals[0](t), signals[1](t), valve]
                 if u != u_set:  # an FMU's inputs hold their values: set them only when they change
                     plant.set_inputs(u)
                     u_set = u
@@ -319,15 +335,34 @@ def simulate(
                 y = plant.outputs()
             if on_step is not None:
                 on_step(k)
+            if finish is not None and s_path >= finish:  # a field's path driven to its end: the mission is done
+                N = k + 1
+                break
         guard.check(N * Ts, y)
-        s_rec[-1] = s_path
-        outs[-1] = y
+        last = N * n_sub
+        s_rec[last] = s_path
+        outs[last] = y
         if plant.extra_names:
-            extras[-1] = plant.extras()
-        ins[-1] = ins[-2]
+            extras[last] = plant.extras()
+        ins[last] = ins[last - 1]
     finally:
         if own_plant:
             plant.close()
+    if last + 1 < n_rows:  # the run ended early: the recording up to its end
+        n_rows = last + 1
+        outs, extras, ins, measured, s_rec = (
+            outs[:n_rows],
+            extras[:n_rows],
+            ins[:n_rows],
+            measured[:n_rows],
+            s_rec[:n_rows],
+        )
+        solve_time, status, slack = solve_time[:n_rows], status[:n_rows], slack[:n_rows]
+        if est is not None:
+            est_cols = {k: v[:n_rows] for k, v in est_cols.items()}
+            nees, nis = nees[:n_rows], nis[:n_rows]
+        if sprayer is not None:
+            spray_cols = {k: v[:n_rows] for k, v in spray_cols.items()}
     t = np.arange(n_rows) * h
     extra: dict[str, np.ndarray] = {}
     if est is not None:
@@ -346,6 +381,8 @@ def simulate(
         extra["path_s"] = s_rec
         extra["e_lat"] = lateral_error(ref_rec, outs[:, 0], outs[:, 1])
     extra |= {name: extras[:, k] for k, name in enumerate(plant.extra_names)}
+    if sprayer is not None:
+        extra |= spray_cols
     df = _frame(t, outs, ins, traj, solve_time, status, slack, extra, ref_rec)
     metrics = run_metrics(df["time"].to_numpy(), {c: df[c].to_numpy() for c in ERROR_COLUMNS})
     st = solve_time[np.isfinite(solve_time)]
@@ -356,8 +393,8 @@ def simulate(
         "scenario": scenario,
         "controller": getattr(ctrl, "name", type(ctrl).__name__),
         "wall_time_s": wall,
-        "simulated_time_s": sc.duration,
-        "realtime_factor": sc.duration / wall,
+        "simulated_time_s": float(t[-1]),  # the scenario's duration, or less where a field's mission ended first
+        "realtime_factor": float(t[-1]) / wall,
         "solve_time_median_s": float(np.median(st)),
         "solve_time_p95_s": float(np.percentile(st, 95)),
         "solver_failures": int(failures),  # solves that failed (held steps of a stop are none)
@@ -392,6 +429,9 @@ def simulate(
         "versions": _versions(),
         "machine": {"platform": platform.platform(), "processor": platform.machine(), "cpus": os.cpu_count()},
     }
+    if sc.field_plan is not None:  # the dose that landed, and the field's metrics (analysis/dose.py)
+        metrics["field"] = field_metrics(df, sc.field_plan, dataclasses.asdict(sc.spray), sc.parameters.rho)
+        metrics["field"]["energy_Wh"] = meta["supply"]["energy_Wh"]
     return RunResult(sc, df, metrics, meta)
 
 

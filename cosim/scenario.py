@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -58,6 +59,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     SIGNAL_KEYS,
     SIGNAL_NAMES,
     TOP_KEYS,
+    FieldConfig,
     MeasurementConfig,
     Mode,
     MPCConfig,
@@ -67,6 +69,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
     Signal,
     SignalKind,
     SimConfig,
+    SprayConfig,
     _finite,
     _number,
     _positive,
@@ -77,6 +80,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
 from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.cosim.schema import leaf_keys
+from sprayer_cosim.models.field import Field, FieldError, plan_field, waypoint_path, waypoint_plan
 from sprayer_cosim.models.parameters import ParameterError, Parameters
 from sprayer_cosim.models.plant import rk4_step_limit
 from sprayer_cosim.models.trajectories import TrajectoryError, from_mapping
@@ -225,6 +229,8 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "reference": set((base or {}).get("reference", {})) | {"type"},
         "plant": {"fmu": None, "names": set(PLANT_NAMES)},
         "path": {f.name for f in dataclasses.fields(PathConfig)},
+        "field": {f.name for f in dataclasses.fields(FieldConfig)},
+        "spray": {f.name for f in dataclasses.fields(SprayConfig)},
     }
     if head not in TOP_KEYS or head == "base":
         top = sorted(TOP_KEYS - {"base"})
@@ -352,7 +358,7 @@ def _table(raw: dict, key: str) -> dict:
     return value
 
 
-INTEGER_KEYS = ("P", "m", "fmi_version", "safe_stop_after")  # the fields that take whole numbers only
+INTEGER_KEYS = ("P", "m", "fmi_version", "safe_stop_after", "rows")  # the fields that take whole numbers only
 
 
 def _fields(cls, table: dict, prefix: str) -> dict:
@@ -403,6 +409,69 @@ def _signal(name: str, table: Any, seed: int = 0) -> Signal:
     return Signal(kind=kind, **values, stream=signal_stream(name, seed, values.get("seed")))
 
 
+def _field(raw: dict, source: str, mpc: MPCConfig, path: PathConfig, params: Parameters):
+    """The [field] and [spray] tables, and the field's path (None without a field)."""
+    table = dict(_table(raw, "field"))
+    points = table.pop("waypoints", ())
+    field = FieldConfig(**_fields(FieldConfig, table, "field"))
+    if points:
+        if not isinstance(points, list | tuple) or not all(
+            isinstance(p, list | tuple) and len(p) == 2 and all(_finite(c) for c in p) for p in points
+        ):
+            raise ScenarioError(f"field.waypoints must be a list of [x, y] points, got {points!r}")
+        field = dataclasses.replace(field, waypoints=tuple((float(a), float(b)) for a, b in points))
+    if field.waypoints_file:
+        if field.waypoints:
+            raise ScenarioError("field.waypoints and field.waypoints_file: give one")
+        field = dataclasses.replace(field, waypoints=_read_waypoints(field.waypoints_file, source))
+    field.validate()
+    spray = SprayConfig(**_fields(SprayConfig, _table(raw, "spray"), "spray"))
+    spray.validate(60.0 * 1000.0 * params.spray_rate / params.rho)
+    if not field.active:
+        if _table(raw, "spray"):
+            raise ScenarioError("[spray] needs a [field] to spray (field.rows or field.waypoints)")
+        return field, spray, None
+    if raw.get("mode", "tracking") != "tracking":
+        raise ScenarioError("a [field] is driven in tracking mode (mode = 'tracking')")
+    omega = path.margin * mpc.omega_max
+    try:
+        if field.rows:
+            spec = Field(
+                field.rows, field.length, field.spacing, field.heading, field.origin, field.side, field.headland,
+                field.turn_radius, field.lead_in, field.run_out,
+            )  # fmt: skip
+            plan = plan_field(spec, field.speed, omega, spray.swath)
+        else:
+            radius = field.turn_radius or field.speed / omega
+            plan = waypoint_plan(waypoint_path(field.waypoints, field.speed, radius), radius)
+    except FieldError as exc:
+        raise ScenarioError(f"field: {exc}") from None
+    return field, spray, plan
+
+
+def _read_waypoints(name: str, source: str) -> tuple[tuple[float, float], ...]:
+    """The x,y rows of a CSV file (a header line allowed), relative to the scenario file's folder."""
+    base = Path(source).parent if source not in ("built-in", "") else Path.cwd()
+    path = Path(name) if Path(name).is_absolute() else base / name
+    try:
+        lines = [ln.strip() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    except OSError as exc:
+        raise ScenarioError(f"field.waypoints_file {path}: {exc.strerror or exc}") from None
+    out = []
+    for k, line in enumerate(lines):
+        cells = [c.strip() for c in line.split(",")]
+        try:
+            x, y = (float(c) for c in cells[:2])
+        except ValueError:
+            if k == 0:
+                continue  # a header
+            raise ScenarioError(f"field.waypoints_file {path}, line {k + 1}: not two numbers x,y: {line!r}") from None
+        if len(cells) != 2 or not (math.isfinite(x) and math.isfinite(y)):
+            raise ScenarioError(f"field.waypoints_file {path}, line {k + 1}: not two finite numbers x,y: {line!r}")
+        out.append((x, y))
+    return tuple(out)
+
+
 def validate(raw: dict, source: str = "built-in") -> Scenario:
     """Turn a raw scenario table into a :class:`Scenario`, refusing anything malformed."""
     unknown = sorted(set(raw) - TOP_KEYS)
@@ -434,8 +503,11 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         raise ScenarioError(unknown_key(f"start.{bad[0]}", bad[0], ("x", "y", "alpha")))
     pose = tuple(_number(f"start.{k}", start.get(k, 0.0)) for k in ("x", "y", "alpha"))
     ref = _table(raw, "reference")
+    if _table(raw, "field"):  # a field is the reference (its path) and sets the start (its path's start)
+        ref = {"type": "field"}
     try:
-        from_mapping(ref)
+        if not _table(raw, "field"):
+            from_mapping(ref)
     except TrajectoryError as exc:
         raise ScenarioError(str(exc)) from None
     inputs_raw = _table(raw, "inputs")
@@ -464,6 +536,15 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         )
     path = PathConfig(**_fields(PathConfig, _table(raw, "path"), "path"))
     path.validate()
+    field, spray, plan = _field(raw, source, mpc, path, params)
+    if plan is not None:  # a field is driven under path following, at its working speed, from its path's start
+        path = dataclasses.replace(path, follow=True, speed=path.speed or field.speed)
+        first = plan.path.segments[0]
+        pose = (*first.start, first.heading)
+        if "duration" not in raw:  # its time at the working speed, and room for the slower turns and the start
+            duration = math.ceil((1.25 * plan.path.duration + 10.0) / mpc.Ts) * mpc.Ts
+            duration = round(duration, 9)
+            check_recording_fits(duration, sim.record_step)
     if path.follow and (mode == "velocity" or ref.get("type") == "velocity"):
         raise ScenarioError(
             "path.follow needs a path to follow in tracking mode (a circle, eight, line or harmonic reference); "
@@ -501,5 +582,8 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         estimator=estimator,
         plant=_plant(_table(raw, "plant"), source),
         path=path,
+        field=field,
+        spray=spray,
+        field_plan=plan,
         set_keys=frozenset(leaf_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )

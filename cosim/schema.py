@@ -154,6 +154,49 @@ PATH: dict[str, tuple[str, str, str, str]] = {
     "accel": ("float", "m/s^2", "> 0", "how fast the governed ground speed may change (assumed)"),
 }
 
+FIELD: dict[str, tuple[str, str, str, str]] = {
+    "rows": ("int", "", ">= 0", "the rows' count; 0: no rows (a waypoint path, or no field at all)"),
+    "length": ("float", "m", "> 0", "each row's length"),
+    "spacing": ("float", "m", "> 0, >= spray.swath", "centre to centre of neighbouring rows"),
+    "heading": ("float", "rad", "finite", "the first row's direction of travel"),
+    "origin": ("list of 2 floats", "m", "finite", "where the first row's centreline starts"),
+    "side": ("string", "", "left, right", "where the next rows lie, seen along the first row's travel"),
+    "headland": ("float", "m", "> 0, fits the turn", "room beyond each row's end for the headland turn"),
+    "turn_radius": (
+        "float",
+        "m",
+        ">= 0",
+        "the turns' radius; 0: the least the working speed allows, speed / (path.margin mpc.omega_max). Below half "
+        "the spacing a U-turn, else a bulb turn (docs/field.md)",
+    ),
+    "lead_in": ("float", "m", ">= 0", "straight driving before the first row (the robot comes up to speed)"),
+    "run_out": ("float", "m", ">= 0", "straight driving after the last row; the run ends there"),
+    "speed": ("float", "m/s", "> 0", "the working ground speed (assumed: a spot sprayer's pace)"),
+    "waypoints": (
+        "list of [x, y]",
+        "m",
+        "2 or more points, corners that fit",
+        "a path of points instead of rows (field.rows = 0); corners rounded at field.turn_radius; all sprayed",
+    ),
+    "waypoints_file": (
+        "string",
+        "",
+        "a CSV of x,y",
+        "the waypoints from a file beside the scenario (a header allowed)",
+    ),
+}
+
+SPRAY: dict[str, tuple[str, str, str, str]] = {
+    "rate": ("float", "L/ha", "> 0", "the target application rate (assumed: a herbicide band rate)"),
+    "swath": ("float", "m", "> 0, <= field.spacing", "the width one pass sprays; the rows' target band"),
+    "pattern": ("string", "", "uniform, trapezoid, gaussian", "the spray's distribution across the swath"),
+    "edge": ("float", "", "[0, 1)", "a trapezoid's ramp each side, as a fraction of the swath (assumed)"),
+    "tau": ("float", "s", "> 0", "the nozzle's flow lag, first order (assumed: a solenoid nozzle valve)"),
+    "flow_min": ("float", "L/min", ">= 0, < flow_max", "the nozzle's least flow while open (assumed)"),
+    "flow_max": ("float", "L/min", "> 0, <= the valve's full-open flow", "the nozzle's greatest flow (assumed)"),
+    "v_min": ("float", "m/s", ">= 0", "the valve stays closed below this ground speed (assumed)"),
+}
+
 PLANT: list[Row] = [
     (
         "plant.fmu",
@@ -219,7 +262,7 @@ def _default(cls, name: str) -> Any:
 
 def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     """Every key, by table: (key, type, unit, default, range, meaning)."""
-    from sprayer_cosim.cosim.config import MPCConfig, PathConfig, SimConfig
+    from sprayer_cosim.cosim.config import FieldConfig, MPCConfig, PathConfig, SimConfig, SprayConfig
     from sprayer_cosim.cosim.estimation import EstimatorConfig
     from sprayer_cosim.models.parameters import SPECS
     from sprayer_cosim.models.trajectories import POSITIVE_KEYS, REFERENCE_KEYS
@@ -249,6 +292,8 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     est = [(f"estimator.{k}", t, u, _default(EstimatorConfig, k), r, m) for k, (t, u, r, m) in ESTIMATOR.items()]
     out.append(("[estimator]", est))
     out.append(("[path]", [(f"path.{k}", t, u, _default(PathConfig, k), r, m) for k, (t, u, r, m) in PATH.items()]))
+    out.append(("[field]", [(f"field.{k}", t, u, _default(FieldConfig, k), r, m) for k, (t, u, r, m) in FIELD.items()]))
+    out.append(("[spray]", [(f"spray.{k}", t, u, _default(SprayConfig, k), r, m) for k, (t, u, r, m) in SPRAY.items()]))
     out.append(("[plant]", [(k, t, u, "", r, m) for k, t, u, r, m in PLANT]))
     params = [
         (f"parameters.{s.name}", "float", s.unit, s.value, s.rule, f"{s.description} ({s.source})") for s in SPECS

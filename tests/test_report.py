@@ -19,11 +19,11 @@ from sprayer_cosim.analysis.figures import png_title
 from sprayer_cosim.analysis.metrics import integral_indices, step_info
 from sprayer_cosim.analysis.paper_figures import PAPER_FIGURES
 from sprayer_cosim.analysis.tables import comparison, paper_values
-from sprayer_cosim.cosim.catalog import builtin_scenarios
 from sprayer_cosim.cosim.cli import main
+from sprayer_cosim.cosim.reproduce import study_scenarios
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = builtin_scenarios()  # `cosim reproduce` runs them all (tests/test_cli.py holds their order)
+SCENARIOS = study_scenarios()  # `cosim reproduce` runs them all, the fields aside (tests/test_cli.py: their order)
 #: the runs of `cosim reproduce` beyond the MPC and the baseline on each scenario: the estimated disturbed circle,
 #: the circle and eight followed as paths, the feasible circle under the two lag-free velocity models
 EXTRA_RUNS = 1 + 2 + 2

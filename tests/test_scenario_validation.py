@@ -18,7 +18,33 @@ from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.cosim.scenario import apply_overrides, builtin_raw, check_setting, load_scenario
 
 #: (id, overrides of circle-feasible, the message's pattern)
+ROWS = {"field.rows": 2, "field.length": 4.0}  # a small field over circle-feasible (its reference and start replaced)
 OVERRIDES = [
+    ("field-rows", {"field.rows": -1}, r"field.rows must be an integer >= 0 \(0: no rows\), got -1"),
+    ("field-turn-radius", {**ROWS, "field.turn_radius": -1.0}, r"field.turn_radius must be >= 0 m, got -1.0"),
+    ("field-side", {**ROWS, "field.side": "up"}, r"field.side must be 'left' or 'right', got 'up'"),
+    ("field-two", {**ROWS, "field.waypoints": [[0, 0], [3, 0]]}, r"field.rows and field.waypoints are two fields"),
+    ("field-waypoints", {"field.waypoints": [[0, 0], [3]]}, r"field.waypoints must be a list of \[x, y\] points"),
+    (
+        "field-waypoints-both",
+        {"field.waypoints": [[0, 0], [3, 0]], "field.waypoints_file": "w.csv"},
+        r"field.waypoints and field.waypoints_file: give one",
+    ),
+    ("field-waypoints-file", {"field.waypoints_file": "/nowhere/w.csv"}, r"field.waypoints_file /nowhere/w.csv: "),
+    ("field-headland", {**ROWS, "field.headland": 0.3}, r"field: the bulb at radius 0.463 m needs 0.857 m of headland"),
+    ("field-swath", {**ROWS, "spray.swath": 1.0}, r"field: the swath \(1 m, spray.swath\) is wider than the row"),
+    (
+        "field-corner",
+        {"field.waypoints": [[0, 0], [0.3, 0], [0.3, 0.3]]},
+        r"field: the corner at waypoint 2 \(90 deg\)",
+    ),
+    ("field-velocity", {**ROWS, "mode": "velocity", "mpc.W": [1.0, 1.0]}, r"a \[field\] is driven in tracking mode"),
+    ("spray-alone", {"spray.rate": 100.0}, r"\[spray\] needs a \[field\] to spray"),
+    ("spray-flow-min", {**ROWS, "spray.flow_min": -1.0}, r"spray.flow_min must be >= 0, got -1.0"),
+    ("spray-pattern", {**ROWS, "spray.pattern": "cone"}, r"spray.pattern must be uniform, trapezoid or gaussian"),
+    ("spray-edge", {**ROWS, "spray.edge": 1.0}, r"spray.edge must be in \[0, 1\), got 1.0"),
+    ("spray-flows", {**ROWS, "spray.flow_min": 2.0}, r"spray.flow_min \(2\) must be below spray.flow_max \(1.5\)"),
+    ("spray-flow-max", {**ROWS, "spray.flow_max": 5.0}, r"spray.flow_max = 5 L/min is beyond what the valve passes"),
     ("measurement-key", {"measurement.jitter": 1}, r"unknown key 'measurement.jitter'"),
     ("measurement-outputs", {"measurement.outputs": ["x", "speed"]}, r"measurement.outputs must be a non-empty list"),
     ("measurement-noise-table", {"measurement.noise": 0.1}, r"measurement.noise must be a table"),
@@ -200,7 +226,22 @@ def test_every_refusal_of_the_scenario_code_has_a_case_here(tmp_path):
         (tmp_path / "sub").mkdir()
         test_a_missing_file_a_folder_and_an_unknown_name_are_refused(tmp_path / "sub")
         test_a_sweeps_settings_are_checked_as_keys()
+        test_a_waypoint_file_is_read_beside_its_scenario_and_bad_lines_named(tmp_path)
     finally:
         sys.settrace(None)
     missed = {f"{path.name}:{line}" for path, lines in modules.items() for line in lines if line not in hit[path]}
     assert not missed, f"refusals with no case in this module: {sorted(missed)}"
+
+
+def test_a_waypoint_file_is_read_beside_its_scenario_and_bad_lines_named(tmp_path):
+    (tmp_path / "w.csv").write_text("x,y\n0,0\n5,0\n5,4\n")
+    f = tmp_path / "wp.toml"
+    f.write_text('name = "wp"\n[field]\nwaypoints_file = "w.csv"\n')
+    sc = load_scenario(f)
+    assert sc.field.waypoints == ((0.0, 0.0), (5.0, 0.0), (5.0, 4.0)) and sc.start == (0.0, 0.0, 0.0)
+    (tmp_path / "w.csv").write_text("x,y\n0,0\n5,zero\n")
+    with pytest.raises(ScenarioError, match=r"w.csv, line 3: not two numbers x,y: '5,zero'"):
+        load_scenario(f)
+    (tmp_path / "w.csv").write_text("0,0\n5,0,1\n")
+    with pytest.raises(ScenarioError, match=r"w.csv, line 2: not two finite numbers x,y: '5,0,1'"):
+        load_scenario(f)

@@ -8,6 +8,7 @@ import pytest
 from sprayer_cosim.cosim import schema
 from sprayer_cosim.cosim.catalog import builtin_scenarios
 from sprayer_cosim.cosim.cli import main
+from sprayer_cosim.cosim.config import FieldConfig, SprayConfig
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.cosim.scenario import SIGNAL_KEYS, TOP_KEYS, MPCConfig, Signal, SimConfig, load_scenario
@@ -25,7 +26,8 @@ def test_every_key_of_the_code_has_one_row_and_no_row_is_stale():
     assert set(schema.SIM) == _fields(SimConfig)
     assert set(schema.ESTIMATOR) == _fields(EstimatorConfig)
     tables = {"reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant", "path",
-              "model"}  # fmt: skip
+              "model", "field", "spray"}  # fmt: skip
+    assert set(schema.FIELD) == _fields(FieldConfig) and set(schema.SPRAY) == _fields(SprayConfig)
     assert {row[0] for row in schema.TOP} == TOP_KEYS - tables
     signal_keys = {row[0].rsplit(".", 1)[1] for row in schema.INPUTS}
     assert (
