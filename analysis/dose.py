@@ -97,9 +97,11 @@ def target_mask(plan: FieldPlan, swath: float, X: np.ndarray, Y: np.ndarray) -> 
         return mask
     from scipy.spatial import cKDTree  # a waypoint path: the band along its centreline
 
-    t = np.linspace(0.0, plan.path.duration, max(int(plan.path.length / 0.005), 2))
+    step = 0.005  # the centreline sampled at 5 mm: a cell's distance to it within 0.1 mm at a 5 cm band's edge
+    t = np.linspace(0.0, plan.path.duration, max(int(plan.path.length / step), 2))
     px, py = plan.path.position(t)
-    d, _ = cKDTree(np.column_stack([px, py])).query(np.column_stack([X.ravel(), Y.ravel()]))
+    tree = cKDTree(np.column_stack([px, py]))
+    d, _ = tree.query(np.column_stack([X.ravel(), Y.ravel()]), distance_upper_bound=swath / 2 + step)
     return (d <= swath / 2).reshape(X.shape)
 
 

@@ -197,3 +197,23 @@ def test_bad_fields_are_one_line_exit_2_and_write_nothing(sets, words, tmp_path,
     err = capsys.readouterr().err.strip()
     assert words in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_the_report_has_the_fields_section_map_and_tables(small_run, tmp_path):
+    from sprayer_cosim.analysis.figures import png_title
+    from sprayer_cosim.cosim.results import write_run
+
+    _, r = small_run
+    write_run(r, tmp_path)
+    assert main(["report", str(tmp_path)]) == 0
+    text = (tmp_path / "report.md").read_text()
+    f = r.metrics["field"]
+    assert f"## The field: {r.scenario.name}" in text
+    assert f"sprayed 2 of 2 rows in {f['mission_time_s']:.0f} s" in text
+    assert f"a CV of {100 * f['dose_cv']:.1f} % over the rows' bands" in text
+    png = tmp_path / "figures" / f"{r.scenario.name}.field.png"
+    assert png.exists() and png_title(png) == f"{r.scenario.name}.field"
+    rows = pd.read_csv(tmp_path / "tables" / f"{r.scenario.name}.rows.csv")
+    assert list(rows["row"]) == [1, 2] and rows["completed"].all()
+    targets = pd.read_csv(tmp_path / "tables" / f"{r.scenario.name}.field.csv")
+    assert targets.set_index("metric").loc["rows completed", "verdict"] == "met"

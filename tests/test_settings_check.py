@@ -14,10 +14,12 @@ from sprayer_cosim.cosim.config import (
     SIGNAL_KEYS,
     SIGNAL_NAMES,
     TOP_KEYS,
+    FieldConfig,
     MPCConfig,
     PathConfig,
     ScenarioError,
     SimConfig,
+    SprayConfig,
 )
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.cosim.scenario import builtin_raw, check_setting
@@ -32,12 +34,14 @@ VALUES = (
     + [f"measurement.noise.{n}" for n in MEASURABLE]
     + [f"estimator.{f.name}" for f in dataclasses.fields(EstimatorConfig)]
     + [f"path.{f.name}" for f in dataclasses.fields(PathConfig)]
+    + [f"field.{f.name}" for f in dataclasses.fields(FieldConfig)]
+    + [f"spray.{f.name}" for f in dataclasses.fields(SprayConfig)]
     + [f"plant.names.{n}" for n in PLANT_NAMES]
     + [f"inputs.{s}.{k}" for s in SIGNAL_NAMES for k in ("type", *(k for ks in SIGNAL_KEYS.values() for k in ks))]
     + sorted(
         TOP_KEYS
         - {"base", "mpc", "sim", "parameters", "start", "inputs", "measurement", "estimator"}
-        - {"reference", "plant", "path", "model"}
+        - {"reference", "plant", "path", "model", "field", "spray"}
     )  # fmt: skip
 )
 
