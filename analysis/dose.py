@@ -186,6 +186,7 @@ def field_metrics(df, plan: FieldPlan, spray: dict, rho: float, dmap: DoseMap | 
         "tank_dry": bool(np.asarray(df["m_h"])[-1] <= 0.0),
         "unsprayed_m2": float(np.sum(on < 0.5 * rate)) * cell_area,
         "clipped_steps": int(np.sum(df["spray_clipped"])) if "spray_clipped" in df else 0,
+        "clipped_times_s": _spans(df, "spray_clipped"),
         "turn": plan.turn,
         "turn_radius_m": plan.radius,
         "turn_reason": plan.reason,
@@ -193,6 +194,16 @@ def field_metrics(df, plan: FieldPlan, spray: dict, rho: float, dmap: DoseMap | 
     }
     out["per_row"] = rows
     return out
+
+
+def _spans(df, column: str, most: int = 5) -> list[list[float]]:
+    """The first ``most`` stretches of time [s] where a boolean column holds (where the dose deviated)."""
+    if column not in df:
+        return []
+    on = np.asarray(df[column], bool)
+    t = np.asarray(df["time"], float)
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], on, [False]]).astype(int)))
+    return [[float(t[a]), float(t[b - 1])] for a, b in zip(edges[::2], edges[1::2], strict=True)][:most]
 
 
 def _rows(df, plan: FieldPlan, dmap: DoseMap, rate: float) -> list[dict]:

@@ -352,7 +352,18 @@ def field_finding(name: str, field: dict) -> str:
     """One paragraph: what the field run did, in the engineer's terms."""
     done = f"{field['rows_completed']} of {field['rows']} rows"
     time = f"in {field['mission_time_s']:.0f} s" if field["mission_time_s"] is not None else "without finishing"
-    dry = " **The tank ran dry**: the rest was left unsprayed." if field["tank_dry"] else ""
+    dry = (
+        f" **The tank ran dry**: {field['unsprayed_m2']:.3g} m^2 of the rows were left unsprayed (below half the rate)."
+        if field["tank_dry"]
+        else ""
+    )
+    spans = field.get("clipped_times_s") or []
+    if field["clipped_steps"]:
+        where = ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in spans)
+        dry += (
+            f" **The flow left the nozzle's range** on {field['clipped_steps']} recording steps (from t = {where}"
+            f"{', ...' if len(spans) == 5 else ''}; the column spray_clipped has every one): the dose deviated there."
+        )
     return (
         f"**{name}** sprayed {done} {time}: a mean dose of {field['dose_mean_l_ha']:.1f} L/ha against "
         f"{field['target_l_ha']:g}, a CV of {100 * field['dose_cv']:.1f} % over the rows' bands (ISO 16122-2 asks "

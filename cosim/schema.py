@@ -260,6 +260,11 @@ def _default(cls, name: str) -> Any:
     return f.default
 
 
+def _keyed(table: str, cls, spec: dict[str, tuple[str, str, str, str]]) -> list:
+    """A table's rows (key, type, unit, default, range, meaning), the defaults from its dataclass ``cls``."""
+    return [(f"{table}.{k}", t, u, _default(cls, k), r, m) for k, (t, u, r, m) in spec.items()]
+
+
 def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     """Every key, by table: (key, type, unit, default, range, meaning)."""
     from sprayer_cosim.cosim.config import FieldConfig, MPCConfig, PathConfig, SimConfig, SprayConfig
@@ -269,8 +274,8 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
 
     defaults = {"mode": "tracking", "duration": 10.0, "seed": 0, "controller": "ltv-mpc"}
     out = [("top level", [(k, t, u, defaults.get(k, ""), r, m) for k, t, u, r, m in TOP])]
-    out.append(("[mpc]", [(f"mpc.{k}", t, u, _default(MPCConfig, k), r, m) for k, (t, u, r, m) in MPC.items()]))
-    out.append(("[sim]", [(f"sim.{k}", t, u, _default(SimConfig, k), r, m) for k, (t, u, r, m) in SIM.items()]))
+    out.append(("[mpc]", _keyed("mpc", MPCConfig, MPC)))
+    out.append(("[sim]", _keyed("sim", SimConfig, SIM)))
     out.append(("[start]", [(k, t, u, 0.0, r, m) for k, t, u, r, m in START]))
     ref = [("reference.type", "string", "", "", ", ".join(REFERENCE_KEYS), "which reference the robot tracks")]
     for kind, keys in REFERENCE_KEYS.items():
@@ -289,11 +294,10 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     out.append(("[reference]", ref))
     out.append(("[inputs.*]", [(k, t, u, "", r, m) for k, t, u, r, m in INPUTS]))
     out.append(("[measurement]", [(k, t, u, "", r, m) for k, t, u, r, m in MEASUREMENT]))
-    est = [(f"estimator.{k}", t, u, _default(EstimatorConfig, k), r, m) for k, (t, u, r, m) in ESTIMATOR.items()]
-    out.append(("[estimator]", est))
-    out.append(("[path]", [(f"path.{k}", t, u, _default(PathConfig, k), r, m) for k, (t, u, r, m) in PATH.items()]))
-    out.append(("[field]", [(f"field.{k}", t, u, _default(FieldConfig, k), r, m) for k, (t, u, r, m) in FIELD.items()]))
-    out.append(("[spray]", [(f"spray.{k}", t, u, _default(SprayConfig, k), r, m) for k, (t, u, r, m) in SPRAY.items()]))
+    out.append(("[estimator]", _keyed("estimator", EstimatorConfig, ESTIMATOR)))
+    out.append(("[path]", _keyed("path", PathConfig, PATH)))
+    out.append(("[field]", _keyed("field", FieldConfig, FIELD)))
+    out.append(("[spray]", _keyed("spray", SprayConfig, SPRAY)))
     out.append(("[plant]", [(k, t, u, "", r, m) for k, t, u, r, m in PLANT]))
     params = [
         (f"parameters.{s.name}", "float", s.unit, s.value, s.rule, f"{s.description} ({s.source})") for s in SPECS
