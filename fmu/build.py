@@ -171,9 +171,12 @@ def instantiation_token(spec: FmuSpec = PLANT) -> str:
     """A GUID derived from everything the FMU is made of, so a changed model or description gets a new one.
 
     It covers the whole variable table (units, ranges, rules, descriptions),
-    the unit and state tables, the C sources and headers, and this build
-    script and the state tables it generates from: the cache in
-    :func:`fmu.fmu_path` then never hands out a stale FMU.
+    the unit and state tables, the C sources and headers this FMU compiles
+    (its own and the shared core and FMI front ends; not another FMU's: an
+    edit of mpc.c leaves the plant's identity, its caches and a batch's
+    resume as they were), and this build script and the state tables it
+    generates from: the cache in :func:`fmu.fmu_path` then never hands out a
+    stale FMU.
     """
     h = hashlib.sha256()
     h.update(repr((spec.identifier, spec.variables, UNITS, DISPLAY_UNITS, spec.states, LOG_CATEGORIES)).encode())
@@ -185,11 +188,11 @@ def instantiation_token(spec: FmuSpec = PLANT) -> str:
             )
         ).encode()
     )
-    for path in sorted(C_DIR.rglob("*")):
-        if path.is_file() and path.suffix in (".c", ".h"):
-            h.update(path.relative_to(C_DIR).as_posix().encode())
-            h.update(path.read_bytes())
-    for path in spec.hand_written():  # a controller's QP from elsewhere
+    front_ends = [C_DIR / f"fmi{v}_cs.c" for v in FMI_VERSIONS]
+    front_ends += sorted(p for v in FMI_VERSIONS for p in (C_DIR / f"fmi{v}").glob("*.h"))
+    for path in [*front_ends, *spec.hand_written()]:  # (a controller's QP may come from elsewhere)
+        name = path.relative_to(C_DIR).as_posix() if path.is_relative_to(C_DIR) else path.name
+        h.update(name.encode())
         h.update(path.read_bytes())
     h.update(Path(__file__).read_bytes())
     d = h.hexdigest()

@@ -156,3 +156,23 @@ def test_fmi2_messages_escape_percent_for_the_format_logger_and_hash_for_variabl
         with pytest.raises(FMUError, match="unknown log category"):
             p.call("setDebugLogging", True, ["50%#x"])
         assert "'50%##x'" in [m for _, _, m in p.messages if "unknown log category" in m][-1]  # a plain string
+
+
+def test_each_fmus_identity_covers_its_own_sources_only(tmp_path, monkeypatch):
+    """An edit of the controller's mpc.c leaves the plant's GUID (its caches, a batch's resume) as it was."""
+    from sprayer_cosim.fmu import build
+
+    copy = tmp_path / "c"
+    shutil.copytree(build.C_DIR, copy)
+    monkeypatch.setattr(build, "C_DIR", copy)
+    plant, controller = build.instantiation_token(), build.instantiation_token(build.controller_spec(copy / "mpc"))
+    (copy / "mpc" / "mpc.c").write_text((copy / "mpc" / "mpc.c").read_text() + "\n/* an edit */\n")
+    assert build.instantiation_token() == plant
+    assert build.instantiation_token(build.controller_spec(copy / "mpc")) != controller
+    controller = build.instantiation_token(build.controller_spec(copy / "mpc"))
+    (copy / "model.c").write_text((copy / "model.c").read_text() + "\n/* an edit */\n")
+    assert build.instantiation_token() != plant  # the plant's own model
+    assert build.instantiation_token(build.controller_spec(copy / "mpc")) == controller
+    (copy / "core.c").write_text((copy / "core.c").read_text() + "\n/* an edit */\n")
+    assert build.instantiation_token() != plant  # the shared core: both
+    assert build.instantiation_token(build.controller_spec(copy / "mpc")) != controller

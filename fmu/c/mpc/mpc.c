@@ -2,7 +2,9 @@
  * mpc.c -- one step of the LTV MPC: reference, linearisation, condensing, QP
  * data, solve (ipm.c), saturation and fallback. It is cosim/mpc.py's
  * condensed form (LTVMPC.solve, prediction, _set_condensed) for eq. 21's
- * lagged velocity model and no terminal cost; a test holds the two equal.
+ * lagged velocity model, with its options: the LQR terminal cost (by
+ * doubling, where W_x = W_y), the weights on and bound of the duty
+ * increments, and the current bound; tests hold the two equal.
  *
  * Matrices are row-major; the QP's parameter vector is column-major, as
  * cvxpy lays it out.
