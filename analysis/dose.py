@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from sprayer_cosim.models.field import Field, FieldPlan, plan_field, waypoint_path, waypoint_plan
+from sprayer_cosim.models.field import FieldPlan, plan_for
 
 CELL = 0.05  # [m]
 #: ISO 16122-2's bound on a boom sprayer's distribution, and the under- and over-dose thresholds (of the target)
@@ -57,16 +57,8 @@ class DoseMap:
 
 def plan_of(scenario: dict) -> FieldPlan:
     """A field run's plan, rebuilt from run.json's scenario (its [field], [spray], [path] and [mpc])."""
-    f, spray = scenario["field"], scenario["spray"]
     omega = scenario["path"]["margin"] * scenario["mpc"]["omega_max"]
-    if f["rows"]:
-        spec = Field(
-            f["rows"], f["length"], f["spacing"], f["heading"], tuple(f["origin"]), f["side"], f["headland"],
-            f["turn_radius"], f["lead_in"], f["run_out"],
-        )  # fmt: skip
-        return plan_field(spec, f["speed"], omega, spray["swath"])
-    radius = f["turn_radius"] or f["speed"] / omega
-    return waypoint_plan(waypoint_path(f["waypoints"], f["speed"], radius), radius)
+    return plan_for(scenario["field"], omega, scenario["spray"]["swath"])
 
 
 def pattern(kind: str, swath: float, edge: float, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -87,12 +79,9 @@ def pattern(kind: str, swath: float, edge: float, step: float) -> tuple[np.ndarr
 def target_mask(plan: FieldPlan, swath: float, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """The cells whose centres lie in a row's band (a swath about its centreline, over its length)."""
     mask = np.zeros(X.shape, bool)
-    rows = [s for s in plan.path.segments if s.kind == "row"]
-    if rows:
-        for seg in rows:
-            c, s = math.cos(seg.heading), math.sin(seg.heading)
-            along = (X - seg.start[0]) * c + (Y - seg.start[1]) * s
-            across = -(X - seg.start[0]) * s + (Y - seg.start[1]) * c
+    if plan.rows:
+        for seg in plan.rows:
+            along, across = seg.frame(X, Y)
             mask |= (along >= 0) & (along <= seg.length) & (np.abs(across) <= swath / 2)
         return mask
     from scipy.spatial import cKDTree  # a waypoint path: the band along its centreline
@@ -211,18 +200,14 @@ def _rows(df, plan: FieldPlan, dmap: DoseMap, rate: float) -> list[dict]:
     x, y = np.asarray(df["x"], float), np.asarray(df["y"], float)
     X, Y = dmap.centres()
     out = []
-    rows = [s for s in plan.path.segments if s.kind == "row"]
-    if not rows:  # a waypoint path: one "row", its lateral error from the governor's record, its centreline's dose
+    if not plan.rows:  # a waypoint path: one "row", its lateral error from the governor's record, its centreline's dose
         lat = np.asarray(df["e_lat"], float) if "e_lat" in df else np.zeros(1)
         centre = dmap.target & target_mask(plan, 2 * dmap.cell, X, Y)
         return [_row_entry(1, lat, dmap.dose[centre], rate)]
-    for seg in rows:
-        c, s = math.cos(seg.heading), math.sin(seg.heading)
-        along = (x - seg.start[0]) * c + (y - seg.start[1]) * s
-        across = -(x - seg.start[0]) * s + (y - seg.start[1]) * c
-        here = (along >= 0) & (along <= seg.length) & (np.abs(across) < 0.5 * _spacing(plan))
-        A = (X - seg.start[0]) * c + (Y - seg.start[1]) * s
-        C = -(X - seg.start[0]) * s + (Y - seg.start[1]) * c
+    for seg in plan.rows:
+        along, across = seg.frame(x, y)
+        here = (along >= 0) & (along <= seg.length) & (np.abs(across) < 0.5 * plan.spacing)
+        A, C = seg.frame(X, Y)
         band = dmap.target & (A >= 0) & (A <= seg.length) & (np.abs(C) <= dmap.cell)  # the row's centreline
         entry = _row_entry(seg.row, across[here], dmap.dose[band], rate)
         covered = np.asarray(along[here]) if here.any() else np.zeros(0)
@@ -242,12 +227,3 @@ def _row_entry(row: int, lateral: np.ndarray, centre: np.ndarray, rate: float) -
         "dose_cv": float(np.std(centre) / mean) if mean > 0 else float("nan"),
         "completed": bool(centre.size and np.mean(centre >= UNDER * rate) >= 0.95),
     }
-
-
-def _spacing(plan: FieldPlan) -> float:
-    rows = [s for s in plan.path.segments if s.kind == "row"]
-    if len(rows) < 2:
-        return 2.0
-    (x1, y1), (x2, y2) = rows[0].start, rows[1].end()[0]
-    c, s = math.cos(rows[0].heading), math.sin(rows[0].heading)
-    return abs(-(x2 - x1) * s + (y2 - y1) * c)

@@ -80,7 +80,7 @@ from sprayer_cosim.cosim.config import (  # noqa: F401 - the types are part of t
 from sprayer_cosim.cosim.errors import ScenarioError, did_you_mean
 from sprayer_cosim.cosim.estimation import EstimatorConfig
 from sprayer_cosim.cosim.schema import leaf_keys
-from sprayer_cosim.models.field import Field, FieldError, plan_field, waypoint_path, waypoint_plan
+from sprayer_cosim.models.field import FieldError, plan_for
 from sprayer_cosim.models.parameters import ParameterError, Parameters
 from sprayer_cosim.models.plant import rk4_step_limit
 from sprayer_cosim.models.trajectories import TrajectoryError, from_mapping
@@ -435,15 +435,7 @@ def _field(raw: dict, source: str, mpc: MPCConfig, path: PathConfig, params: Par
         raise ScenarioError("a [field] is driven in tracking mode (mode = 'tracking')")
     omega = path.margin * mpc.omega_max
     try:
-        if field.rows:
-            spec = Field(
-                field.rows, field.length, field.spacing, field.heading, field.origin, field.side, field.headland,
-                field.turn_radius, field.lead_in, field.run_out,
-            )  # fmt: skip
-            plan = plan_field(spec, field.speed, omega, spray.swath)
-        else:
-            radius = field.turn_radius or field.speed / omega
-            plan = waypoint_plan(waypoint_path(field.waypoints, field.speed, radius), radius)
+        plan = plan_for(dataclasses.asdict(field), omega, spray.swath)
     except FieldError as exc:
         raise ScenarioError(f"field: {exc}") from None
     return field, spray, plan

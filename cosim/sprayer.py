@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from sprayer_cosim.cosim.config import Scenario
 
 
@@ -32,16 +30,10 @@ class Sprayer:
         self.cfg = sc.spray
         p = sc.parameters
         self.full_open = p.spray_rate / p.rho * 1000.0 * 60.0  # L/min with the valve fully open
-        self.rate = self.cfg.rate / 10000.0  # L/ha -> L/m^2: the flow [L/min] is rate swath v 60
         self.decay = math.exp(-h / self.cfg.tau)
         self.flow = 0.0  # the nozzle's actual flow [L/min]
-        f = sc.field
-        self.rows = []  # (x0, y0, cos, sin, length) of each row; empty for a waypoint path (every leg sprayed)
-        if f.rows:
-            for seg in sc.field_plan.path.segments:
-                if seg.kind == "row":
-                    self.rows.append((*seg.start, math.cos(seg.heading), math.sin(seg.heading), seg.length))
-        self.half_spacing = f.spacing / 2
+        self.rows = sc.field_plan.rows  # none for a waypoint path: every leg is sprayed
+        self.half_spacing = sc.field.spacing / 2
 
     def in_row(self, x: float, y: float, alpha: float, v: float) -> bool:
         """Whether the pose, looked ahead by the nozzle's lag, is inside a row and heading along it."""
@@ -49,14 +41,9 @@ class Sprayer:
             return True
         ahead = v * self.cfg.tau
         x, y = x + ahead * math.cos(alpha), y + ahead * math.sin(alpha)
-        for x0, y0, c, s, length in self.rows:
-            along = (x - x0) * c + (y - y0) * s
-            across = -(x - x0) * s + (y - y0) * c
-            if (
-                0.0 <= along <= length
-                and abs(across) <= self.half_spacing
-                and math.cos(alpha) * c + math.sin(alpha) * s > 0.7
-            ):
+        for seg in self.rows:
+            along, across = seg.frame(x, y)
+            if 0.0 <= along <= seg.length and abs(across) <= self.half_spacing and math.cos(alpha - seg.heading) > 0.7:
                 return True
         return False
 
@@ -67,7 +54,7 @@ class Sprayer:
         clipped = False
         command = 0.0
         if on:
-            want = self.rate * self.cfg.swath * v * 60.0  # L/min
+            want = target_flow(self.cfg.rate, self.cfg.swath, v)
             command = min(max(want, self.cfg.flow_min), self.cfg.flow_max)
             clipped = command != want
         # the flow after the step's lag toward the command (held over the step: the tank drains by it); closing,
@@ -78,6 +65,6 @@ class Sprayer:
         return self.flow / self.full_open, command, on, clipped
 
 
-def target_flow(rate_l_ha: float, swath: float, v) -> np.ndarray:
-    """The flow [L/min] that puts ``rate_l_ha`` on a ``swath`` [m] band at ground speed ``v`` [m/s]."""
-    return rate_l_ha / 10000.0 * swath * np.asarray(v, float) * 60.0
+def target_flow(rate_l_ha: float, swath: float, v):
+    """The flow [L/min] that puts ``rate_l_ha`` on a ``swath`` [m] band at ground speed ``v`` [m/s] (float or array)."""
+    return rate_l_ha / 10000.0 * swath * v * 60.0

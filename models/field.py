@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -61,6 +61,13 @@ class Segment:
     def end(self) -> tuple[tuple[float, float], float]:
         x, y, a = _pose_along(self, self.length)
         return (float(x), float(y)), float(a)
+
+    def frame(self, x, y):
+        """(along, across) of points (floats or arrays) in a straight segment's frame: from its start, along its
+        heading, and to its left."""
+        c, s = math.cos(self.heading), math.sin(self.heading)
+        dx, dy = x - self.start[0], y - self.start[1]
+        return dx * c + dy * s, -dx * s + dy * c
 
 
 def _pose_along(seg: Segment, dist):
@@ -177,6 +184,12 @@ class FieldPlan:
     reason: str
     row_spans: tuple[tuple[float, float], ...]  # each row's [start, end] in path length [m]
     headland_needed: float
+    spacing: float = 0.0  # the rows' spacing [m]; 0 for a waypoint path
+
+    @property
+    def rows(self) -> list[Segment]:
+        """The row segments, in driving order (none for a waypoint path)."""
+        return [s for s in self.path.segments if s.kind == "row"]
 
 
 def turn_radius(field: Field, speed: float, omega_max: float) -> float:
@@ -237,7 +250,7 @@ def plan_field(field: Field, speed: float, omega_max: float, swath: float) -> Fi
     if field.run_out > 0:
         segs.append(Segment(pos, heading, field.run_out, kind="run-out"))
     path = SegmentPath(segs, speed, name="field")
-    return FieldPlan(path, kind, R, reason, tuple(spans), need)
+    return FieldPlan(path, kind, R, reason, tuple(spans), need, w)
 
 
 def _turn(pos, heading, w: float, R: float, d: int, kind: str) -> list[Segment]:
@@ -310,10 +323,33 @@ def waypoint_path(points: Sequence[Sequence[float]], speed: float, radius: float
     return SegmentPath(segs, speed, name="waypoints")
 
 
+def plan_for(field: Mapping, omega_max: float, swath: float) -> FieldPlan:
+    """The plan of a ``[field]`` table (its keys as ``FieldConfig`` names them): rows, or waypoints."""
+    f = field
+    if f["rows"]:
+        spec = Field(
+            f["rows"], f["length"], f["spacing"], f["heading"], tuple(f["origin"]), f["side"], f["headland"],
+            f["turn_radius"], f["lead_in"], f["run_out"],
+        )  # fmt: skip
+        return plan_field(spec, f["speed"], omega_max, swath)
+    radius = f["turn_radius"] or f["speed"] / omega_max
+    return waypoint_plan(waypoint_path(f["waypoints"], f["speed"], radius), radius)
+
+
 def waypoint_plan(path: SegmentPath, radius: float) -> FieldPlan:
     """A waypoint path as a plan: one sprayed span, its whole length; corners rounded at ``radius``."""
     reason = f"a waypoint path: its corners rounded at radius {radius:.3g} m, every leg sprayed"
     return FieldPlan(path, "corners", radius, reason, ((0.0, path.length),), 0.0)
 
 
-__all__ = ["Field", "FieldError", "FieldPlan", "Segment", "SegmentPath", "plan_field", "waypoint_path", "waypoint_plan"]
+__all__ = [
+    "Field",
+    "FieldError",
+    "FieldPlan",
+    "Segment",
+    "SegmentPath",
+    "plan_field",
+    "plan_for",
+    "waypoint_path",
+    "waypoint_plan",
+]
