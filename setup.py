@@ -16,16 +16,19 @@ ROOT = Path(__file__).resolve().parent
 
 
 def _source_namespace():
-    """Make ``sprayer_cosim.fmu`` and ``sprayer_cosim.models`` importable from the source folders.
+    """Make ``sprayer_cosim.fmu``, ``sprayer_cosim.models`` and ``sprayer_cosim.analysis`` importable from the
+    source folders.
 
-    The build needs only the standard library and these two folders; pip runs
-    it before any runtime dependency (or the project itself) is installed.
+    The build needs only the standard library, these folders' modules that it
+    imports (the FMU's tables, and ``analysis/files.py`` for the atomic write),
+    none of their dependencies; pip runs it before any runtime dependency (or
+    the project itself) is installed.
     """
     if "sprayer_cosim" not in sys.modules:
         ns = types.ModuleType("sprayer_cosim")
         ns.__path__ = []
         sys.modules["sprayer_cosim"] = ns
-    for name in ("models", "fmu"):
+    for name in ("models", "analysis", "fmu"):
         full = f"sprayer_cosim.{name}"
         if full in sys.modules:
             continue

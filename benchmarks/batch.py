@@ -24,9 +24,11 @@ import time
 from pathlib import Path
 from unittest import mock
 
-from sprayer_cosim.cosim import workers as worker_module
-from sprayer_cosim.cosim.batch import Sweep, _write_tables, load_sweep, run_batch
-from sprayer_cosim.cosim.results import json_ready
+from sprayer_cosim.cosim.batch import workers as worker_module
+from sprayer_cosim.cosim.batch.run import run_batch
+from sprayer_cosim.cosim.batch.store import write_tables
+from sprayer_cosim.cosim.batch.sweep import Sweep, load_sweep
+from sprayer_cosim.cosim.sim.results import json_ready
 
 SWEEP = Path(__file__).resolve().parent.parent / "examples" / "noise-montecarlo.toml"
 
@@ -97,7 +99,7 @@ def row_cost(sizes: list[int]) -> None:
                 rows[i] = row
             per_row = (time.perf_counter() - t0) / n
             t1 = time.perf_counter()
-            _write_tables(out, rows.values(), sweep)
+            write_tables(out, rows.values(), sweep)
             table = time.perf_counter() - t1
         print(f"  {n:6d} rows: {1e6 * per_row:7.1f} us per row while running; final table {table:6.3f} s")
 

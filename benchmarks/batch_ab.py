@@ -22,9 +22,10 @@ import sys, tempfile, time
 from pathlib import Path
 {path}
 if {namespace!r}:
-    from sprayer_cosim.cosim.batch import load_sweep, run_batch
+    from sprayer_cosim.cosim.batch.run import run_batch
+    from sprayer_cosim.cosim.batch.sweep import load_sweep
 else:  # before the one import namespace: the checkout's own top-level packages
-    from cosim.batch import load_sweep, run_batch
+    from cosim.batch.run import load_sweep, run_batch
 sweep = load_sweep({sweep!r})
 with tempfile.TemporaryDirectory() as tmp:
     t0 = time.perf_counter()

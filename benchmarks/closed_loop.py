@@ -12,8 +12,8 @@ import statistics
 
 import numpy as np
 
-from sprayer_cosim.cosim.catalog import builtin_scenarios
-from sprayer_cosim.cosim.runner import run_scenario
+from sprayer_cosim.cosim.config.catalog import builtin_scenarios
+from sprayer_cosim.cosim.sim.runner import run_scenario
 
 
 def main() -> None:

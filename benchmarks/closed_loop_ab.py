@@ -25,10 +25,10 @@ CODE = """
 import json, pickle, sys, time
 import numpy as np
 {path}
-from sprayer_cosim.cosim.catalog import builtin_scenarios
-from sprayer_cosim.cosim.mpc import LTVMPC
-from sprayer_cosim.cosim.runner import run_scenario
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.catalog import builtin_scenarios
+from sprayer_cosim.cosim.control.mpc import LTVMPC
+from sprayer_cosim.cosim.sim.runner import run_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
 calls = pickle.load(open({calls!r}, "rb"))
 run_scenario("circle-feasible", duration=0.5)  # warm-up: imports, FMU, the first canonicalisation
 out = {{}}
@@ -47,9 +47,9 @@ print(json.dumps(out))
 
 RECORD = """
 import pickle
-from sprayer_cosim.cosim.mpc import LTVMPC
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.control.mpc import LTVMPC
+from sprayer_cosim.cosim.sim.runner import simulate
+from sprayer_cosim.cosim.config.scenario import load_scenario
 calls = {{}}
 for name in {names!r}:
     sc = load_scenario(name)
@@ -71,7 +71,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("scenarios", nargs="*")
     args = ap.parse_args()
-    from sprayer_cosim.cosim.catalog import builtin_scenarios
+    from sprayer_cosim.cosim.config.catalog import builtin_scenarios
 
     names = args.scenarios or builtin_scenarios()
     old = args.old.resolve()

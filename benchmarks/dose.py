@@ -15,8 +15,8 @@ import statistics
 import time
 
 from sprayer_cosim.analysis.dose import dose_map, field_metrics
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.sim.runner import simulate
 
 
 def main() -> None:

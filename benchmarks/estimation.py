@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from sprayer_cosim.cosim.plant_fmu import FMUPlant
-from sprayer_cosim.cosim.runner import make_estimator, simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.sim.runner import make_estimator, simulate
 
 NOISY = {
     "measurement.noise.x": 0.01,

@@ -9,7 +9,7 @@ import argparse
 import statistics
 import time
 
-from sprayer_cosim.cosim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
 
 
 def main() -> None:

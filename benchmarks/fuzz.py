@@ -3,13 +3,13 @@
     python benchmarks/fuzz.py [--sequences 100000] [--seed 1]
 
 For SprayerRobot.fmu and SprayerMPC.fmu, FMI 2.0 and 3.0: the FMU's sources (as ``pip install`` writes
-them) and tests/c/fuzz2.c or fuzz3.c are compiled with ``-fsanitize=address,undefined
--fno-sanitize-recover=all`` and linked statically; the driver runs the sequences (tests/c/fuzz.h: calls
+them) and tests/fmu/c/fuzz.c (its FMI 2.0 or 3.0 adapter, -DFUZZ_FMI) is compiled with ``-fsanitize=address,undefined
+-fno-sanitize-recover=all`` and linked statically; the driver runs the sequences (tests/fmu/c/fuzz.h: calls
 in any order and state, NaN, infinite, huge, zero and negative values and steps, wrong communication
 points, unknown references, value arrays of the wrong length, truncated and corrupted serialized states)
 and prints how many sequences and calls it made and how many the FMU refused. Any sanitizer report, a
 status the standard does not have, or an accepted call that must be refused fails the run. The test
-suite runs it with a few thousand sequences (tests/test_fmu_fuzz.py).
+suite runs it with a few thousand sequences (tests/fmu/test_fmu_fuzz.py).
 """
 
 from __future__ import annotations
@@ -50,8 +50,9 @@ def build(spec, version: int, folder: Path) -> tuple[Path, str]:
     exe = folder / f"fuzz-{spec.identifier}-{version}"
     files = [str(src / f) for f in spec.source_files(version)]
     cmd = ["gcc", "-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", *SANITIZE, *spec.cflags, *prefix]
+    cmd += [f"-DFUZZ_FMI={version}"]
     cmd += [*interface, f"-I{src}", f"-I{C_DIR / f'fmi{version}'}", *files]
-    cmd += [str(ROOT / "tests" / "c" / f"fuzz{version}.c"), "-o", str(exe), "-lm"]
+    cmd += [str(ROOT / "tests" / "fmu" / "c" / "fuzz.c"), "-o", str(exe), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return exe, token
 

@@ -26,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sprayer_cosim.cosim.batch import load_sweep, run_batch
-from sprayer_cosim.cosim.runner import run_scenario
+from sprayer_cosim.cosim.batch.run import run_batch
+from sprayer_cosim.cosim.batch.sweep import load_sweep
+from sprayer_cosim.cosim.sim.runner import run_scenario
 from sprayer_cosim.fmu.build import CFLAGS, controller_spec
 from sprayer_cosim.fmu.mpc_variables import MEASURED
 
@@ -59,7 +60,7 @@ def c_harness(repeats: int) -> dict:
 def through_fmpy() -> dict:
     r = run_scenario("circle-feasible", {"controller": "ltv-mpc-c"})
     calls = r.timeseries["solve_time"].dropna().to_numpy() * 1e6
-    from sprayer_cosim.cosim.mpc_c import _CACHE
+    from sprayer_cosim.cosim.sim.mpc_c import _CACHE
 
     fmu = next(iter(_CACHE.fmus.values()))  # the FMU the run used: its own solve time, step by step
     own = []

@@ -2,7 +2,7 @@
 
     python benchmarks/mutation.py                       # every module of SUITES, one after the other
     python benchmarks/mutation.py models/plant.py       # one of them, with its tests from SUITES
-    python benchmarks/mutation.py analysis/metrics.py tests/test_metrics.py   # any module, against given tests
+    python benchmarks/mutation.py analysis/metrics.py tests/analysis/test_metrics.py   # any module, against given tests
     python benchmarks/mutation.py --page > docs/mutation.md                   # the equivalent mutants' page
 
 mutmut copies the source into ``mutants/`` and imports it from there; this project's folders install as
@@ -48,61 +48,74 @@ class Suite:
     deselect: tuple[str, ...] = ()  # tests to leave out (one that reads the module's own source, which mutmut rewrites)
 
 
-#: What the project measures, and against which tests. The condensing is the part of cosim/mpc.py that builds the
-#: QP's data each step from the model (the rest, the terminal weight among it, has oracles of its own in test_mpc).
+#: the configuration's tests (the tracer reads the module's own source, which mutmut rewrites: left out)
+CONFIG_TESTS = (
+    "tests/cosim/config/test_scenario_validation.py",
+    "tests/cosim/config/test_schema.py",
+    "tests/cosim/config/test_settings_check.py",
+    "tests/cosim/config/test_scenario_defaults.py",
+)
+CONFIG_TRACER = f"{CONFIG_TESTS[0]}::test_every_refusal_of_the_scenario_code_has_a_case_here"
+
+#: What the project measures, and against which tests. Of the MPC: the condensing, which builds the QP's data each
+#: step from the model, and the problem's definition (the rest, the terminal weight among it, has oracles of its own
+#: in test_mpc).
 SUITES = (
-    Suite("models/error_model.py", ("tests/test_error_model.py",)),
-    Suite("models/parameters.py", ("tests/test_parameters.py",)),
-    Suite("models/plant.py", ("tests/test_plant.py", "tests/test_plant_oracles.py")),
-    Suite("models/trajectories.py", ("tests/test_trajectories.py", "tests/test_trajectory_forms.py")),
-    Suite("models/verify.py", ("tests/test_verify.py", "tests/test_error_model.py")),
-    Suite("analysis/metrics.py", ("tests/test_metrics.py",)),
-    Suite("analysis/tables.py", ("tests/test_tables.py",)),
-    Suite("analysis/consistency.py", ("tests/test_report_text.py",)),
-    Suite("analysis/findings.py", ("tests/test_report_text.py",)),
-    Suite("analysis/gaps.py", ("tests/test_report_text.py",)),
-    Suite("analysis/files.py", ("tests/test_report_text.py",)),
-    Suite("analysis/settings.py", ("tests/test_report_settings.py",)),
-    Suite("analysis/document.py", ("tests/test_document.py",)),
-    Suite("analysis/sweep.py", ("tests/test_sweep_views.py",)),
-    Suite("analysis/paper_figures.py", ("tests/test_paper_figures.py",)),
-    Suite("analysis/figures.py", ("tests/test_figures.py",)),
-    Suite("analysis/report.py", ("tests/test_report_build.py",)),
+    Suite("models/error_model.py", ("tests/models/test_error_model.py",)),
+    Suite("models/parameters.py", ("tests/models/test_parameters.py",)),
+    Suite("models/plant.py", ("tests/models/test_plant.py", "tests/models/test_plant_oracles.py")),
+    Suite("models/trajectories.py", ("tests/models/test_trajectories.py",)),
+    Suite("models/verify.py", ("tests/models/test_verify.py", "tests/models/test_error_model.py")),
+    Suite("analysis/metrics.py", ("tests/analysis/test_metrics.py",)),
+    Suite("analysis/tables.py", ("tests/analysis/test_tables.py",)),
+    Suite("analysis/consistency.py", ("tests/analysis/test_report_text.py",)),
+    Suite("analysis/findings.py", ("tests/analysis/test_report_text.py",)),
+    Suite("analysis/gaps.py", ("tests/analysis/test_report_text.py",)),
+    Suite("analysis/files.py", ("tests/analysis/test_report_text.py",)),
+    Suite("analysis/settings.py", ("tests/analysis/test_report_settings.py",)),
+    Suite("analysis/document.py", ("tests/analysis/test_document.py",)),
+    Suite("analysis/sweep.py", ("tests/analysis/test_sweep_views.py",)),
+    Suite("analysis/paper_figures.py", ("tests/analysis/test_paper_figures.py",)),
+    Suite("analysis/figures.py", ("tests/analysis/test_figures.py",)),
+    Suite("analysis/report.py", ("tests/analysis/test_report_build.py",)),
     Suite(
-        "cosim/scenario.py",
-        (
-            "tests/test_scenario_validation.py",
-            "tests/test_schema.py",
-            "tests/test_settings_check.py",
-            "tests/test_scenario_defaults.py",
-        ),
-        deselect=("tests/test_scenario_validation.py::test_every_refusal_of_the_scenario_code_has_a_case_here",),
+        "cosim/config/validate.py",
+        CONFIG_TESTS,
+        deselect=(CONFIG_TRACER,),
     ),
     Suite(
-        "cosim/mpc.py",
-        ("tests/test_mpc.py", "tests/test_mpc_c.py::test_the_committed_qp_map_is_what_cvxpy_gives_now"),
-        functions=(
-            "_condensed_problem",
-            "_hold_matrix",
-            "LTVMPC._build_condensed",
-            "LTVMPC.prediction",
-            "LTVMPC._precompute_dynamics",
-            "LTVMPC._set_condensed",
+        "cosim/config/spec.py",
+        CONFIG_TESTS,
+        deselect=(CONFIG_TRACER,),
+    ),
+    Suite(
+        "cosim/control/mpc/condensing.py",
+        (
+            "tests/cosim/control/test_mpc.py",
+            "tests/cosim/control/test_codegen.py::test_the_committed_qp_map_is_what_cvxpy_gives_now",
         ),
+    ),
+    Suite(
+        "cosim/control/mpc/problem.py",
+        (
+            "tests/cosim/control/test_mpc.py",
+            "tests/cosim/control/test_codegen.py::test_the_committed_qp_map_is_what_cvxpy_gives_now",
+        ),
+        functions=("condensed_problem",),
     ),
 )
 
 
 #: Appended to the copied tests/conftest.py. mutmut forks each mutant's run from a process that has already run
-#: the tests once, so a problem that cosim/mpc.py compiled and cached there (one per structure) would be reused,
-#: and a mutant of the code that builds it would never run: every test starts from an empty cache instead.
+#: the tests once, so a problem that cosim/control/mpc/problem.py compiled and cached there (one per structure) would
+#: be reused, and a mutant of the code that builds it would never run: every test starts from an empty cache instead.
 FRESH_CACHES = """
 
 @pytest.fixture(autouse=True)
 def _no_problem_compiled_before_the_fork():
-    from sprayer_cosim.cosim import mpc
+    from sprayer_cosim.cosim.control.mpc.problem import clear_cache
 
-    mpc._CACHE.__dict__.clear()
+    clear_cache()
 """
 
 

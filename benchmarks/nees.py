@@ -2,8 +2,8 @@
 
 Usage: python benchmarks/nees.py
 
-The filter as tests/test_estimation.py checks it (its noise model the truth), then the default estimator with the
-same random chassis force and torque, then the default estimator with none. Each line: the share of instants
+The filter as tests/cosim/control/test_estimation.py checks it (its noise model the truth), then the default estimator
+with the same random chassis force and torque, then the default estimator with none. Each line: the share of instants
 after the first second at which the run-average NEES of the 7 physical states is inside its 95 % chi-square
 band, its mean (7 expected) and the band.
 """
@@ -12,9 +12,9 @@ import numpy as np
 from estimation import NOISY  # benchmarks/estimation.py (this folder): the pose and encoder noise
 from scipy.stats import chi2
 
-from sprayer_cosim.cosim.plant_fmu import FMUPlant
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.sim.runner import simulate
 
 M, n = 20, 7
 for label, extra in (

@@ -2,7 +2,7 @@
 
     python benchmarks/peers.py [--json FILE] [--pc-duration S] [--scenarios ...]
 
-Every controller drives SprayerRobot.fmu through ``cosim.runner.simulate``
+Every controller drives SprayerRobot.fmu through ``cosim.sim.runner.simulate``
 on velocity-step, circle-feasible and circle, in one run, so machine drift
 cancels in the ratios (peer time over ours). Per controller and scenario:
 median and p95 controller time per step, closed-loop wall time, IAE of the
@@ -20,10 +20,10 @@ import warnings
 
 import numpy as np
 
-from sprayer_cosim.cosim.mpc import LTVMPC
-from sprayer_cosim.cosim.peers import DoMPC, PythonControlMPC
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.control.mpc import LTVMPC
+from sprayer_cosim.cosim.control.peers import DoMPC, PythonControlMPC
+from sprayer_cosim.cosim.sim.runner import simulate
 
 SCENARIOS = ["velocity-step", "circle-feasible", "circle"]
 CONTROLLERS = {"ours": LTVMPC, "do-mpc": DoMPC, "python-control": PythonControlMPC}
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from pathlib import Path
 
-        from sprayer_cosim.cosim.results import write_json
+        from sprayer_cosim.cosim.sim.results import write_json
 
         write_json(Path(args.json), {"rows": rows, "targets": [dict(what=w, ok=o, value=v) for w, o, v in checks]})
     return 0

@@ -1,4 +1,5 @@
-"""What the MPC's Clarabel settings (``cosim.qp.SETTINGS``) cost in accuracy and buy in time, per built-in scenario.
+"""What the MPC's Clarabel settings (``cosim.control.qp.SETTINGS``) cost in accuracy and buy in time, per
+built-in scenario.
 
     python benchmarks/qp_settings.py [--rounds 3]
 
@@ -22,10 +23,10 @@ import time
 
 import numpy as np
 
-from sprayer_cosim.cosim import mpc, qp
-from sprayer_cosim.cosim.catalog import builtin_scenarios
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.catalog import builtin_scenarios
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.control import mpc, qp
+from sprayer_cosim.cosim.sim.runner import simulate
 
 OURS = dict(qp.SETTINGS)
 

@@ -6,7 +6,7 @@ For each built-in tracking scenario that moves its reference's speeds (the eight
 circle-feasible, it runs the closed loop with ``mpc.terminal = "none"`` and ``"lqr"`` alternately,
 ``--repeats`` times each, and prints the median controller time per step of each and their ratio.
 The tail's Riccati equation is solved each step (its speeds change), by structure-preserving doubling
-(cosim.mpc.dare_doubling, as the C controller does; scipy's QZ solver before, 1.7 ms of a 2.7 ms step).
+(cosim.control.mpc.dare_doubling, as the C controller does; scipy's QZ solver before, 1.7 ms of a 2.7 ms step).
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import statistics
 
-from sprayer_cosim.cosim.plant_fmu import FMUPlant
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.sim.runner import simulate
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Grid search that chose the Kanayama + PI baseline's default gains (cosim.baseline.KanayamaGains).
+"""Grid search that chose the Kanayama + PI baseline's default gains (cosim.control.baseline.KanayamaGains).
 
 Criterion: the IAE of the position error on circle-feasible run for 20 s
 (twice the scenario, so that a slow but convergent gain set is not cut off).
@@ -14,10 +14,10 @@ import itertools
 
 import numpy as np
 
-from sprayer_cosim.cosim.baseline import KanayamaGains, KanayamaPI
-from sprayer_cosim.cosim.plant_fmu import FMUPlant
-from sprayer_cosim.cosim.runner import simulate
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.control.baseline import KanayamaGains, KanayamaPI
+from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
+from sprayer_cosim.cosim.sim.runner import simulate
 
 GRID = {
     "K_x": [0.25, 0.5, 1.0, 2.0],

@@ -64,11 +64,11 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
     if not args.controller:
         print(build_fmu(args.out, fmi_version=args.fmi))
         return 0
-    from sprayer_cosim.cosim.scenario import load_scenario
+    from sprayer_cosim.cosim.config.scenario import load_scenario
 
     sc = load_scenario(args.scenario or "circle-feasible")  # checked before the controller's code is imported
-    from sprayer_cosim.cosim.config import c_unsupported
-    from sprayer_cosim.cosim.mpc_c import controller_fmu, controller_parameters
+    from sprayer_cosim.cosim.config.tables import c_unsupported
+    from sprayer_cosim.cosim.sim.mpc_c import controller_fmu, controller_parameters
 
     why = c_unsupported(sc.mpc)
     if why:
@@ -79,7 +79,7 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.catalog import builtin_raw, builtin_scenarios  # standard library only: starts fast
+    from sprayer_cosim.cosim.config.catalog import builtin_raw, builtin_scenarios  # standard library only: starts fast
 
     for name in builtin_scenarios():
         raw = builtin_raw(name)
@@ -99,19 +99,19 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
 
 def _overrides(args: argparse.Namespace) -> dict:
     """The ``--set key=value`` pairs of a command, each value read as TOML."""
-    from sprayer_cosim.cosim.scenario import parse_set_value
+    from sprayer_cosim.cosim.config.scenario import parse_set_value
 
     return {k: parse_set_value(v) for k, v in _parse_sets(args.set).items()}
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.scenario import load_scenario
+    from sprayer_cosim.cosim.config.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, _overrides(args))  # validated before anything runs (or is imported)
-    from sprayer_cosim.cosim.identity import run_identity
-    from sprayer_cosim.cosim.progress import Progress
-    from sprayer_cosim.cosim.results import check_target, write_run
-    from sprayer_cosim.cosim.runner import simulate
+    from sprayer_cosim.cosim.batch.progress import Progress
+    from sprayer_cosim.cosim.config.identity import run_identity
+    from sprayer_cosim.cosim.sim.results import check_target, write_run
+    from sprayer_cosim.cosim.sim.runner import simulate
     from sprayer_cosim.fmu import instantiation_token
 
     check_target(Path(args.out), scenario.name, run_identity(scenario.as_dict(), instantiation_token()), args.force)
@@ -148,23 +148,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.scenario import load_scenario
-    from sprayer_cosim.cosim.schema import show
+    from sprayer_cosim.cosim.config.scenario import load_scenario
+    from sprayer_cosim.cosim.config.schema import show
 
     print(show(load_scenario(args.scenario, _overrides(args))), end="")
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.reproduce import reproduce
+    from sprayer_cosim.cosim.batch.reproduce import reproduce
 
-    paths = reproduce(Path(args.out), force=args.force)
+    paths = reproduce(Path(args.out), force=args.force, workers=args.workers)
     print(paths["html"])
     return 0
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.batch import load_sweep, run_batch
+    from sprayer_cosim.cosim.batch.run import run_batch
+    from sprayer_cosim.cosim.batch.sweep import load_sweep
 
     sweep = load_sweep(args.sweep)  # the whole design is checked before anything runs
     out = Path(args.out) if args.out else Path("batch") / sweep.name
@@ -196,10 +197,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_review(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.scenario import load_scenario
+    from sprayer_cosim.cosim.config.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, _overrides(args))
-    from sprayer_cosim.cosim.review import FAIL, format_checks, review, to_json
+    from sprayer_cosim.cosim.sim.review import FAIL, format_checks, review, to_json
 
     checks = review(scenario)
     print(to_json(checks) if args.json else format_checks(checks))
@@ -207,10 +208,10 @@ def _cmd_review(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.scenario import load_scenario
+    from sprayer_cosim.cosim.config.scenario import load_scenario
 
     sc = load_scenario(args.scenario)  # validated before anything is written
-    from sprayer_cosim.cosim.exchange import export_ssp
+    from sprayer_cosim.cosim.sim.exchange import export_ssp
 
     path, notes = export_ssp(sc, Path(args.out), fmi_version=args.fmi, plant_only=args.plant_only)
     for note in notes:
@@ -220,7 +221,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_crosscheck(args: argparse.Namespace) -> int:
-    from sprayer_cosim.cosim.exchange import export_crosscheck
+    from sprayer_cosim.cosim.sim.exchange import export_crosscheck
 
     for folder in export_crosscheck(Path(args.directory)):
         print(folder)
@@ -249,7 +250,7 @@ class _Parser(argparse.ArgumentParser):
 
         m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
         if m:
-            from sprayer_cosim.cosim.catalog import builtin_scenarios
+            from sprayer_cosim.cosim.config.catalog import builtin_scenarios
 
             word, choices = m.group(1), re.findall(r"'([^']*)'", m.group(2))
             # a close command, else a scenario's name where the command goes (`cosim circl`)
@@ -297,6 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("reproduce", "run every paper scenario plus circle-feasible; write tables and the report", _cmd_reproduce)
     p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument("--force", action="store_true", help=FORCE_HELP)
+    p.add_argument("--workers", type=int, default=1, help="local worker processes, as cosim batch's (default 1)")
 
     add("scenarios", "list the built-in scenarios", _cmd_scenarios)
 

@@ -22,7 +22,7 @@ field; the bulb turn was chosen because it keeps the rows in their order.
 A path is a chain of straight and circular segments, tangent where they
 join, parametrised by time at the working speed: the :class:`SegmentPath`
 has the :class:`~models.trajectories.Trajectory` protocol, so the path
-governor (``cosim/governor.py``) follows it as any other path. A waypoint
+governor (``cosim/control/governor.py``) follows it as any other path. A waypoint
 path (:func:`waypoint_path`) is the same chain: the polyline's corners
 rounded by arcs of the turning radius.
 

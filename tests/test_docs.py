@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from sprayer_cosim.cosim.scenario import load_scenario
+from sprayer_cosim.cosim.config.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 BLOCK = re.compile(r"(<!-- run by \.ci/run -->\n)?```(\w*)\n(.*?)```", re.S)
 
@@ -44,6 +44,7 @@ def test_the_quick_start_is_what_ci_runs():
         assert line.strip() in ci, f".ci/run does not run: {line}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
 def test_every_block_of_the_page_runs_as_written(page, tmp_path):
     blocks = [(lang, code) for is_ci, lang, code in _blocks(page) if not is_ci and lang != "text"]
@@ -94,7 +95,7 @@ def test_the_measured_figures_of_the_docs_are_those_of_docs_measured_json(reques
         text = doc.read_text()
         assert figures.SPAN.search(text), f"{doc.name} quotes no measured figure"
         assert figures.rewrite(text, measured) == text, f"{doc.name} is stale: run python benchmarks/docs_figures.py"
-    from sprayer_cosim.cosim.reproduce import reproduce_runs
+    from sprayer_cosim.cosim.batch.reproduce import reproduce_runs
 
     assert measured["runs"] == len(reproduce_runs())  # a run added to reproduce needs new figures
     assert measured["figures"] > measured["runs"]
@@ -103,8 +104,15 @@ def test_the_measured_figures_of_the_docs_are_those_of_docs_measured_json(reques
         assert measured["tests"] == len(request.session.items), "the test count changed: run benchmarks/docs_figures.py"
 
 
-def test_a_batch_folder_run_from_a_clone_is_ignored_by_git():
-    assert "batch/" in (ROOT / ".gitignore").read_text().splitlines()
+def test_a_batch_folder_run_from_a_clone_is_ignored_by_git_and_no_source_is():
+    """`cosim batch`'s default folder (batch/<sweep>) is ignored; the package's own cosim/batch/ is not."""
+    ignored = ("batch/mass-grid/runs.parquet", "results/report.html")
+    sources = ("cosim/batch/run.py", "tests/cosim/batch/test_store.py", "cosim/sim/results.py")
+    check = ["git", "-C", str(ROOT), "check-ignore", "--no-index"]
+    for path in ignored:
+        assert subprocess.run([*check, path], capture_output=True).returncode == 0, f"{path} is not ignored"
+    for path in sources:
+        assert subprocess.run([*check, path], capture_output=True).returncode == 1, f"{path} is ignored"
 
 
 def test_the_crosscheck_export_says_which_fmus_it_writes(capsys):

@@ -4,7 +4,7 @@
  *
  *     min x'Px/2 + q'x   s.t.   A x + s = b,  s >= 0
  *
- * (Clarabel's form with a nonnegative cone only; cosim/mpc_codegen.py refuses
+ * (Clarabel's form with a nonnegative cone only; cosim/control/codegen.py refuses
  * any other cone). Each iteration solves the KKT system by its normal
  * equations, (P + A' W A) dx = r with W = diag(z / s). The columns whose
  * block of that matrix is diagonal whatever W (no row of A holds two of

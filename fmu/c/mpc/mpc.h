@@ -2,7 +2,7 @@
  * mpc.h -- the paper's LTV MPC (eq. 27) in C: one controller step with no
  * Python, no heap allocation and no global mutable state.
  *
- * A step does what cosim/mpc.py's LTVMPC.solve does in its condensed form
+ * A step does what cosim/control/mpc/controller.py's LTVMPC.solve does in its condensed form
  * (with eq. 21's lagged velocity model; the terminal weight with W_x = W_y):
  * the reference over the horizon (a Harmonic trajectory, which every
  * reference type of the scenarios is), the steady state along it, the
@@ -13,8 +13,8 @@
  *
  * The QP itself is not written here. Its canonical data -- q, A and b of
  * min x'Px/2 + q'x s.t. A x + s = b, s >= 0 -- are a fixed linear map of the
- * parameter vector of the cvxpy problem in cosim/mpc.py (_condensed_problem).
- * cosim/mpc_codegen.py extracts that map from cvxpy and writes it as
+ * parameter vector of the cvxpy problem in cosim/control/mpc/problem.py (condensed_problem).
+ * cosim/control/codegen.py extracts that map from cvxpy and writes it as
  * constant arrays (mpc_qp.c, mpc_qp.h); ipm.c solves any QP of that form.
  *
  * Everything an instance changes lives in its MPCWork; the QP map is const.

@@ -1,0 +1,295 @@
+"""The paper's linear time-varying MPC (eq. 27) written in cvxpy, solved by Clarabel.
+
+Per stage i = 0..P-1 of the horizon, along the reference at t_k + i Ts:
+
+    Z_D(i+1) = A_D Z_D(i) + B_D u~(i) + d_D(i)              (4 dynamic states)
+    Z_V(i+1) = C_D Z_D(i) + d_V(i)                          (velocity errors)
+    Z_K(i+1) = A_K(i) Z_K(i) + B_K(i) Z_V(i)                 (pose errors)
+
+with u~ = u - u_ref held after the control horizon m. ``d_D`` and ``d_V`` are
+the exact drifts of the moving steady state (A_D x_ref(i) + B_D u_ref(i) -
+x_ref(i+1), and v_ref(i) - v_ref(i+1)); they vanish for constant (v_r, omega_r)
+such as the circles. Cost (eq. 27): sum_{i=1..P} ||W^1/2 Y(i)||^2 +
+||L^1/2 u~(i-1)||^2 plus a heavy penalty on the slacks of the soft bounds
+|v|, |omega| <= 1.2; the duty bounds are hard.
+
+In ``velocity`` mode the model is the 4-state one with outputs (v, omega).
+
+The states are eliminated (:mod:`.condensing`): only the m moves (whitened,
+w = R u: :mod:`.problem`) and the slacks remain, 30 canonical variables and
+80 rows instead of 130 variables, so Clarabel is 2-3x faster than on the
+stage-by-stage form (``tests/cosim/control/mpc_sparse.py``, which a test holds equal). The
+problem is built once per structure with ``cp.Parameter``s and is DPP, so a
+solve only maps new parameter values into the cached canonical form, through
+:class:`cosim.control.qp.CompiledQP`, which calls Clarabel directly
+(``fast_path=False`` uses ``problem.solve``; a test holds the two equal to
+1e-6). ``python benchmarks/peers.py`` measures the result.
+"""
+
+from __future__ import annotations
+
+import time
+
+import cvxpy as cp
+import numpy as np
+
+from sprayer_cosim.cosim.config.settings import Mode
+from sprayer_cosim.cosim.config.tables import MPCConfig
+from sprayer_cosim.cosim.control.mpc.condensing import Condenser, Stages
+from sprayer_cosim.cosim.control.mpc.problem import OK_STATUSES, output_weights, shared_problem
+from sprayer_cosim.cosim.control.mpc.terminal import TerminalCost
+from sprayer_cosim.cosim.control.protocol import ControllerBase, Plan
+from sprayer_cosim.cosim.control.qp import SETTINGS, CompiledQP
+from sprayer_cosim.models.error_model import DiscreteDynamics, discrete_dynamics
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import mass_moved, steady_state_maps, velocity_output_matrix
+from sprayer_cosim.models.trajectories import ReferencePoint, wrap_scalar
+
+
+class LTVMPC(ControllerBase):
+    """The paper's MPC over the augmented error model (``tracking``) or the 4-state model (``velocity``).
+
+    Parameters
+    ----------
+    config : MPCConfig
+        Horizons, sample time, weights and bounds.
+    params : Parameters
+        Plant parameters used for the prediction model.
+    mode : {"tracking", "velocity"}
+    fast_path : bool
+        Solve through :class:`~cosim.control.qp.CompiledQP` (the default), else through ``problem.solve``.
+    """
+
+    name = "LTVMPC"
+
+    def __init__(self, config: MPCConfig, params: Parameters, mode: Mode = "tracking", fast_path: bool = True):
+        config.validate()
+        self.config = config
+        self.params = params
+        self.mode = mode
+        self.fast_path = fast_path
+        self._model_mass: float | None = None
+        self._previous: np.ndarray | None = None  # last planned duties (2, P)
+        self.solver: CompiledQP | None = None  # its own Clarabel solver over the shared compiled problem
+        self._values: dict[cp.Parameter, np.ndarray] = {}  # parameter values of the next solve
+        self._last_u = np.zeros(2)  # the duty applied last (the robot starts at rest)
+        self._failures_in_row = 0
+        self.stopped = False  # latched by a safe stop: the robot stays stopped for the rest of the run
+        self.last_stages: Stages | None = None  # the stages of the last solve
+        self.n_z = 9 if mode == "tracking" else 4
+        self._Cd = velocity_output_matrix(params)
+        self.terminal = TerminalCost(config, mode, self._Cd)
+        self._build()
+        self.set_mass(params.m_h0)
+
+    # -- the problem (a subclass may pose another form of it: tests/cosim/control/mpc_sparse.py) ---------------------
+    def _build(self) -> None:
+        """The condensed problem of this structure (shared per process: :func:`.problem.shared_problem`)."""
+        self.condenser = Condenser(self.config, self.mode, self._Cd)
+        self.hold = self.condenser.hold
+        self.qp = shared_problem(self.config, self.mode)
+        self.problem = self.qp.problem
+
+    def _set_model(self, dyn: DiscreteDynamics) -> None:
+        self.condenser.set_dynamics(dyn)
+
+    def _pose(self, stages: Stages, ref: ReferencePoint) -> None:
+        """Set the problem's parameter values for ``stages`` along ``ref``."""
+        self._values = self.condenser.values(stages, ref, self._last_u, self.terminal, self.qp)
+
+    def _moves(self) -> np.ndarray:
+        """The solved moves u~ (2, m)."""
+        return (self.condenser.Rinv @ self._value(self.qp.w)).reshape(2, self.config.m, order="F")
+
+    def _slack(self) -> float:
+        return float(np.max(self._value(self.qp.S)))
+
+    def _new_solver(self) -> CompiledQP:
+        return self.qp.solver()
+
+    @property
+    def parameter_values(self) -> dict[cp.Parameter, np.ndarray]:
+        """The problem's parameter values of the last solve."""
+        return self._values
+
+    def output_weights(self) -> np.ndarray:
+        return output_weights(self.config, self.mode)
+
+    def set_mass(self, m_h: float) -> None:
+        """Relinearise the dynamic model at herbicide mass ``m_h`` [kg] (the tank drains)."""
+        m_h = max(float(m_h), 0.0)
+        if not mass_moved(self._model_mass, m_h):
+            return
+        self._model_mass = m_h
+        self.dyn: DiscreteDynamics = discrete_dynamics(self.params, self.config.Ts, m_h)
+        self._set_model(self.dyn)
+        ss = steady_state_maps(self.params, m_h)  # the equilibrium, linear in (v_r, omega_r) and (F_d, T_d)
+        self._ss = ss
+        Ad, Bd = self.dyn.Ad, self.dyn.Bd
+        self._drift_of_ref = Ad @ ss.x_of_ref + Bd @ ss.u_of_ref  # x_ref(i+1) is subtracted per stage
+        self._drift_of_d = Ad @ ss.x_of_d + Bd @ ss.u_of_d + self.dyn.Ed - ss.x_of_d
+        self.terminal.set_dynamics(self.dyn)
+
+    # -- references ------------------------------------------------------------
+    def steady_states(self, v_r: np.ndarray, omega_r: np.ndarray, d: np.ndarray | None = None):
+        """x_D,ref (4, n) and u_D,ref (2, n) for arrays of (v_r, omega_r), under the disturbance d = (F_d, T_d).
+
+        With an estimated disturbance this is the offset-free target: the duties
+        that hold the reference speeds against the load.
+        """
+        return self._steady(np.stack([np.asarray(v_r, float), np.asarray(omega_r, float)]), d)
+
+    def _steady(self, r: np.ndarray, d: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`steady_states` of r = (v_r, omega_r) stacked, (2, n)."""
+        ss = self._ss
+        x, u = ss.x_of_ref @ r, ss.u_of_ref @ r
+        if d is not None and d.any():
+            x = x + (ss.x_of_d @ d)[:, None]
+            u = u + (ss.u_of_d @ d)[:, None]
+        return x, u
+
+    def error_state(self, meas: dict[str, float], ref0: ReferencePoint, x_ref0: np.ndarray) -> np.ndarray:
+        """Z(0) from the measured outputs and the reference at the current time."""
+        x_D = np.array([meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]])
+        if self.mode == "velocity":
+            return x_D - x_ref0
+        z = np.empty(9)
+        z[:4] = x_D - x_ref0
+        z[4:] = (
+            meas["v"] - float(ref0.v),
+            meas["omega"] - float(ref0.omega),
+            meas["x"] - float(ref0.x),
+            meas["y"] - float(ref0.y),
+            wrap_scalar(meas["alpha"] - float(ref0.alpha)),
+        )
+        return z
+
+    def stages(self, ref: ReferencePoint, meas: dict[str, float] | None = None, z0: np.ndarray | None = None):
+        """The per-stage data of a solve along ``ref`` (i = 0..P), and the steady-state duties (2, P + 1).
+
+        The error state is from the measured outputs ``meas`` (and an
+        estimator's disturbance ``d_F``, ``d_T`` in them), or ``z0`` as given.
+        """
+        c = self.config
+        P, Ts = c.P, c.Ts
+        meas = meas or {}
+        d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
+        r = np.empty((2, P + 1))  # (v_r, omega_r) over the horizon
+        r[0], r[1] = ref.v, ref.omega
+        x_ref, u_ref = self._steady(r, d)  # (4, P+1), (2, P+1)
+        # the drift of the moving steady state, A_D x_ref(i) + B_D u_ref(i) + E_D d - x_ref(i+1), as maps of r
+        dD = self._drift_of_ref @ r[:, :P] - self._ss.x_of_ref @ r[:, 1:]
+        if d.any():
+            dD += (self._drift_of_d @ d)[:, None]
+        alpha = np.asarray(ref.alpha, float)[:P]
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        vTs = r[0, :P] * Ts
+        if z0 is None:
+            z0 = self.error_state(meas, ReferencePoint(ref.x[0], ref.y[0], ref.alpha[0], r[0, 0], r[1, 0]), x_ref[:, 0])
+        stages = Stages(
+            z0=z0,
+            dD=dD,
+            dV=r[:, :P] - r[:, 1:],
+            ak=np.stack([-vTs * sa, vTs * ca]),
+            bk=np.stack([ca * Ts, sa * Ts]),
+            u_ref=u_ref[:, :P],
+            v_ref=r[:, 1:],
+            i_ref=x_ref[0:2, 1:],
+        )
+        return stages, u_ref
+
+    def condense(self, stages: Stages, ref: ReferencePoint) -> tuple[np.ndarray, np.ndarray]:
+        """The moves' cost ||R u||^2 + q'u of the QP for ``stages`` along ``ref``: (R, q)."""
+        self._pose(stages, ref)
+        return self.condenser.R, self.condenser.q
+
+    # -- solve -------------------------------------------------------------------
+    def solve(self, meas: dict[str, float], ref: ReferencePoint) -> Plan:
+        """One controller call.
+
+        Parameters
+        ----------
+        meas : dict
+            The FMU outputs (full state: currents, shaft speeds, pose, v, omega, m_h).
+        ref : ReferencePoint
+            The reference at t_k + i Ts for i = 0..P (arrays of length P + 1).
+        """
+        t0 = time.perf_counter()
+        c = self.config
+        P = c.P
+        if self.stopped:
+            return self._stop_plan(t0, "safe stop (held)", held=True)
+        self.set_mass(meas.get("m_h", self.params.m_h0))
+        stages, u_ref = self.stages(ref, meas)
+        self.last_stages = stages
+        self._pose(stages, ref)
+        status = self._solve_qp()
+        ok = status in OK_STATUSES
+        self._failures_in_row = 0 if ok else self._failures_in_row + 1
+        if not ok and c.safe_stop_after and self._failures_in_row >= c.safe_stop_after:
+            self.stopped = True
+            return self._stop_plan(t0, f"{status}: safe stop after {self._failures_in_row} failed solves in a row")
+        if ok:
+            seq = self._moves() @ self.hold + u_ref[:, :P]
+            self._previous = seq
+            slack = self._slack()
+        else:
+            seq = self._fallback(u_ref[:, :P])
+            status = f"{status}: applied previous plan shifted"
+            slack = float("nan")
+        u = np.clip(seq[:, 0], -1.0, 1.0)
+        self._last_u = u
+        return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
+
+    def terminal_weight(self, v_r: float, alpha_r: float, omega_r: float = 0.0) -> np.ndarray | None:
+        """The LQR cost-to-go beyond the horizon (:meth:`.terminal.TerminalCost.weight`)."""
+        return self.terminal.weight(v_r, alpha_r, omega_r)
+
+    def terminal_factor(self, v_r: float, alpha_r: float, omega_r: float = 0.0) -> np.ndarray | None:
+        """A factor L_f of the terminal weight, L_f' L_f = W (:meth:`.terminal.TerminalCost.factor`)."""
+        return self.terminal.factor(v_r, alpha_r, omega_r)
+
+    def _solve_qp(self) -> str:
+        try:
+            if self.fast_path:
+                if self.solver is None:
+                    self.solver = self._new_solver()
+                return self.solver.solve(self._values, assign=False)
+            for param, value in self._values.items():
+                param.value = value
+            self.problem.solve(solver=cp.CLARABEL, **SETTINGS)
+        except (cp.error.SolverError, ValueError) as exc:
+            return f"solver_error ({str(exc).splitlines()[0][:80]})"
+        return str(self.problem.status)
+
+    def _stop_plan(self, t0: float, status: str, held: bool = False) -> Plan:
+        """Duties 0 from now on; the master brakes the robot to rest (:mod:`cosim.control.brake`)."""
+        seq = np.zeros((2, self.config.P))
+        self._last_u = seq[:, 0]
+        return Plan(seq[:, 0], seq, status, time.perf_counter() - t0, float("nan"), ok=False, safe_stop=True, held=held)
+
+    def _value(self, var: cp.Variable) -> np.ndarray:
+        return var.value if self.solver is None else self.solver.value(var)
+
+    def _fallback(self, u_ref: np.ndarray) -> np.ndarray:
+        """The previous plan shifted by one step (its last move repeated); without one, the steady state.
+
+        Either way the move from the duty applied last is held within
+        ``mpc.du_max`` (where it is set): from rest, the fallback ramps toward
+        the steady state as the QP would, never steps to it.
+        """
+        if self._previous is None:
+            seq = np.clip(u_ref, -1.0, 1.0)
+        else:
+            seq = np.concatenate([self._previous[:, 1:], self._previous[:, -1:]], axis=1)
+            self._previous = seq
+        du_max = self.config.du_max
+        if du_max > 0:
+            seq = seq.copy()
+            seq[:, 0] = self._last_u + np.clip(seq[:, 0] - self._last_u, -du_max, du_max)
+        return seq
+
+    def reset(self) -> None:
+        self._previous = None
+        self._failures_in_row = 0
+        self.stopped = False

@@ -1,0 +1,329 @@
+"""Handing the plant and its controller to other tools: an SSP package per scenario, and the FMI Cross-Check layout.
+
+- :func:`export_ssp` writes ``<scenario>.ssp``: the closed loop by default,
+  ``SystemStructure.ssd`` with two components -- ``robot``
+  (SprayerRobot.fmu) and ``mpc`` (SprayerMPC.fmu, the MPC in C) -- wired
+  output to input by name, both FMUs under ``resources/``, and a parameter
+  set per component as an SSV file bound to it: the plant's parameters,
+  start pose, h_int and constant input signals; the controller's [mpc]
+  values, reference and prediction-model parameters. With ``plant_only``
+  the system is the plant alone, its outputs as connectors. libcosim, Ecos
+  and FMPy load and run both (``docs/fmu.md`` says what each applies, how
+  to call it and in which order each exchanges the data).
+
+  What the engines accept shapes the file. The SSP standard allows
+  connectors on the system and connections from them to a component;
+  libcosim refuses a connection without a ``startElement``, so the system
+  has none. It allows a component input with no connection; FMPy's
+  ``simulate_ssp`` fails on one, so the component lists only its outputs
+  (its inputs keep the start values of the SSV). A parameter binding on a
+  component holds names relative to that component (``alpha0``, not
+  ``robot.alpha0``): libcosim and Ecos apply them so, as the standard
+  says; FMPy applies no binding and takes a ``parameter_set`` whose names
+  carry the component's name. The closed loop lists the plant's F_d, T_d
+  and spray as no connectors for the same reason (their SSV start values
+  hold).
+- :func:`export_crosscheck` writes the FMI Cross-Check layout
+  ``fmus/<fmi version>/cs/<platform>/<tool>/<version>/SprayerRobot/`` for FMI
+  2.0 and 3.0: the FMU, ``SprayerRobot_in.csv`` (input signals),
+  ``SprayerRobot_ref.csv`` (reference results from the Python oracle,
+  ``models.plant.simulate``, not from the FMU), ``SprayerRobot_ref.opt`` and a
+  ReadMe.
+
+Everything is written into a temporary sibling and renamed into place.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from sprayer_cosim.analysis.files import atomic_path
+from sprayer_cosim.cosim import __version__
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.config.settings import Scenario
+from sprayer_cosim.cosim.config.tables import c_unsupported
+from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.sim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
+from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
+from sprayer_cosim.fmu import mpc_variables as controller_fmu
+from sprayer_cosim.fmu.build import platform_folder, platform_folder_fmi3
+from sprayer_cosim.models.parameters import Parameters
+from sprayer_cosim.models.plant import body_velocity, initial_state
+from sprayer_cosim.models.plant import simulate as simulate_plant
+
+TOOL = "sprayer-cosim"
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+COMPONENT = "robot"
+CONTROLLER = "mpc"
+#: the controller's outputs the closed loop lists (the duties are wired; the diagnostics are there to record)
+CONTROLLER_OUTPUTS = ("u_L", "u_R", "status", "iterations", "slack_max")
+
+
+def _ns() -> str:
+    return " ".join(f'xmlns:{k}="{v}"' for k, v in NS.items())
+
+
+def ssv_text(name: str, parameters: dict[str, float], prefix: str = "") -> str:
+    """An SSV parameter set; the names are relative to the element it is bound to unless ``prefix`` says otherwise."""
+    rows = "\n".join(
+        f'    <ssv:Parameter name="{prefix}{k}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
+        for k, v in parameters.items()
+    )
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet {_ns()} version="1.0" name={quoteattr(name)}>
+  <ssv:Parameters>
+{rows}
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+
+def _component(name: str, fmu: str, ssv: str, connectors: list[tuple[str, str]]) -> str:
+    rows = "\n".join(
+        f'          <ssd:Connector name="{n}" kind="{kind}"><ssc:Real/></ssd:Connector>' for n, kind in connectors
+    )
+    return f"""      <ssd:Component name="{name}" source="resources/{fmu}.fmu"
+          type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+{rows}
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding source="resources/{ssv}"/>
+        </ssd:ParameterBindings>
+      </ssd:Component>"""
+
+
+def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
+    """The SSD: the plant alone, or (with ``controller_ssv``) the closed loop of plant and controller."""
+    if controller_ssv is None:
+        system, connections = "SprayerRobotSystem", ""
+        elements = _component(COMPONENT, MODEL_IDENTIFIER, ssv, [(n, "output") for n in OUTPUT_NAMES])
+    else:
+        system = "SprayerClosedLoop"
+        measured = controller_fmu.MEASURED
+        duties = ("u_L", "u_R")
+        plant = _component(
+            COMPONENT, MODEL_IDENTIFIER, ssv, [(n, "input") for n in duties] + [(n, "output") for n in measured]
+        )
+        mpc = _component(
+            CONTROLLER,
+            controller_fmu.MODEL_IDENTIFIER,
+            controller_ssv,
+            [(n, "input") for n in measured] + [(n, "output") for n in CONTROLLER_OUTPUTS],
+        )
+        elements = f"{plant}\n{mpc}"
+        wires = [(COMPONENT, n, CONTROLLER, n) for n in measured] + [(CONTROLLER, n, COMPONENT, n) for n in duties]
+        rows = "\n".join(
+            f'      <ssd:Connection startElement="{a}" startConnector="{x}" endElement="{b}" endConnector="{y}"/>'
+            for a, x, b, y in wires
+        )
+        connections = f"\n    <ssd:Connections>\n{rows}\n    </ssd:Connections>"
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription {_ns()} version="1.0" name={quoteattr(sc.name)}
+    generationTool="{TOOL} {__version__}">
+  <ssd:System name="{system}" description={quoteattr(sc.description)}>
+    <ssd:Elements>
+{elements}
+    </ssd:Elements>{connections}
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.duration!r}"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def ssp_parameters(sc: Scenario) -> tuple[dict[str, float], list[str]]:
+    """The start values the SSP binds to the plant, and a note per input signal that SSP 1.0 cannot carry.
+
+    The scenario's FMU parameters, and each constant input signal (F_d, T_d,
+    spray) as the input's start value; a step, ramp or noise signal has no
+    form in an SSV (SSP 1.0 has no signal sources), so its input keeps its
+    value at t = 0, and the note says so. The duties stay at 0: the plant
+    alone has no controller.
+    """
+    values = dict(sc.fmu_parameters())
+    notes = []
+    for name in ("F_d", "T_d", "spray"):
+        sig = sc.inputs[name]
+        values[name] = sig(0.0)
+        if sig.kind != "constant":
+            notes.append(
+                f"inputs.{name} is a {sig.kind} signal; the SSP holds its value at t = 0 ({sig(0.0):g}): "
+                "SSP 1.0 has no signal sources"
+            )
+    return values, notes
+
+
+def closed_loop_refusal(sc: Scenario) -> str | None:
+    """Why ``sc`` has no closed-loop SSP (None when it has): its controller must be the one in C."""
+    if sc.controller == "kanayama-pi":
+        return "the closed-loop SSP carries the MPC (SprayerMPC.fmu), not the kanayama-pi baseline"
+    why = c_unsupported(sc.mpc)
+    if why is None and sc.path.follow:
+        why = "path following (path.follow)"
+    if why is None and sc.estimator.type != "none":
+        why = "an estimator (SprayerMPC.fmu reads the plant's outputs)"
+    if why is None and (sc.measurement.noise or sc.measurement.delay):
+        why = "measurement noise or delay (SSP 1.0 carries neither)"
+    return None if why is None else f"the closed-loop SSP's controller, SprayerMPC.fmu, does not support {why}"
+
+
+def export_ssp(
+    scenario: str | Scenario, out: str | Path, fmi_version: int = 2, plant_only: bool = False
+) -> tuple[Path, list[str]]:
+    """Write ``out/<scenario>.ssp``: the closed loop (or with ``plant_only`` the plant alone) set from the scenario.
+
+    Returns its path and the notes that name what the SSP could not carry
+    (:func:`ssp_parameters`). A scenario whose controller SprayerMPC.fmu
+    cannot be (:func:`closed_loop_refusal`) is refused unless ``plant_only``.
+    """
+    from sprayer_cosim.cosim.sim.mpc_c import controller_fmu as controller_fmu_for
+    from sprayer_cosim.cosim.sim.mpc_c import controller_parameters
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    why = None if plant_only else closed_loop_refusal(sc)
+    if why:
+        raise ScenarioError(f"{why}; export the plant alone with --plant-only")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ssv = f"{sc.name}.ssv" if plant_only else f"{COMPONENT}.ssv"
+    controller_ssv = None if plant_only else f"{CONTROLLER}.ssv"
+    target = out / f"{sc.name}.ssp"
+    values, notes = ssp_parameters(sc)
+    with atomic_path(target) as tmp:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv, controller_ssv))
+            zf.write(fmu_path(fmi_version), f"resources/{MODEL_IDENTIFIER}.fmu")
+            zf.writestr(f"resources/{ssv}", ssv_text(sc.name, values))
+            if controller_ssv:  # the packaged controller, or one generated for the scenario's QP structure
+                mpc_fmu = controller_fmu_for(sc.mpc, fmi_version)
+                zf.write(mpc_fmu, f"resources/{controller_fmu.MODEL_IDENTIFIER}.fmu")
+                mpc_values = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)
+                zf.writestr(f"resources/{controller_ssv}", ssv_text(sc.name, mpc_values))
+    return target, notes
+
+
+def fmpy_parameter_set(ssp: str | Path):
+    """The SSP's bound parameter sets as FMPy's ``simulate_ssp(parameter_set=...)`` wants them: one set.
+
+    FMPy applies no parameter binding of the SSD; given a parameter set, it
+    matches names that start with the component's name. Ours are relative to
+    the component (as the standard says), so the component's name is put in
+    front, and the components' sets are merged.
+    """
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    merged = None
+    for component in read_ssd(str(ssp)).system.elements:  # one set per component, its names prefixed
+        params = read_ssv(str(ssp), resource=component.parameterBindings[0].source)
+        for p in params.parameters:
+            p.name = f"{component.name}.{p.name}"
+        if merged is None:
+            merged = params
+        else:
+            merged.parameters += params.parameters
+    return merged
+
+
+# -- FMI Cross-Check ---------------------------------------------------------------------------------
+CROSSCHECK_STOP = 10.0
+CROSSCHECK_STEP = 0.1
+
+
+def crosscheck_inputs() -> tuple[np.ndarray, list[tuple[float, float, np.ndarray]]]:
+    """The input table (a structured array for ``_in.csv``) and its piecewise-constant segments.
+
+    Duties change every second through the envelope (including saturation
+    beyond |1|), a disturbance force and torque switch on at 3 s and 6 s, and
+    the spray valve runs from 2 s. A change at t is written as a row just
+    before t and one at t, so that an importer interpolating linearly holds the
+    value over each step.
+    """
+    times = np.arange(0.0, CROSSCHECK_STOP, 1.0)
+    duty = [(0.6, 0.8), (1.0, 1.0), (1.2, 0.4), (-0.3, 0.9), (0.5, -0.5), (0.9, 0.9), (0.2, 1.0), (-1.0, -0.4),
+            (0.7, 0.3), (0.0, 0.0)]  # fmt: skip
+    segments = []
+    for k, t0 in enumerate(times):
+        u = np.array([*duty[k], -8.0 if t0 >= 3.0 else 0.0, 0.5 if t0 >= 6.0 else 0.0, 1.0 if t0 >= 2.0 else 0.0])
+        segments.append((float(t0), float(min(t0 + 1.0, CROSSCHECK_STOP)), u))
+    rows = []
+    for k, (t0, t1, u) in enumerate(segments):
+        rows.append((t0, *u))
+        if k + 1 < len(segments):
+            rows.append((t1 - 1e-6, *u))
+        else:
+            rows.append((t1, *u))
+    dtype = [("time", float)] + [(n, float) for n in INPUT_NAMES]
+    return np.array(rows, dtype=dtype), segments
+
+
+def crosscheck_reference(p: Parameters | None = None) -> np.ndarray:
+    """The reference outputs on the step grid from the Python oracle (solve_ivp, rtol 1e-11), not the FMU."""
+    p = p or Parameters()
+    _, segments = crosscheck_inputs()
+    grid = np.round(np.arange(0.0, CROSSCHECK_STOP + CROSSCHECK_STEP / 2, CROSSCHECK_STEP), 10)
+    s = initial_state(p)
+    states = [s]
+    for t0, t1, u in segments:
+        t_eval = grid[(grid > t0 + 1e-9) & (grid <= t1 + 1e-9)]
+        res = simulate_plant(p, s, (t0, t1), u, t_eval=t_eval, rtol=1e-11, atol=1e-12)
+        states += list(res.y.T)
+        s = res.y[:, -1]
+    S = np.array(states)  # columns: i_L, i_R, omega_L, omega_R, x, y, alpha, m_h
+    v, omega = body_velocity(p, S[:, 2], S[:, 3])
+    cols = {"x": S[:, 4], "y": S[:, 5], "alpha": S[:, 6], "v": v, "omega": omega, "i_L": S[:, 0], "i_R": S[:, 1]}
+    cols |= {"omega_L": S[:, 2], "omega_R": S[:, 3], "m_h": S[:, 7]}
+    out = np.empty(len(grid), dtype=[("time", float)] + [(n, float) for n in OUTPUT_NAMES])
+    out["time"] = grid
+    for n in OUTPUT_NAMES:
+        out[n] = cols[n]
+    return out
+
+
+def _csv(table: np.ndarray) -> str:
+    names = table.dtype.names
+    lines = [",".join(f'"{n}"' if n != "time" else n for n in names)]
+    lines += [",".join(repr(float(row[n])) for n in names) for row in table]
+    return "\n".join(lines) + "\n"
+
+
+README = """SprayerRobot: differential-drive pesticide-spraying robot (DC motors, chassis, kinematics, tank).
+Exported by {tool} {version} as an FMI {fmi}.0 co-simulation FMU from its own C source.
+
+Inputs: u_L, u_R (motor duties, saturated to [-1, 1]), F_d [N], T_d [N.m], spray [1].
+SprayerRobot_in.csv changes the duties every second (a change at t is written as a row at t - 1e-6 and one at t, so
+linear interpolation holds each value over its steps); F_d = -8 N from 3 s, T_d = 0.5 N.m from 6 s, spray from 2 s.
+SprayerRobot_ref.csv was computed by the project's Python oracle (scipy solve_ivp, DOP853, rtol 1e-11) on the
+same piecewise-constant inputs, not by the FMU. The FMU integrates with fixed-step RK4 (h_int = 1 ms); it agrees
+with the reference to about 1e-9 relative. Parameters are at their defaults; chassis values are ASSUMED (see the
+variable descriptions). Simulate with a communication step of 0.1 s (SprayerRobot_ref.opt).
+"""
+
+
+def export_crosscheck(out: str | Path, versions: tuple[int, ...] = (2, 3)) -> list[Path]:
+    """Write the FMI Cross-Check folders for each FMI version under ``out/fmus/``; return the model folders."""
+    out = Path(out)
+    inputs, _ = crosscheck_inputs()
+    reference = crosscheck_reference()
+    opt = f"StartTime, 0.0\nStopTime, {CROSSCHECK_STOP}\nStepSize, {CROSSCHECK_STEP}\nRelTol, 1e-6\n"
+    folders = []
+    for v in versions:
+        platform = platform_folder() if v == 2 else platform_folder_fmi3()
+        target = out / "fmus" / f"{v}.0" / "cs" / platform / TOOL / __version__ / MODEL_IDENTIFIER
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(target, folder=True) as tmp:
+            shutil.copy2(fmu_path(v), tmp / f"{MODEL_IDENTIFIER}.fmu")
+            (tmp / f"{MODEL_IDENTIFIER}_in.csv").write_text(_csv(inputs))
+            (tmp / f"{MODEL_IDENTIFIER}_ref.csv").write_text(_csv(reference))
+            (tmp / f"{MODEL_IDENTIFIER}_ref.opt").write_text(opt)
+            (tmp / "ReadMe.txt").write_text(README.format(tool=TOOL, version=__version__, fmi=v))
+        folders.append(target)
+    return folders

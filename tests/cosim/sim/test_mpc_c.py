@@ -1,0 +1,292 @@
+"""The MPC in C (fmu/c/mpc) and SprayerMPC.fmu: the same controller as cosim/control/mpc, as an FMU that others run.
+
+Oracles: the Python LTVMPC (cvxpy + Clarabel) over whole closed loops; cvxpy's own canonical data (the
+committed C map must be what cosim/control/codegen.py generates now); FMPy's and fmutool's checkers; valgrind.
+"""
+
+import math
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.config.tables import MPCConfig
+from sprayer_cosim.cosim.errors import FMUError, ScenarioError
+from sprayer_cosim.cosim.sim.mpc_c import CompiledMPC, FMUController, controller_parameters
+from sprayer_cosim.cosim.sim.runner import run_scenario
+from sprayer_cosim.fmu import build, fmu_path
+from sprayer_cosim.fmu.mpc_variables import BY_NAME, MEASURED
+from sprayer_cosim.models.parameters import Parameters
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+@pytest.mark.parametrize(
+    "name, overrides",
+    [
+        ("circle-feasible", {}),
+        ("velocity-step", {}),
+        ("eight", {"mpc.terminal": "lqr"}),  # the terminal weight: a Riccati equation per (v_r, omega_r)
+        ("velocity-step", {"mpc.terminal": "lqr"}),
+        ("circle-feasible", {"mpc.terminal": "lqr", "mpc.du_weight": [1.0, 0.5]}),  # the tail carries the move
+        ("circle-feasible", {"mpc.du_max": 0.1, "mpc.du_bound": "soft"}),  # a QP generated for this structure
+        ("paper-unbounded", {}),  # bounds other than the default: a QP generated for them too
+    ],
+    ids=["circle-feasible", "velocity-step", "eight-lqr", "velocity-lqr", "lqr-du-weight", "du-max-soft", "unbounded"],
+)
+@pytest.mark.slow
+def test_the_c_controller_runs_the_closed_loop_of_the_python_one(name, overrides):
+    py = run_scenario(name, overrides).timeseries
+    c = run_scenario(name, {**overrides, "controller": "ltv-mpc-c"})
+    assert c.meta["controller"] == "LTVMPC-C"
+    ts = c.timeseries
+    # the two interior-point solvers stop within 1e-8 of the same optimum; measured: duties within 1.1e-5 (eight),
+    # positions within 9e-7 m
+    np.testing.assert_allclose(ts[["u_L", "u_R"]].to_numpy(), py[["u_L", "u_R"]].to_numpy(), atol=5e-5)
+    np.testing.assert_allclose(ts[["x", "y", "alpha"]].to_numpy(), py[["x", "y", "alpha"]].to_numpy(), atol=1e-6)
+    np.testing.assert_allclose(ts[["v", "omega"]].to_numpy(), py[["v", "omega"]].to_numpy(), atol=1e-5)  # 2.5e-6
+    assert set(ts["solver_status"].dropna()) <= {"optimal", ""}
+
+
+def test_the_controllers_defaults_are_mpcconfigs_and_circle_feasibles():
+    """The FMU's start values are the Python defaults (its table is standard library only, so a test ties them)."""
+    sc = load_scenario("circle-feasible")
+    want = controller_parameters(MPCConfig(terminal="none"), Parameters(), "tracking", sc.reference)
+    got = {name: BY_NAME[name].start for name in want}
+    assert got == pytest.approx(want, rel=0, abs=1e-15)
+
+
+def _controller(version: int = 2) -> FMUController:
+    return FMUController(fmu_path(version, controller=True), "mpc", version)
+
+
+def _meas(y: dict) -> list[float]:
+    return [y[n] for n in MEASURED]
+
+
+def test_two_instances_side_by_side_do_not_interfere():
+    """No global state: two controllers with different references, stepped alternately, each as if alone."""
+    sc = load_scenario("circle-feasible")
+    other = load_scenario("circle-feasible", {"reference.radius": 2.0, "mpc.W": [5.0, 20.0, 1.0]})
+    y = {n: 0.0 for n in MEASURED} | {"alpha": math.pi / 2, "m_h": 10.0}
+
+    def run(ctrls, k_max=15):  # (controller, its measurement's scale): each sees its own measurements
+        out = [[] for _ in ctrls]
+        for k in range(k_max):
+            for j, (ctl, scale) in enumerate(ctrls):
+                yk = dict(y, x=0.01 * k * scale, v=0.05 * k)
+                out[j].append(ctl.solve(yk).u.copy())
+        return [np.array(o) for o in out]
+
+    a, b = _controller(), FMUController(fmu_path(2, controller=True), "mpc2", 2)
+    try:
+        alone_a = run([(CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, path=a.path), 1)])[0]
+        together = run(
+            [(CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, path=a.path), 1), (_over(b, other), 2)]
+        )
+        alone_b = run([(_over(b, other), 2)])[0]
+    finally:
+        a.close()
+        b.close()
+    np.testing.assert_array_equal(together[0], alone_a)
+    np.testing.assert_array_equal(together[1], alone_b)
+    assert np.abs(alone_a - alone_b).max() > 1e-3  # they do differ: the test could see a mix-up
+
+
+def _over(fmu: FMUController, sc, parameters: dict | None = None) -> CompiledMPC:
+    """A CompiledMPC over an FMU instance of its own (not the per-thread one), initialised with ``parameters``
+    (default: the scenario's)."""
+    ctl = CompiledMPC.__new__(CompiledMPC)
+    ctl.config, ctl.fmu, ctl.t, ctl.iterations = sc.mpc, fmu, 0.0, 0
+    if parameters is None:
+        parameters = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    fmu.initialize(parameters)
+    return ctl
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize(
+    "name, value, said",
+    [
+        ("mpc_m", 11.0, "P must be >= m"),
+        ("mpc_P", 12.0, "generated for P = 10, m = 5"),
+        ("mpc_Ts", 0.0, "mpc_Ts must be positive"),
+        ("mpc_W_y", -1.0, "W[1] must be finite and >= 0"),
+        ("mpc_L_u_R", 0.0, "mpc_L_u_R must be positive"),
+        ("mpc_v_max", 2.0, "v_max = 1.2"),
+        ("mode", 2.0, "mode must be 0 (tracking) or 1 (velocity)"),
+        ("mpc_P", 10.5, "mpc_P must be an integer"),
+        ("ref_x_terms", 5.0, "at most 4"),
+        ("mpc_terminal", 2.0, "terminal must be 0 (none) or 1"),
+        ("mpc_du_max", 0.2, "du_max = 0 (soft: 0) built in"),
+        ("mpc_du_weight_L", -1.0, "mpc_du_weight_L must be non-negative"),
+        ("R_a", -4.0, "R_a must be positive"),
+    ],
+)
+def test_bad_parameters_are_refused_at_initialization_with_the_reason(version, name, value, said):
+    with _controller(version) as ctl:
+        with pytest.raises(FMUError, match="exitInitializationMode") as err:
+            ctl.initialize({name: value})
+        assert said in str(err.value)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_non_finite_inputs_and_a_step_other_than_ts_are_refused(version):
+    with _controller(version) as ctl:
+        ctl.initialize({})
+        with pytest.raises(FMUError, match="must be finite"):
+            ctl.set_real(["x"], [float("nan")])
+    with _controller(version) as ctl:
+        ctl.initialize({})
+        with pytest.raises(FMUError, match="samples every mpc_Ts = 0.1 s"):
+            ctl.do_step(0.0, 0.05)
+
+
+def test_the_controller_holds_its_memory_in_the_fmu_state():
+    """A restored state replays the same duties: the plan and the failure count live in the FMU state."""
+    with _controller() as ctl:
+        ctl.initialize({})
+        y = {n: 0.0 for n in MEASURED} | {"alpha": math.pi / 2, "m_h": 10.0}
+        for k in range(3):
+            ctl.set_inputs(_meas(y | {"x": 0.02 * k}))
+            ctl.outputs()
+            ctl.do_step(0.1 * k, 0.1)
+        state = ctl.get_state()
+        blob = ctl.serialize_state(state)
+        first = []
+        for k in range(3, 6):
+            ctl.set_inputs(_meas(y | {"x": 0.02 * k}))
+            first.append(ctl.outputs()[:3].copy())
+            ctl.do_step(0.1 * k, 0.1)
+        ctl.set_state(ctl.deserialize_state(blob))
+        again = []
+        for k in range(3, 6):
+            ctl.set_inputs(_meas(y | {"x": 0.02 * k}))
+            again.append(ctl.outputs()[:3].copy())
+            ctl.do_step(0.1 * k, 0.1)
+        ctl.free_state(state)
+    np.testing.assert_array_equal(np.array(again), np.array(first))
+
+
+def test_scenarios_the_c_controller_cannot_run_are_refused_with_the_setting_to_change():
+    with pytest.raises(ScenarioError, match="W_x != W_y.*make W_x = W_y or set mpc.terminal = 'none'"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.terminal": "lqr", "mpc.W": [10, 5, 10]})
+    with pytest.raises(ScenarioError, match="velocity_model"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.velocity_model": "current"})
+    with pytest.raises(ScenarioError, match="mpc.corridor"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.corridor": 0.2})
+    with pytest.raises(ScenarioError, match="path following"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "path.follow": True})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmpy_validate_and_fmutool_check_are_clean(version):
+    from fmpy.validation import validate_fmu
+
+    path = fmu_path(version, controller=True)
+    assert validate_fmu(str(path)) == []
+    exe = shutil.which("fmutool") or str(Path(__import__("sys").executable).parent / "fmutool")
+    proc = subprocess.run([exe, "-input", str(path), "-check"], capture_output=True, text=True, timeout=120)
+    said = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and f"compliant with FMI-{version}.0" in said, said[-2000:]
+    assert f"No semantic error against the FMI-{version} standard" in said
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_fmu_carries_its_sources_and_a_build_description(tmp_path, version):
+    path = fmu_path(version, controller=True)
+    with zipfile.ZipFile(path) as zf:
+        names = set(zf.namelist())
+        build_xml = zf.read("sources/buildDescription.xml").decode()
+    spec = build.controller_spec()
+    for f in spec.source_files(version):
+        assert f"sources/{f}" in names and f'<SourceFile name="{f}"/>' in build_xml
+    assert {"sources/mpc.h", "sources/mpc_qp.h", "sources/core.h"} <= names
+    md = read_model_description(str(path))
+    outputs = {v.name for v in md.modelVariables if v.causality == "output"}
+    assert outputs == {"u_L", "u_R", "status", "iterations", "slack_max", "solve_time"}
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    assert inputs == list(MEASURED)  # the plant's output names: an engine connects them name to name
+
+
+@pytest.mark.c
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+def test_1000_instantiate_run_free_cycles_under_valgrind(tmp_path, version):
+    valgrind = shutil.which("valgrind")
+    if not valgrind or not shutil.which("gcc"):
+        pytest.skip("valgrind or gcc not installed")
+    path = fmu_path(version, controller=True)
+    md = read_model_description(str(path))
+    with zipfile.ZipFile(path) as zf:
+        zf.extractall(tmp_path / "u")
+    folder = "linux64" if version == 2 else "x86_64-linux"
+    so = next((tmp_path / "u" / "binaries").glob("*/SprayerMPC.so"))
+    assert so.parent.name in (folder, "aarch64-linux")
+    exe = tmp_path / "harness"
+    include = ROOT / "fmu" / "c" / f"fmi{version}"
+    source = ROOT / "tests" / "fmu" / "c" / ("harness.c" if version == 2 else "harness3.c")
+    # the controller's interface: its 10 inputs (a plausible measurement) and its deterministic outputs
+    defines = [
+        "-DHARNESS_INPUTS=1,2,3,4,5,6,7,8,9,10",
+        "-DHARNESS_VALUES=0.5,0.5,5.0,5.0,0.1,0.0,1.5,0.3,0.2,10.0",
+        "-DHARNESS_OUTPUTS=20,21,22,23,24",
+    ]
+    cmd = ["gcc", "-std=c99", "-Wall", "-Werror", *defines, "-I", str(include), str(source), "-o", str(exe), "-ldl"]
+    subprocess.run(cmd, check=True)
+    cmd = [valgrind, "--error-exitcode=9", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect"]
+    proc = subprocess.run([*cmd, str(exe), str(so), md.guid, "1000"], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "1000 iterations OK" in proc.stdout
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmpy_rebuilds_the_controller_from_its_sources_and_it_runs_the_same_loop(tmp_path, version):
+    """The sources and the build description inside are enough: FMPy's builder (cmake) makes a binary that
+    closes the loop as the packaged one does."""
+    if not shutil.which("cmake"):
+        pytest.skip("cmake is not installed")
+    from test_fmu import rebuild_from_sources
+
+    packaged = fmu_path(version, controller=True)
+    rebuilt = rebuild_from_sources(packaged, tmp_path / "SprayerMPC.fmu")
+    sc = load_scenario("circle-feasible", {"duration": 2.0, "sim.fmi_version": version})
+    runs = []
+    for path in (packaged, rebuilt):
+        ctl = CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference, fmi_version=version, path=path)
+        from sprayer_cosim.cosim.sim.runner import simulate
+
+        runs.append(simulate(sc, controller=ctl).timeseries[["x", "y", "u_L", "u_R"]].to_numpy())
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-12)  # the same C, another compiler invocation
+
+
+@pytest.mark.slow
+def test_cosim_build_fmu_controller_for_a_scenario_sets_its_start_values(tmp_path, capsys):
+    from sprayer_cosim.cosim.cli import main
+
+    assert main(["build-fmu", "--controller", "--scenario", "velocity-step", "--out", str(tmp_path)]) == 0
+    path = Path(capsys.readouterr().out.strip())
+    assert path == tmp_path / "SprayerMPC.fmu" and not list(tmp_path.glob(".*partial"))
+    md = read_model_description(str(path))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    sc = load_scenario("velocity-step")
+    assert start == pytest.approx(controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference), abs=0)
+    assert start["mode"] == 1.0 and start["ref_x_rate"] == 0.0
+    # run with no parameter set: the start values alone close velocity-step's loop
+    ctl = _over(FMUController(path, "mpc", 2), sc, parameters={})
+    from sprayer_cosim.cosim.sim.runner import simulate
+
+    got = simulate(sc, controller=ctl).timeseries
+    want = run_scenario("velocity-step", {"controller": "ltv-mpc-c"}).timeseries
+    np.testing.assert_array_equal(got[["v", "omega"]].to_numpy(), want[["v", "omega"]].to_numpy())
+    ctl.fmu.close()
+    assert main(["build-fmu", "--scenario", "velocity-step", "--out", str(tmp_path)]) == 2
+    assert "add --controller" in capsys.readouterr().err
