@@ -67,10 +67,10 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.config.scenario import load_scenario
 
     sc = load_scenario(args.scenario or "circle-feasible")  # checked before the controller's code is imported
-    from sprayer_cosim.cosim.config.tables import c_unsupported
+    from sprayer_cosim.cosim.config.c_support import c_unsupported
     from sprayer_cosim.cosim.sim.mpc_c import controller_fmu, controller_parameters
 
-    why = c_unsupported(sc.mpc)
+    why = c_unsupported(sc.mpc, sc.mode)
     if why:
         raise CLIError(f"--controller: SprayerMPC.fmu does not support {why}")
     starts = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)

@@ -165,21 +165,6 @@ class MPCConfig:
         )
 
 
-def c_unsupported(config: MPCConfig) -> str | None:
-    """Why the C MPC (``controller = "ltv-mpc-c"``) cannot run ``config`` (None if it can): what it leaves to Python."""
-    W = config.W
-    if config.terminal == "lqr" and len(W) == 3 and W[0] != W[1]:
-        return (
-            "mpc.terminal = 'lqr' with W_x != W_y (its Riccati equation turns with the heading: not in C yet); "
-            "make W_x = W_y or set mpc.terminal = 'none'"
-        )
-    if config.corridor > 0:
-        return "mpc.corridor (not in C yet); leave it 0"
-    if config.velocity_model != "lagged":
-        return f"mpc.velocity_model = {config.velocity_model!r} (C has eq. 21's 'lagged' model only)"
-    return None
-
-
 _EXCHANGE_DOC = (
     "the order of the data exchange: the controller reads the plant at the same instant (zero-delay), or its duties "
     "come from the plant outputs of the instant before, after an initial exchange (one-step-late: libcosim, Ecos) or "

@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from sprayer_cosim.cosim.config.c_support import c_controller_refusal
 from sprayer_cosim.cosim.config.schema import leaf_keys
 from sprayer_cosim.cosim.config.settings import (
     SIGNAL_KEYS,
@@ -29,7 +30,6 @@ from sprayer_cosim.cosim.config.tables import (
     PlantConfig,
     SimConfig,
     StartConfig,
-    c_unsupported,
 )
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.models.field import FieldError, plan_for
@@ -237,15 +237,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         )
     controller = _top(raw, "controller")
     estimator = parse_table(EstimatorConfig, table_in(raw, "estimator"), "estimator")
-    if controller == "ltv-mpc-c":
-        why = c_unsupported(mpc)
-        if why is None and path.follow:
-            why = "path following (path.follow); use controller = 'ltv-mpc'"
-        if why is None and estimator.type != "none" and estimator.disturbance:
-            why = "disturbance estimates; set estimator.disturbance = false or use controller = 'ltv-mpc'"
-        if why:
-            raise ScenarioError(f"controller = 'ltv-mpc-c' does not support {why}")
-    return Scenario(
+    scenario = Scenario(
         name=name,
         description=str(_top(raw, "description")),
         mode=mode,
@@ -269,3 +261,8 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         field_plan=plan,
         set_keys=frozenset(leaf_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )
+    if controller == "ltv-mpc-c":
+        why = c_controller_refusal(scenario)
+        if why:
+            raise ScenarioError(f"controller = 'ltv-mpc-c' does not support {why}")
+    return scenario

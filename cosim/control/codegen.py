@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sprayer_cosim.cosim.config.tables import MPCConfig, c_unsupported
+from sprayer_cosim.cosim.config.c_support import c_unsupported
+from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.control.mpc.problem import condensed_problem
 from sprayer_cosim.cosim.control.qp import CompiledQP
 from sprayer_cosim.cosim.errors import ScenarioError

@@ -44,9 +44,9 @@ import numpy as np
 
 from sprayer_cosim.analysis.files import atomic_path
 from sprayer_cosim.cosim import __version__
+from sprayer_cosim.cosim.config.c_support import closed_loop_ssp_refusal
 from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.config.settings import Scenario
-from sprayer_cosim.cosim.config.tables import c_unsupported
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.cosim.sim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
 from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
@@ -162,20 +162,6 @@ def ssp_parameters(sc: Scenario) -> tuple[dict[str, float], list[str]]:
     return values, notes
 
 
-def closed_loop_refusal(sc: Scenario) -> str | None:
-    """Why ``sc`` has no closed-loop SSP (None when it has): its controller must be the one in C."""
-    if sc.controller == "kanayama-pi":
-        return "the closed-loop SSP carries the MPC (SprayerMPC.fmu), not the kanayama-pi baseline"
-    why = c_unsupported(sc.mpc)
-    if why is None and sc.path.follow:
-        why = "path following (path.follow)"
-    if why is None and sc.estimator.type != "none":
-        why = "an estimator (SprayerMPC.fmu reads the plant's outputs)"
-    if why is None and (sc.measurement.noise or sc.measurement.delay):
-        why = "measurement noise or delay (SSP 1.0 carries neither)"
-    return None if why is None else f"the closed-loop SSP's controller, SprayerMPC.fmu, does not support {why}"
-
-
 def export_ssp(
     scenario: str | Scenario, out: str | Path, fmi_version: int = 2, plant_only: bool = False
 ) -> tuple[Path, list[str]]:
@@ -183,13 +169,13 @@ def export_ssp(
 
     Returns its path and the notes that name what the SSP could not carry
     (:func:`ssp_parameters`). A scenario whose controller SprayerMPC.fmu
-    cannot be (:func:`closed_loop_refusal`) is refused unless ``plant_only``.
+    cannot be (:func:`cosim.config.c_support.closed_loop_ssp_refusal`) is refused unless ``plant_only``.
     """
     from sprayer_cosim.cosim.sim.mpc_c import controller_fmu as controller_fmu_for
     from sprayer_cosim.cosim.sim.mpc_c import controller_parameters
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    why = None if plant_only else closed_loop_refusal(sc)
+    why = None if plant_only else closed_loop_ssp_refusal(sc)
     if why:
         raise ScenarioError(f"{why}; export the plant alone with --plant-only")
     out = Path(out)

@@ -7,7 +7,7 @@ trajectory, set as parameters): the C controller evaluates it at its own
 time, the master's t_k. :func:`controller_parameters` maps a scenario onto
 the FMU's parameters; ``cosim export-ssp`` writes the same values.
 
-What the C controller does not have yet (:func:`cosim.config.settings.c_unsupported`)
+What the C controller does not have yet (:func:`cosim.config.c_support.c_unsupported`)
 is refused when the scenario is read, with the setting to change.
 """
 
@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sprayer_cosim.cosim.config.tables import MPCConfig, c_unsupported
+from sprayer_cosim.cosim.config.c_support import c_unsupported
+from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.control.protocol import ControllerBase, Plan
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
@@ -153,7 +154,7 @@ class CompiledMPC(ControllerBase):
         fmi_version: int = 2,
         path: str | Path | None = None,
     ):
-        why = c_unsupported(config)
+        why = c_unsupported(config, mode)
         if why:
             raise ScenarioError(f"controller = 'ltv-mpc-c' does not support {why}")
         self.config = config

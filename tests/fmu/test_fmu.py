@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
+from fmu_rebuild import rebuild_from_sources
 
 from sprayer_cosim import fmu as sprayer_fmu
 from sprayer_cosim.cosim.errors import FMUError
@@ -393,24 +394,6 @@ def test_fmucontainer_around_our_fmi2_fmu_gives_same_outputs(fmu2_file, tmp_path
         s.freeInstance()
         shutil.rmtree(d, ignore_errors=True)
     np.testing.assert_allclose(np.array(got), direct, rtol=1e-9, atol=1e-12)
-
-
-def rebuild_from_sources(fmu_file: Path, target: Path) -> Path:
-    """``target``: ``fmu_file`` with its binary removed and built again by FMPy's builder from its ``sources/``."""
-    from fmpy.build import build_platform_binary
-
-    unzip = target.parent / f"{target.stem}-unzipped"
-    with zipfile.ZipFile(fmu_file) as zf:
-        zf.extractall(unzip)
-    for so in (unzip / "binaries").rglob("*.so"):
-        so.unlink()
-    (target.parent / f"{target.stem}-build").mkdir()
-    build_platform_binary(unzip, build_dir=target.parent / f"{target.stem}-build")
-    with zipfile.ZipFile(target, "w") as zf:
-        for f in unzip.rglob("*"):
-            if f.is_file():
-                zf.write(f, f.relative_to(unzip).as_posix())
-    return target
 
 
 @pytest.mark.slow

@@ -344,4 +344,6 @@ def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequent
     res = simulate_fmu(str(tmp_path / "Loop.fmu"), stop_time=sc.duration, step_size=0.1, output_interval=0.1)
     got = np.array([[r[n] for n in LOOP_OUT] for r in res])[1:]
     want, n = _master(name, order)
-    np.testing.assert_allclose(got[:n], want, rtol=0, atol=1e-9)  # measured: equal to the last bit
+    # measured (x, y, v, omega, alpha): 1.9e-12 parallel and 3.9e-14 sequential on circle-feasible, 2.2e-14 and
+    # 7.3e-15 on velocity-step
+    np.testing.assert_allclose(got[:n], want, rtol=0, atol=1e-9)

@@ -33,11 +33,21 @@ ROOT = Path(__file__).resolve().parents[3]
         ("velocity-step", {}),
         ("eight", {"mpc.terminal": "lqr"}),  # the terminal weight: a Riccati equation per (v_r, omega_r)
         ("velocity-step", {"mpc.terminal": "lqr"}),
+        ("velocity-step", {"mpc.terminal": "lqr", "mpc.W": [10.0, 5.0]}),  # W_x != W_y: no heading in velocity mode
         ("circle-feasible", {"mpc.terminal": "lqr", "mpc.du_weight": [1.0, 0.5]}),  # the tail carries the move
         ("circle-feasible", {"mpc.du_max": 0.1, "mpc.du_bound": "soft"}),  # a QP generated for this structure
         ("paper-unbounded", {}),  # bounds other than the default: a QP generated for them too
     ],
-    ids=["circle-feasible", "velocity-step", "eight-lqr", "velocity-lqr", "lqr-du-weight", "du-max-soft", "unbounded"],
+    ids=[
+        "circle-feasible",
+        "velocity-step",
+        "eight-lqr",
+        "velocity-lqr",
+        "velocity-lqr-anisotropic",
+        "lqr-du-weight",
+        "du-max-soft",
+        "unbounded",
+    ],
 )
 @pytest.mark.slow
 def test_the_c_controller_runs_the_closed_loop_of_the_python_one(name, overrides):
@@ -254,7 +264,7 @@ def test_fmpy_rebuilds_the_controller_from_its_sources_and_it_runs_the_same_loop
     closes the loop as the packaged one does."""
     if not shutil.which("cmake"):
         pytest.skip("cmake is not installed")
-    from test_fmu import rebuild_from_sources
+    from fmu_rebuild import rebuild_from_sources
 
     packaged = fmu_path(version, controller=True)
     rebuilt = rebuild_from_sources(packaged, tmp_path / "SprayerMPC.fmu")
@@ -290,3 +300,39 @@ def test_cosim_build_fmu_controller_for_a_scenario_sets_its_start_values(tmp_pat
     ctl.fmu.close()
     assert main(["build-fmu", "--scenario", "velocity-step", "--out", str(tmp_path)]) == 2
     assert "add --controller" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "mode, overrides",
+    [
+        ("tracking", {"terminal": "lqr", "W": (10.0, 5.0, 10.0)}),
+        ("tracking", {"terminal": "lqr", "W": (10.0, 10.0, 3.0)}),
+        ("tracking", {"terminal": "none", "W": (10.0, 5.0, 10.0)}),
+        ("velocity", {"terminal": "lqr", "W": (10.0, 5.0)}),
+        ("velocity", {"terminal": "none", "W": (3.0, 5.0)}),
+    ],
+)
+def test_the_c_controllers_own_refusal_is_the_one_python_decides(mode, overrides):
+    """cosim/config/c_support.py decides what the C controller runs; SprayerMPC.fmu's own check (mpc.c's
+    mpc_check, at initialisation) refuses exactly that, so neither side offers what the other refuses."""
+    import dataclasses
+
+    from sprayer_cosim.cosim.config.c_support import c_unsupported
+    from sprayer_cosim.cosim.config.tables import MPCConfig
+    from sprayer_cosim.cosim.errors import CosimError
+    from sprayer_cosim.cosim.sim.mpc_c import FMUController, controller_parameters
+    from sprayer_cosim.fmu import fmu_path
+
+    config = dataclasses.replace(MPCConfig(), **overrides)
+    sc = load_scenario("velocity-step" if mode == "velocity" else "circle-feasible")
+    values = controller_parameters(config, sc.parameters, mode, sc.reference)
+    fmu = FMUController(fmu_path(2, controller=True), "mpc")
+    try:
+        try:
+            fmu.initialize(values)
+            refused = None
+        except CosimError as exc:
+            refused = str(exc)
+    finally:
+        fmu.close()
+    assert (refused is None) == (c_unsupported(config, mode) is None), refused
