@@ -3,7 +3,7 @@
 A table of a scenario is a frozen dataclass whose fields are declared with
 :func:`setting`::
 
-    P: int = setting(10, "steps", "prediction horizon", kind="int", rule=between(1, 500), range="1..500, >= m")
+    P: int = setting(10, "steps", "prediction horizon", rule=whole_at_least(1), range="1..500, >= m")
 
 From that one declaration come the checks of a value (:func:`parse_table`:
 its type, then its rule, with a one-line message naming the key), the
@@ -69,13 +69,6 @@ def at_least(low: float, says: str = "", doc: str = "") -> Rule:
     """>= low; ``says`` and ``doc`` name what the bound means (``">= 0 (0: none)"``)."""
     text = f">= {low:g}"
     return Rule(doc or text, says or text, lambda v: finite(v) and v >= low, (low - 0.01,), (low,))
-
-
-def between(low: int, high: int, says: str = "") -> Rule:
-    """A whole number in low..high."""
-    return Rule(
-        f"{low}..{high}", says or f"an integer in {low}..{high}", lambda v: low <= v <= high, (low - 1,), (low,)
-    )
 
 
 def whole_at_least(low: int, says: str = "", doc: str = "") -> Rule:

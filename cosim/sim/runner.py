@@ -82,6 +82,7 @@ class ClosedLoop:
         self.N = sc.n_steps
         self.ctrl = controller or make_controller(sc)
         self.sensor = Sensor(sc)
+        self.out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
         self.est = make_estimator(sc)
         self.own_plant = plant is None
         self.plant = plant or make_plant(sc)
@@ -110,7 +111,7 @@ class ClosedLoop:
         rec.measured[row] = self.sensor(y)
         if est is None:
             return dict(zip(OUTPUT_NAMES, rec.measured[row], strict=True))
-        out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
+        out_index = self.out_index
         y_meas = {n: rec.measured[row][out_index[n]] for n in sc.measurement.outputs}
         t_est = time.perf_counter()
         s_ref = None

@@ -143,11 +143,6 @@ def shared_problem(c: MPCConfig, mode: Mode) -> CondensedProblem:
     return _CACHE.problems[key]
 
 
-def cached_structures() -> int:
-    """How many structures this thread has built a problem for."""
-    return len(getattr(_CACHE, "problems", {}))
-
-
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
     """The diagonal of W for the weighted outputs: (e_x, e_y, e_alpha) in tracking mode, (e_v, e_omega) else."""
     W = config.W  # validated: 3 weights in tracking mode; 2 or 3 (the first two used) in velocity mode
