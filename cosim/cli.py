@@ -210,10 +210,13 @@ def _cmd_review(args: argparse.Namespace) -> int:
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.config.scenario import load_scenario
 
-    sc = load_scenario(args.scenario)  # validated before anything is written
+    sc = load_scenario(args.scenario, _overrides(args))  # validated before anything is written
     from sprayer_cosim.cosim.sim.exchange import export_ssp
 
-    path, notes = export_ssp(sc, Path(args.out), fmi_version=args.fmi, plant_only=args.plant_only)
+    compensation = False if args.no_delay_compensation else None  # None: on, unless the scenario sets it
+    path, notes = export_ssp(
+        sc, Path(args.out), fmi_version=args.fmi, plant_only=args.plant_only, delay_compensation=compensation
+    )
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     print(path)
@@ -331,13 +334,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add(
         "export-ssp",
-        "write SCENARIO.ssp: the closed loop, plant and MPC FMUs with the scenario's parameter sets (SSP 1.0)",
+        "write SCENARIO.ssp: the closed loop (plant, MPC and the scenario's input signals as FMUs, each starting "
+        "as the scenario does, with its parameter set) in SSP 1.0",
         _cmd_export_ssp,
     )
     p.add_argument("scenario", help="built-in scenario name or a TOML file")
     p.add_argument("--out", default=".", help="output directory (default: .)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMUs inside (default 2)")
     p.add_argument("--plant-only", action="store_true", help="the plant alone, its outputs as the system's")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    p.add_argument(
+        "--no-delay-compensation",
+        action="store_true",
+        help="the controller without delay compensation (its duties then act a step late in libcosim and Ecos); "
+        "by default it is on unless the scenario sets mpc.delay_compensation",
+    )
 
     p = add(
         "export-crosscheck",

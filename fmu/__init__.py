@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from sprayer_cosim.fmu.build import PLANT, BuildError, build_fmu, controller_spec, instantiation_token
+from sprayer_cosim.fmu.build import PLANT, BuildError, FmuSpec, build_fmu, controller_spec, instantiation_token
 from sprayer_cosim.fmu.variables import INPUTS, MODEL_IDENTIFIER, OUTPUTS, PARAMETERS, VARIABLES
 
 PACKAGED_FMU = Path(__file__).parent / f"{MODEL_IDENTIFIER}.fmu"  # FMI 2.0
@@ -27,12 +27,17 @@ def fmu_path(fmi_version: int = 2, controller: bool = False) -> Path:
     """Path to a ``SprayerRobot.fmu`` (or, with ``controller``, ``SprayerMPC.fmu``), FMI 2.0 or 3.0, that matches
     these sources (built on first use if needed)."""
     spec = controller_spec() if controller else PLANT
-    token = instantiation_token(spec)
     packaged = PACKAGED_FMU.parent if fmi_version == 2 else PACKAGED_FMU3.parent
     packaged = packaged / f"{spec.identifier}.fmu"
-    if packaged.exists() and _packaged_token(packaged) == token:
+    if packaged.exists() and _packaged_token(packaged) == instantiation_token(spec):
         return packaged
-    target = _cache_dir() / token.strip("{}") / f"fmi{fmi_version}" / f"{spec.identifier}.fmu"
+    return cached_fmu(spec, fmi_version)
+
+
+def cached_fmu(spec: FmuSpec, fmi_version: int = 2) -> Path:
+    """The FMU that ``spec`` makes (another QP, a scenario's start values, a signal table), built into the cache
+    folder under its instantiation token on first use (gcc needed)."""
+    target = _cache_dir() / instantiation_token(spec).strip("{}") / f"fmi{fmi_version}" / f"{spec.identifier}.fmu"
     if not target.exists():
         build_fmu(target.parent, fmi_version=fmi_version, spec=spec)
     return target
@@ -61,5 +66,6 @@ __all__ = [
     "PARAMETERS",
     "VARIABLES",
     "build_fmu",
+    "cached_fmu",
     "fmu_path",
 ]

@@ -103,7 +103,8 @@ def generate_config_h(token: str, spec: FmuSpec = PLANT) -> str:
         f"#define N_STATES {len(spec.states)}",
     ]
     if spec.discrete:
-        lines += ["#define MODEL_DISCRETE 1", "#define MODEL_WORKSPACE_TYPE MPCWork", '#include "mpc.h"']
+        kind, header = spec.workspace
+        lines += ["#define MODEL_DISCRETE 1", f"#define MODEL_WORKSPACE_TYPE {kind}", f'#include "{header}"']
     else:
         lines += ["#define IDX_H_INT IDX_h_int"]
     lines += ["", "/* index of each variable in the value array */", "enum {"]

@@ -28,7 +28,7 @@ def _scalar_variable(v: Variable) -> str:
 def _unit_definitions(spec: FmuSpec = PLANT) -> str:
     """The <Unit> elements with their base-unit exponents and display units (the same in FMI 2.0 and 3.0)."""
     units = []
-    used = {v.unit for v in spec.variables}
+    used = {v.unit for v in spec.variables} | {"s"}  # FMI 3.0's independent variable, time, is in s
     for name, exps in UNITS.items():
         if name not in used:
             continue

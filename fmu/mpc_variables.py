@@ -60,7 +60,15 @@ OUTPUTS = (
     Variable(
         "slack_max", 24, "output", "1", 0.0, "largest slack of the soft speed bounds (-1 when the QP was not solved)"
     ),
-    Variable("solve_time", 25, "output", "s", 0.0, "wall time of the controller call (diagnostic, not reproducible)"),
+    Variable(
+        "solve_time",
+        25,
+        "output",
+        "s",
+        0.0,
+        "wall time of the solve behind the duties (diagnostic, not reproducible; 0 under delay compensation, whose "
+        "solve ran in the step before)",
+    ),
 )
 
 _MODEL = tuple(
@@ -136,6 +144,15 @@ _SETTINGS = (
         rule="nonnegative",
     ),
     Variable(
+        "mpc_delay_compensation",
+        220,
+        "parameter",
+        "1",
+        0.0,
+        "1: plan a step ahead (from the state predicted at t + Ts with the duty applied now; the duties of t are "
+        "then the plan made at t - Ts, whatever the engine's exchange order); 0: the duties of t from the inputs at t",
+    ),
+    Variable(
         "mpc_safe_stop_after",
         213,
         "parameter",
@@ -175,7 +192,10 @@ VARIABLES: tuple[Variable, ...] = INPUTS + OUTPUTS + PARAMETERS
 BY_NAME: dict[str, Variable] = {v.name: v for v in VARIABLES}
 
 #: the controller's memory between steps, saved with the FMU state (fmu/c/mpc/mpc.h: MPCMemory)
-STATES = ("last_u_L", "last_u_R", "has_plan", "failures", "stopped", "m_lin")  # then the plan, 2 P values
+STATES = (
+    *("last_u_L", "last_u_R", "has_plan", "failures", "stopped", "m_lin"),
+    *("next_u_L", "next_u_R", "has_next", "next_status", "next_iterations", "next_slack"),  # delay compensation
+)  # then the plan, 2 P values
 
 DESCRIPTION = (
     "The LTV MPC of Mekonen, Salau et al. 2024 (eq. 27) for SprayerRobot.fmu, in C: each step samples the "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 from sprayer_cosim.fmu import mpc_variables
@@ -47,7 +48,11 @@ class FmuSpec:
     model_files: tuple[str, ...]
     headers: tuple[str, ...]
     discrete: bool = False  # a sampled model (model_setup/update/step) instead of derivatives
+    #: a sampled model's workspace: its C type and the header that declares it
+    workspace: tuple[str, str] = ("MPCWork", "mpc.h")
     qp_dir: Path | None = None
+    #: the files of ``model_files`` and ``headers`` that are taken from ``qp_dir`` where it is given (generated)
+    generated: tuple[str, ...] = ("mpc_qp.h", "mpc_qp.c")
     #: compiler flags beyond CFLAGS (the controller's loops over its small matrices gain from unrolling)
     cflags: tuple[str, ...] = ()
 
@@ -65,7 +70,7 @@ class FmuSpec:
         out = []
         for rel in (*self.headers, *self.model_files):
             path = C_DIR / rel
-            if self.qp_dir is not None and path.name in ("mpc_qp.h", "mpc_qp.c"):
+            if self.qp_dir is not None and path.name in self.generated:
                 path = Path(self.qp_dir) / path.name
             out.append(path)
         return out
@@ -92,18 +97,11 @@ def controller_spec(qp_dir: str | Path | None = None, starts: dict[str, float] |
     if not found:
         raise BuildError(f"{qp / 'mpc_qp.h'} does not define MPC_P: not a generated controller QP")
     plan = tuple(f"plan_{name}_{i}" for i in range(int(found.group(1))) for name in ("u_L", "u_R"))
-    starts = dict(starts or {})
-    unknown = sorted(set(starts) - {v.name for v in mpc_variables.PARAMETERS})
-    if unknown:
-        raise BuildError(f"SprayerMPC.fmu has no parameter {unknown[0]!r}")
-    parameters = tuple(
-        dataclasses.replace(v, start=float(starts[v.name])) if v.name in starts else v for v in mpc_variables.PARAMETERS
-    )
-    return FmuSpec(
+    spec = FmuSpec(
         mpc_variables.MODEL_IDENTIFIER,
         mpc_variables.INPUTS,
         mpc_variables.OUTPUTS,
-        parameters,
+        mpc_variables.PARAMETERS,
         mpc_variables.STATES + plan,
         mpc_variables.DESCRIPTION,
         ("core.c", "serialize.c", "mpc/controller.c", "mpc/mpc.c", "mpc/linalg.c", "mpc/ipm.c", "mpc/mpc_qp.c"),
@@ -112,6 +110,47 @@ def controller_spec(qp_dir: str | Path | None = None, starts: dict[str, float] |
         qp_dir=None if qp_dir is None else qp,
         cflags=("-funroll-loops",),
     )
+    return with_starts(spec, starts or {})
+
+
+SIGNALS_IDENTIFIER = "SprayerSignals"
+#: the signal source's outputs: the plant inputs a scenario drives by time functions, under the plant's names
+SIGNAL_OUTPUTS = tuple(
+    Variable(v.name, 1 + k, "output", v.unit, 0.0, f"{v.description}, as the scenario's time function")
+    for k, v in enumerate(v for v in INPUTS if v.name in ("F_d", "T_d", "spray"))
+)
+
+
+def signals_spec(table_dir: str | Path | None = None, description: str = "") -> FmuSpec:
+    """SprayerSignals.fmu's spec: the time functions in ``table_dir``'s ``signals_table.c`` (a scenario's, written
+    by cosim/sim/signal_source.py; default: the committed table, every output at 0)."""
+    return FmuSpec(
+        SIGNALS_IDENTIFIER,
+        (),
+        SIGNAL_OUTPUTS,
+        (),
+        ("steps",),
+        description or "A scenario's time-varying plant inputs (F_d, T_d, spray) as a signal source.",
+        ("core.c", "serialize.c", "signals/signals.c", "signals/signals_table.c"),
+        ("core.h", "signals/signals.h"),
+        discrete=True,
+        workspace=("SignalWork", "signals.h"),
+        qp_dir=None if table_dir is None else Path(table_dir),
+        generated=("signals_table.c",),
+    )
+
+
+def with_starts(spec: FmuSpec, starts: Mapping[str, float]) -> FmuSpec:
+    """``spec`` with ``starts`` (parameter or input name -> value: a scenario's) as those variables' start values
+    instead of the defaults: an FMU that starts as the scenario does in any importer, with no parameter file."""
+    unknown = sorted(set(starts) - {v.name for v in (*spec.parameters, *spec.inputs)})
+    if unknown:
+        raise BuildError(f"{spec.identifier}.fmu has no parameter or input {unknown[0]!r}")
+
+    def put(variables: tuple[Variable, ...]) -> tuple[Variable, ...]:
+        return tuple(dataclasses.replace(v, start=float(starts[v.name])) if v.name in starts else v for v in variables)
+
+    return dataclasses.replace(spec, inputs=put(spec.inputs), parameters=put(spec.parameters))
 
 
 def source_files(fmi_version: int = 2) -> tuple[str, ...]:

@@ -77,6 +77,34 @@ def discrete_dynamics(p: Parameters, Ts: float, m_h: float | None = None) -> Dis
     return DiscreteDynamics(Ad, Bd, C, Ts, zoh(A, disturbance_matrix(p, m_h), Ts)[1])
 
 
+def predict_step(
+    dyn: DiscreteDynamics, x_D: np.ndarray, pose: np.ndarray, u: np.ndarray, d: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The state one sample on, with the duties ``u`` held over it: delay compensation's prediction.
+
+    The dynamic states through the model, x_D(k+1) = Ad x_D + Bd u (+ Ed d
+    under a held disturbance d = (F_d, T_d)); the body velocities (v, omega)
+    = Cd x_D at both ends; the pose by the trapezoid rule on them, the heading
+    first and the position along the mean heading. ``pose`` is (x, y, alpha).
+    Returns x_D(k+1) (4,), the velocities (v, omega) at k+1 (2,) and the pose at
+    k+1 (3,). ``fmu/c/mpc/mpc.c``'s ``mpc_predict`` does the same in C.
+    """
+    Ts = dyn.Ts
+    x1 = dyn.Ad @ x_D + dyn.Bd @ u
+    if d is not None and dyn.Ed is not None:
+        x1 = x1 + dyn.Ed @ d
+    v0, w0 = dyn.Cd @ x_D
+    v1, w1 = dyn.Cd @ x1
+    alpha1 = pose[2] + 0.5 * Ts * (w0 + w1)
+    heading = 0.5 * (pose[2] + alpha1)
+    step = 0.5 * Ts * (v0 + v1)
+    return (
+        x1,
+        np.array([v1, w1]),
+        np.array([pose[0] + step * np.cos(heading), pose[1] + step * np.sin(heading), alpha1]),
+    )
+
+
 def kinematic_blocks(v_r, alpha_r, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """A_K (..., 3, 3) and B_K (..., 3, 2) along the reference (vectorised over stages)."""
     v_r = np.asarray(v_r, dtype=float)

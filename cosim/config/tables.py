@@ -55,6 +55,13 @@ _I_MAX_DOC = (
     "(8 % on velocity-step at 3 A)"
 )
 
+_DELAY_DOC = (
+    "plan each step's duties one step ahead: from the state predicted at t_k + Ts through the model, with the duty "
+    "applied over the step, and apply them at t_k + Ts. The controller then has a step to compute (a real robot's "
+    'delay) and acts the same in every exchange order (docs/fmu.md, "Delay compensation"); false: the duties of '
+    "t_k from the outputs at t_k (the paper). The exported closed-loop SSP has it on unless the scenario sets it"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class MPCConfig:
@@ -132,6 +139,7 @@ class MPCConfig:
         rule=positive(),
     )
     i_max: float = setting(0.0, "A", _I_MAX_DOC, rule=at_least(0.0, "a current >= 0 A (0: no bound)"))
+    delay_compensation: bool = setting(False, "", _DELAY_DOC)
 
     def validate(self) -> None:
         check_instance(self, "mpc")
@@ -168,7 +176,8 @@ class MPCConfig:
 _EXCHANGE_DOC = (
     "the order of the data exchange: the controller reads the plant at the same instant (zero-delay), or its duties "
     "come from the plant outputs of the instant before, after an initial exchange (one-step-late: libcosim, Ecos) or "
-    "from inputs starting at 0 (one-step-late-zero-start: FMPy's simulate_ssp)"
+    "from inputs starting at 0 (one-step-late-zero-start: FMPy's simulate_ssp; its signal source's inputs to the "
+    "plant start at 0 too)"
 )
 _LOST_DOC = (
     "a tracking run whose position error ends beyond this (at the end and over the tail), and not half as far as it "

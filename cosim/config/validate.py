@@ -261,6 +261,11 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         field_plan=plan,
         set_keys=frozenset(leaf_keys({k: v for k, v in raw.items() if k not in ("name", "description")})),
     )
+    if controller == "kanayama-pi" and mpc.delay_compensation:
+        raise ScenarioError(
+            "mpc.delay_compensation plans the MPC's duties a step ahead; controller = 'kanayama-pi' has no plan: "
+            "use controller = 'ltv-mpc' or 'ltv-mpc-c', or leave mpc.delay_compensation false"
+        )
     if controller == "ltv-mpc-c":
         why = c_controller_refusal(scenario)
         if why:

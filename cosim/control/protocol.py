@@ -39,6 +39,8 @@ class Controller(Protocol):
 
     #: how run.json names it
     name: str
+    # Optional: ``lookahead``, how many steps ahead of t_k it plans; the reference it gets then spans t_k ..
+    # t_k + (P + lookahead) Ts (1 under delay compensation, :mod:`cosim.control.delay`; without it, 0).
 
     def solve(self, meas: Mapping[str, float], ref: ReferencePoint) -> Plan:
         """The duties of this step from the measured outputs ``meas`` and the reference over the horizon ``ref``
@@ -57,6 +59,7 @@ class ControllerBase:
     the late outputs alone."""
 
     name = "controller"
+    lookahead = 0
 
     def solve(self, meas: Mapping[str, float], ref: ReferencePoint) -> Plan:  # pragma: no cover - the protocol's
         raise NotImplementedError

@@ -1,28 +1,31 @@
 """Handing the plant and its controller to other tools: an SSP package per scenario, and the FMI Cross-Check layout.
 
 - :func:`export_ssp` writes ``<scenario>.ssp``: the closed loop by default,
-  ``SystemStructure.ssd`` with two components -- ``robot``
-  (SprayerRobot.fmu) and ``mpc`` (SprayerMPC.fmu, the MPC in C) -- wired
-  output to input by name, both FMUs under ``resources/``, and a parameter
-  set per component as an SSV file bound to it: the plant's parameters,
-  start pose, h_int and constant input signals; the controller's [mpc]
-  values, reference and prediction-model parameters. With ``plant_only``
-  the system is the plant alone, its outputs as connectors. libcosim, Ecos
-  and FMPy load and run both (``docs/fmu.md`` says what each applies, how
-  to call it and in which order each exchanges the data).
+  ``SystemStructure.ssd`` with the components ``robot`` (SprayerRobot.fmu)
+  and ``mpc`` (SprayerMPC.fmu, the MPC in C, with delay compensation on:
+  :func:`ssp_controller_config`) wired output to input by name, and
+  ``signals`` (SprayerSignals.fmu, :mod:`cosim.sim.signal_source`) wired to
+  the plant's inputs that the scenario drives by time functions. Every FMU
+  under ``resources/`` is built with the scenario's values as its start
+  values, so that it starts as the scenario on its own in any importer;
+  each parameterised component also has its SSV file bound to it with the
+  same values: the plant's parameters, start pose, h_int and input values
+  at t = 0; the controller's [mpc] values, reference and prediction-model
+  parameters. With ``plant_only`` the system is the plant alone (and its
+  signal source), its outputs as connectors. libcosim, Ecos and FMPy load
+  and run both (``docs/fmu.md`` says what each applies, how to call it and
+  in which order each exchanges the data).
 
   What the engines accept shapes the file. The SSP standard allows
   connectors on the system and connections from them to a component;
   libcosim refuses a connection without a ``startElement``, so the system
   has none. It allows a component input with no connection; FMPy's
-  ``simulate_ssp`` fails on one, so the component lists only its outputs
-  (its inputs keep the start values of the SSV). A parameter binding on a
-  component holds names relative to that component (``alpha0``, not
-  ``robot.alpha0``): libcosim and Ecos apply them so, as the standard
-  says; FMPy applies no binding and takes a ``parameter_set`` whose names
-  carry the component's name. The closed loop lists the plant's F_d, T_d
-  and spray as no connectors for the same reason (their SSV start values
-  hold).
+  ``simulate_ssp`` fails on one, so a component lists only its wired inputs
+  and its outputs (its other inputs keep their start values). A parameter
+  binding on a component holds names relative to that component
+  (``alpha0``, not ``robot.alpha0``): libcosim and Ecos apply them so, as
+  the standard says; FMPy applies no binding and takes a ``parameter_set``
+  whose names carry the component's name (:func:`fmpy_parameter_set`).
 - :func:`export_crosscheck` writes the FMI Cross-Check layout
   ``fmus/<fmi version>/cs/<platform>/<tool>/<version>/SprayerRobot/`` for FMI
   2.0 and 3.0: the FMU, ``SprayerRobot_in.csv`` (input signals),
@@ -35,6 +38,7 @@ Everything is written into a temporary sibling and renamed into place.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import zipfile
 from pathlib import Path
@@ -47,11 +51,14 @@ from sprayer_cosim.cosim import __version__
 from sprayer_cosim.cosim.config.c_support import closed_loop_ssp_refusal
 from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.config.settings import Scenario
+from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.sim import signal_source
 from sprayer_cosim.cosim.sim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
-from sprayer_cosim.fmu import MODEL_IDENTIFIER, fmu_path
+from sprayer_cosim.fmu import MODEL_IDENTIFIER, cached_fmu, fmu_path
 from sprayer_cosim.fmu import mpc_variables as controller_fmu
-from sprayer_cosim.fmu.build import platform_folder, platform_folder_fmi3
+from sprayer_cosim.fmu.build import PLANT, platform_folder, platform_folder_fmi3
+from sprayer_cosim.fmu.spec import SIGNALS_IDENTIFIER, with_starts
 from sprayer_cosim.models.parameters import Parameters
 from sprayer_cosim.models.plant import body_velocity, initial_state
 from sprayer_cosim.models.plant import simulate as simulate_plant
@@ -64,6 +71,7 @@ NS = {
 }
 COMPONENT = "robot"
 CONTROLLER = "mpc"
+SIGNALS = "signals"
 #: the controller's outputs the closed loop lists (the duties are wired; the diagnostics are there to record)
 CONTROLLER_OUTPUTS = ("u_L", "u_R", "status", "iterations", "slack_max")
 
@@ -87,52 +95,63 @@ def ssv_text(name: str, parameters: dict[str, float], prefix: str = "") -> str:
 """
 
 
-def _component(name: str, fmu: str, ssv: str, connectors: list[tuple[str, str]]) -> str:
+def _component(name: str, fmu: str, ssv: str | None, connectors: list[tuple[str, str]]) -> str:
     rows = "\n".join(
         f'          <ssd:Connector name="{n}" kind="{kind}"><ssc:Real/></ssd:Connector>' for n, kind in connectors
+    )
+    binding = (
+        ""
+        if ssv is None
+        else f"""
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding source="resources/{ssv}"/>
+        </ssd:ParameterBindings>"""
     )
     return f"""      <ssd:Component name="{name}" source="resources/{fmu}.fmu"
           type="application/x-fmu-sharedlibrary">
         <ssd:Connectors>
 {rows}
-        </ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding source="resources/{ssv}"/>
-        </ssd:ParameterBindings>
+        </ssd:Connectors>{binding}
       </ssd:Component>"""
 
 
 def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
-    """The SSD: the plant alone, or (with ``controller_ssv``) the closed loop of plant and controller."""
+    """The SSD: the plant alone, or (with ``controller_ssv``) the closed loop of plant and controller; either
+    with the signal source wired to the plant's inputs that the scenario drives by time functions."""
+    driven = signal_source.driven(sc)
+    plant_ins = [(n, "input") for n in driven]
+    wires = [(SIGNALS, n, COMPONENT, n) for n in driven]
     if controller_ssv is None:
-        system, connections = "SprayerRobotSystem", ""
-        elements = _component(COMPONENT, MODEL_IDENTIFIER, ssv, [(n, "output") for n in OUTPUT_NAMES])
+        system = "SprayerRobotSystem"
+        elements = [_component(COMPONENT, MODEL_IDENTIFIER, ssv, plant_ins + [(n, "output") for n in OUTPUT_NAMES])]
     else:
         system = "SprayerClosedLoop"
         measured = controller_fmu.MEASURED
         duties = ("u_L", "u_R")
-        plant = _component(
-            COMPONENT, MODEL_IDENTIFIER, ssv, [(n, "input") for n in duties] + [(n, "output") for n in measured]
-        )
+        plant_ins = [(n, "input") for n in duties] + plant_ins
+        plant = _component(COMPONENT, MODEL_IDENTIFIER, ssv, plant_ins + [(n, "output") for n in measured])
         mpc = _component(
             CONTROLLER,
             controller_fmu.MODEL_IDENTIFIER,
             controller_ssv,
             [(n, "input") for n in measured] + [(n, "output") for n in CONTROLLER_OUTPUTS],
         )
-        elements = f"{plant}\n{mpc}"
-        wires = [(COMPONENT, n, CONTROLLER, n) for n in measured] + [(CONTROLLER, n, COMPONENT, n) for n in duties]
-        rows = "\n".join(
-            f'      <ssd:Connection startElement="{a}" startConnector="{x}" endElement="{b}" endConnector="{y}"/>'
-            for a, x, b, y in wires
-        )
-        connections = f"\n    <ssd:Connections>\n{rows}\n    </ssd:Connections>"
+        elements = [plant, mpc]
+        wires += [(COMPONENT, n, CONTROLLER, n) for n in measured] + [(CONTROLLER, n, COMPONENT, n) for n in duties]
+    if driven:
+        elements.append(_component(SIGNALS, SIGNALS_IDENTIFIER, None, [(n, "output") for n in driven]))
+    rows = "\n".join(
+        f'      <ssd:Connection startElement="{a}" startConnector="{x}" endElement="{b}" endConnector="{y}"/>'
+        for a, x, b, y in wires
+    )
+    connections = f"\n    <ssd:Connections>\n{rows}\n    </ssd:Connections>" if wires else ""
+    body = "\n".join(elements)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription {_ns()} version="1.0" name={quoteattr(sc.name)}
     generationTool="{TOOL} {__version__}">
   <ssd:System name="{system}" description={quoteattr(sc.description)}>
     <ssd:Elements>
-{elements}
+{body}
     </ssd:Elements>{connections}
   </ssd:System>
   <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.duration!r}"/>
@@ -141,35 +160,45 @@ def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
 
 
 def ssp_parameters(sc: Scenario) -> tuple[dict[str, float], list[str]]:
-    """The start values the SSP binds to the plant, and a note per input signal that SSP 1.0 cannot carry.
+    """The start values the SSP gives the plant, and a note per input signal that the SSP runs otherwise than
+    ``cosim run``.
 
-    The scenario's FMU parameters, and each constant input signal (F_d, T_d,
-    spray) as the input's start value; a step, ramp or noise signal has no
-    form in an SSV (SSP 1.0 has no signal sources), so its input keeps its
-    value at t = 0, and the note says so. The duties stay at 0: the plant
-    alone has no controller.
+    The scenario's FMU parameters, and each input signal's value at t = 0
+    (F_d, T_d, spray) as the input's start value; the signals that are time
+    functions come from the signal source (:mod:`cosim.sim.signal_source`),
+    and a note names those that change within a control step
+    (:func:`cosim.sim.signal_source.within_step`). The duties stay at 0: the
+    plant alone has no controller.
     """
     values = dict(sc.fmu_parameters())
-    notes = []
-    for name in ("F_d", "T_d", "spray"):
-        sig = sc.inputs[name]
-        values[name] = sig(0.0)
-        if sig.kind != "constant":
-            notes.append(
-                f"inputs.{name} is a {sig.kind} signal; the SSP holds its value at t = 0 ({sig(0.0):g}): "
-                "SSP 1.0 has no signal sources"
-            )
-    return values, notes
+    for name in signal_source.NAMES:
+        values[name] = sc.inputs[name](0.0)
+    return values, signal_source.within_step(sc)
+
+
+def ssp_controller_config(sc: Scenario, delay_compensation: bool | None = None) -> MPCConfig:
+    """The [mpc] that the SSP's controller runs: the scenario's, with delay compensation on unless the scenario
+    (or ``delay_compensation``) says otherwise: an engine's exchange puts the duties a step late."""
+    if delay_compensation is None:
+        set_by_scenario = "mpc.delay_compensation" in sc.set_keys
+        delay_compensation = sc.mpc.delay_compensation if set_by_scenario else True
+    return dataclasses.replace(sc.mpc, delay_compensation=bool(delay_compensation))
 
 
 def export_ssp(
-    scenario: str | Scenario, out: str | Path, fmi_version: int = 2, plant_only: bool = False
+    scenario: str | Scenario,
+    out: str | Path,
+    fmi_version: int = 2,
+    plant_only: bool = False,
+    delay_compensation: bool | None = None,
 ) -> tuple[Path, list[str]]:
     """Write ``out/<scenario>.ssp``: the closed loop (or with ``plant_only`` the plant alone) set from the scenario.
 
-    Returns its path and the notes that name what the SSP could not carry
-    (:func:`ssp_parameters`). A scenario whose controller SprayerMPC.fmu
-    cannot be (:func:`cosim.config.c_support.closed_loop_ssp_refusal`) is refused unless ``plant_only``.
+    Each FMU in it is built with the scenario's values as its start values (the SSV files hold the same), so
+    it runs on its own in any importer. The controller has delay compensation on
+    (:func:`ssp_controller_config`). Returns the SSP's path and the notes of :func:`ssp_parameters`. A
+    scenario whose controller SprayerMPC.fmu cannot be
+    (:func:`cosim.config.c_support.closed_loop_ssp_refusal`) is refused unless ``plant_only``.
     """
     from sprayer_cosim.cosim.sim.mpc_c import controller_fmu as controller_fmu_for
     from sprayer_cosim.cosim.sim.mpc_c import controller_parameters
@@ -184,15 +213,20 @@ def export_ssp(
     controller_ssv = None if plant_only else f"{CONTROLLER}.ssv"
     target = out / f"{sc.name}.ssp"
     values, notes = ssp_parameters(sc)
+    fmus = {MODEL_IDENTIFIER: cached_fmu(with_starts(PLANT, values), fmi_version)}
+    if controller_ssv:  # the packaged controller's QP, or one generated for the scenario's structure
+        mpc = ssp_controller_config(sc, delay_compensation)
+        mpc_values = controller_parameters(mpc, sc.model, sc.mode, sc.reference)
+        fmus[controller_fmu.MODEL_IDENTIFIER] = controller_fmu_for(mpc, fmi_version, starts=mpc_values)
+    if signal_source.driven(sc):
+        fmus[SIGNALS_IDENTIFIER] = signal_source.signal_fmu(sc, fmi_version)
     with atomic_path(target) as tmp:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv, controller_ssv))
-            zf.write(fmu_path(fmi_version), f"resources/{MODEL_IDENTIFIER}.fmu")
+            for identifier, path in fmus.items():
+                zf.write(path, f"resources/{identifier}.fmu")
             zf.writestr(f"resources/{ssv}", ssv_text(sc.name, values))
-            if controller_ssv:  # the packaged controller, or one generated for the scenario's QP structure
-                mpc_fmu = controller_fmu_for(sc.mpc, fmi_version)
-                zf.write(mpc_fmu, f"resources/{controller_fmu.MODEL_IDENTIFIER}.fmu")
-                mpc_values = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)
+            if controller_ssv:
                 zf.writestr(f"resources/{controller_ssv}", ssv_text(sc.name, mpc_values))
     return target, notes
 
@@ -209,6 +243,8 @@ def fmpy_parameter_set(ssp: str | Path):
 
     merged = None
     for component in read_ssd(str(ssp)).system.elements:  # one set per component, its names prefixed
+        if not component.parameterBindings:  # the signal source has no parameters
+            continue
         params = read_ssv(str(ssp), resource=component.parameterBindings[0].source)
         for p in params.parameters:
             p.name = f"{component.name}.{p.name}"

@@ -77,6 +77,7 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
         "mpc_du_max": config.du_max,
         "mpc_du_soft": 1.0 if config.du_max > 0 and config.du_bound == "soft" else 0.0,
         "mpc_i_max": config.i_max,
+        "mpc_delay_compensation": 1.0 if config.delay_compensation else 0.0,
     }
     for name, ax in (("x", reference.x), ("y", reference.y)):
         if len(ax.terms) > TERMS:
@@ -105,24 +106,22 @@ def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | No
     """A SprayerMPC.fmu whose QP is ``config``'s: the packaged one for the default structure (P = 10, m = 5, the
     paper's bounds), else one generated from cvxpy and compiled (cached by its sources' hash; gcc needed).
 
-    With ``out`` the FMU is built there, with ``starts`` (parameter name -> value) as its start values.
+    ``starts`` (parameter name -> value) become its start values; with ``out`` the FMU is built there, else into
+    the cache.
     """
     from sprayer_cosim.cosim.control.codegen import write
-    from sprayer_cosim.fmu import _cache_dir
-    from sprayer_cosim.fmu.build import build_fmu, controller_spec, instantiation_token
+    from sprayer_cosim.fmu import cached_fmu
+    from sprayer_cosim.fmu.build import build_fmu, controller_spec
 
     default = _qp_structure(config) == _qp_structure(MPCConfig())
-    if default and out is None:
+    if default and out is None and not starts:
         return fmu_path(fmi_version, controller=True)
     with tempfile.TemporaryDirectory() as tmp:
         qp_dir = None if default else write(tmp, config)[0].parent
         spec = controller_spec(qp_dir, starts)
         if out is not None:
             return build_fmu(out, fmi_version=fmi_version, spec=spec)
-        target = _cache_dir() / "controllers" / instantiation_token(spec).strip("{}") / f"fmi{fmi_version}"
-        if not (target / "SprayerMPC.fmu").exists():
-            build_fmu(target, fmi_version=fmi_version, spec=spec)
-        return target / "SprayerMPC.fmu"
+        return cached_fmu(spec, fmi_version)
 
 
 _CACHE = threading.local()  # per thread: one loaded controller FMU per file, re-initialised for every run

@@ -66,7 +66,12 @@ def make_controller(sc: Scenario) -> Controller:
         from sprayer_cosim.cosim.sim.mpc_c import CompiledMPC
 
         return CompiledMPC(sc.mpc, sc.model, sc.mode, sc.reference, sc.sim.fmi_version)
-    return LTVMPC(sc.mpc, sc.model, sc.mode)
+    mpc = LTVMPC(sc.mpc, sc.model, sc.mode)
+    if sc.mpc.delay_compensation:
+        from sprayer_cosim.cosim.control.delay import DelayCompensation
+
+        return DelayCompensation(mpc)
+    return mpc
 
 
 class DivergenceGuard:
@@ -122,29 +127,31 @@ class Sensor:
         return self._queue[0]
 
 
-def exchange_input(exchange: str, k: int, meas: dict, meas_prev: dict | None) -> dict:
-    """What the controller computes the duties of step k from, under ``sim.exchange``.
+def exchange_input(exchange: str, k: int, meas: dict, meas_prev: dict | None) -> tuple[dict, dict]:
+    """What the controller holds as its inputs at step k under ``sim.exchange``: when its outputs (the duties of
+    step k) are read, and when it steps.
 
-    - ``zero-delay``: the plant outputs at t_k (the Python master's own order);
-    - ``one-step-late``: those of t_(k-1), and at t_0 those of t_0 (an initial
-      exchange): libcosim's and Ecos's order, and an FMU container's in
-      parallel mode;
-    - ``one-step-late-zero-start``: the same, but the inputs start at 0, so
-      the duties of the first step are 0 and those of the second come from
-      zeros: FMPy's ``simulate_ssp``, whose connections all start at 0.
+    - ``zero-delay``: the plant outputs at t_k both times (the Python master's own order);
+    - ``one-step-late``: those of t_(k-1) when read, and at t_0 those of t_0 (an initial exchange); those of
+      t_k when it steps: libcosim's and Ecos's order, and an FMU container's in parallel mode;
+    - ``one-step-late-zero-start``: the same, but the inputs start at 0: at t_0 the controller steps on zeros
+      (and the plant's duties of the first step are their start values, 0), and at t_1 its duties come from
+      zeros: FMPy's ``simulate_ssp``, whose connections all start at 0 and which sets a component's inputs
+      just before its step.
 
     docs/fmu.md ("Exchange order") shows how each was found.
     """
     if exchange == "zero-delay" or (k == 0 and exchange == "one-step-late"):
-        return meas
-    if k <= 1 and exchange == "one-step-late-zero-start":
-        return dict.fromkeys(meas, 0.0)
-    return meas_prev
+        return meas, meas
+    if exchange == "one-step-late-zero-start" and k <= 1:
+        zeros = dict.fromkeys(meas, 0.0)
+        return zeros, zeros if k == 0 else meas
+    return meas_prev, meas
 
 
-def call_controller(ctrl: Controller, exchange: str, meas_used: dict, meas: dict, ref) -> Plan:
-    """One controller call: under a late exchange the controller reads ``meas_used`` and then gets ``meas`` before
-    its step, as an engine sets its inputs after reading its outputs (:meth:`Controller.solve_late`)."""
+def call_controller(ctrl: Controller, exchange: str, read: dict, now: dict, ref) -> Plan:
+    """One controller call: under a late exchange the controller reads ``read`` and then holds ``now`` when it
+    steps, as an engine sets its inputs after reading its outputs (:meth:`Controller.solve_late`)."""
     if exchange != "zero-delay":
-        return ctrl.solve_late(meas_used, meas, ref)
-    return ctrl.solve(meas_used, ref)
+        return ctrl.solve_late(read, now, ref)
+    return ctrl.solve(read, ref)

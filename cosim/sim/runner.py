@@ -50,6 +50,10 @@ from sprayer_cosim.models.trajectories import ReferencePoint, reference, wrap_an
 ERROR_COLUMNS = ("e_x", "e_y", "e_alpha", "e_v", "e_omega")
 
 
+def _zero(t: float) -> float:
+    return 0.0
+
+
 @dataclasses.dataclass
 class RunResult:
     """One run: the time series (docs/design.md section 6 columns), its metrics and metadata."""
@@ -153,6 +157,8 @@ class ClosedLoop:
     def _substeps(self, row: int, t_k: float, y, u_L: float, u_R: float, ok: bool, s_path: float, error: float):
         """The control step's output sub-steps, the duties held; returns the plant's outputs and the progress."""
         plant, rec, sprayer, signals = self.plant, self.rec, self.sprayer, self.signals
+        if t_k == 0.0 and self.sc.sim.exchange == "one-step-late-zero-start":  # the source's wires start at 0 too
+            signals = [s if s.kind == "constant" else _zero for s in signals]
         for j in range(self.n_sub):
             t = t_k + j * self.h
             # the valve closed while the controller is not in control (a fallback, a stop)
@@ -184,10 +190,13 @@ class ClosedLoop:
         exchange = sc.sim.exchange
         self.plant.initialize(self.fmu_parameters)
         y = self.plant.outputs()
+        # the steps the reference spans: the horizon, and one more under compensation (a controller of a user's
+        # own may not say: then none)
+        span = P + getattr(self.ctrl, "lookahead", 0)
         if sc.path.follow:
-            self.governor = ProgressGovernor(self.traj, sc.path, sc.mpc, sc.model, s_max=sc.duration + (P + 1) * Ts)
-        else:  # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..P
-            grid = (np.arange(N) * Ts)[:, None] + np.arange(P + 1) * Ts
+            self.governor = ProgressGovernor(self.traj, sc.path, sc.mpc, sc.model, s_max=sc.duration + (span + 1) * Ts)
+        else:  # the reference over every step's horizon, in one evaluation: row k at t_k + i Ts, i = 0..span
+            grid = (np.arange(N) * Ts)[:, None] + np.arange(span + 1) * Ts
             ref_all = reference(self.traj, grid.ravel())
             ref_rows = [np.asarray(getattr(ref_all, f)).reshape(grid.shape) for f in ("x", "y", "alpha", "v", "omega")]
         s_path = 0.0  # the governed reference's progress along the path (path following)
@@ -199,14 +208,14 @@ class ClosedLoop:
             row = k * n_sub
             self.guard.check(t_k, y)
             meas = self._observe(k, row, y, s_ctrl)
-            meas_used, self.meas_prev = exchange_input(exchange, k, meas, self.meas_prev), meas
+            (read, now), self.meas_prev = exchange_input(exchange, k, meas, self.meas_prev), meas
             if self.governor is None:
-                plan = call_controller(self.ctrl, exchange, meas_used, meas, ReferencePoint(*(a[k] for a in ref_rows)))
+                plan = call_controller(self.ctrl, exchange, read, now, ReferencePoint(*(a[k] for a in ref_rows)))
             else:
                 s_ctrl[k] = s_path
-                ref_k = self.governor.horizon(s_path, P)  # the plan assumes the robot keeps up
+                ref_k = self.governor.horizon(s_path, span)  # the plan assumes the robot keeps up
                 error = math.hypot(meas["x"] - float(ref_k.x[0]), meas["y"] - float(ref_k.y[0]))
-                plan = call_controller(self.ctrl, exchange, meas_used, meas, ref_k)
+                plan = call_controller(self.ctrl, exchange, read, now, ref_k)
             if exchange == "one-step-late-zero-start" and k == 0:  # the duties' start values act first
                 plan = Plan(np.zeros(2), np.zeros((2, P)), "start values (zero-start exchange)", plan.solve_time, 0.0)
             u_L, u_R, ok = self._plan(k, row, plan, meas)

@@ -109,6 +109,7 @@ typedef struct {
     double stop_time;
 #ifdef MODEL_DISCRETE
     int outputs_stale; /* the inputs, the memory or the time changed since the outputs were computed */
+    int outputs_read;  /* outputs were read at this communication point: the step commits what they left */
     int ready;         /* model_setup succeeded: the outputs can be computed */
     MODEL_WORKSPACE_TYPE work; /* the model's own workspace: caches derived from the values and the states */
 #endif
@@ -125,7 +126,8 @@ void model_outputs(double *values, const double *states);
 #ifdef MODEL_DISCRETE
 /* A sampled model (a controller) instead of derivatives: its outputs are a function of its inputs, its
  * memory (the states) and the time, computed when they are read (so an importer that sets the inputs and
- * then reads the outputs at one communication point gets them without delay); doStep commits the memory. */
+ * then reads the outputs at one communication point gets them without delay); doStep commits the memory
+ * that the outputs last read at that point left (or, never read there, the outputs of the inputs then). */
 #define model_setup CORE_SYMBOL(model_setup)
 #define model_update CORE_SYMBOL(model_update)
 #define model_step CORE_SYMBOL(model_step)

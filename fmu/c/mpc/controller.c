@@ -60,7 +60,8 @@ CoreStatus model_setup(CoreInstance *inst) {
     if (!integer(inst, "mpc_P", v[IDX_mpc_P]) || !integer(inst, "mpc_m", v[IDX_mpc_m]) ||
         !integer(inst, "mode", v[IDX_mode]) || !integer(inst, "mpc_safe_stop_after", v[IDX_mpc_safe_stop_after]) ||
         !integer(inst, "ref_x_terms", v[IDX_ref_x_terms]) || !integer(inst, "ref_y_terms", v[IDX_ref_y_terms]) ||
-        !integer(inst, "mpc_terminal", v[IDX_mpc_terminal]) || !integer(inst, "mpc_du_soft", v[IDX_mpc_du_soft]))
+        !integer(inst, "mpc_terminal", v[IDX_mpc_terminal]) || !integer(inst, "mpc_du_soft", v[IDX_mpc_du_soft]) ||
+        !integer(inst, "mpc_delay_compensation", v[IDX_mpc_delay_compensation]))
         return CORE_ERROR;
     memset(&s, 0, sizeof s);
     s.P = (int)v[IDX_mpc_P];
@@ -83,6 +84,7 @@ CoreStatus model_setup(CoreInstance *inst) {
     s.du_max = v[IDX_mpc_du_max];
     s.du_soft = (int)v[IDX_mpc_du_soft];
     s.i_max = v[IDX_mpc_i_max];
+    s.delay_comp = (int)v[IDX_mpc_delay_compensation];
     s.R_a = v[IDX_R_a];
     s.L_a = v[IDX_L_a];
     s.K_b = v[IDX_K_b];
@@ -109,13 +111,37 @@ CoreStatus model_setup(CoreInstance *inst) {
     return CORE_OK;
 }
 
+static void measured(const double *v, double y[10]) {
+    int k;
+    for (k = 0; k < 10; k++) y[k] = v[MEASURED[k]];
+}
+
+/* The controller's sample instant at time t: k Ts for the nearest whole k, so that the reference is evaluated at
+ * the same instants whatever the engine's clock (libcosim's integer nanoseconds, another's sum of steps). */
+static double sample_time(const CoreInstance *inst, double t) {
+    const double Ts = inst->work.set.Ts;
+    return floor(t / Ts + 0.5) * Ts;
+}
+
+/* The outputs at the current communication point. Under delay compensation, once a step has been taken, they are
+ * the plan made at the step before (no input reaches them: the same in every exchange order); else the solve
+ * from the inputs now. */
 void model_update(CoreInstance *inst) {
     double *v = inst->snap.values, y[10], u[2];
+    MPCMemory *mem = &inst->work.mem;
     MPCDiagnostics d;
-    int k;
-    memcpy(&inst->work.mem, inst->snap.states, sizeof(MPCMemory)); /* from the committed memory, every time */
-    for (k = 0; k < 10; k++) y[k] = v[MEASURED[k]];
-    mpc_step(&inst->work, inst->snap.time, y, u, &d);
+    memcpy(mem, inst->snap.states, sizeof(MPCMemory)); /* from the committed memory, every time */
+    if (inst->work.set.delay_comp && mem->has_next != 0.0) {
+        u[0] = mem->last_u[0] = mem->next_u[0];
+        u[1] = mem->last_u[1] = mem->next_u[1];
+        d.status = (int)mem->next_status;
+        d.iterations = (int)mem->next_iterations;
+        d.slack_max = mem->next_slack < 0.0 ? NAN : mem->next_slack;
+        d.solve_time = 0.0; /* the solve ran in the step before */
+    } else {
+        measured(v, y);
+        mpc_step(&inst->work, sample_time(inst, inst->snap.time), y, u, &d);
+    }
     v[IDX_u_L] = u[0];
     v[IDX_u_R] = u[1];
     v[IDX_status] = d.status;
@@ -126,12 +152,26 @@ void model_update(CoreInstance *inst) {
 
 CoreStatus model_step(CoreInstance *inst, double t, double h) {
     const double Ts = inst->work.set.Ts;
-    (void)t;
     if (fabs(h - Ts) > 1e-9 * Ts) {
         core_log(inst, CORE_ERROR,
                  "doStep: this controller samples every mpc_Ts = %g s; the communication step must be that, got %g",
                  Ts, h);
         return CORE_ERROR;
+    }
+    if (inst->work.set.delay_comp) { /* the next step's plan, from the state predicted at t + Ts */
+        double *v = inst->snap.values, y[10], y_next[10], u[2];
+        MPCMemory *mem = &inst->work.mem;
+        MPCDiagnostics d;
+        const double u_now[2] = {v[IDX_u_L], v[IDX_u_R]};
+        measured(v, y);
+        mpc_predict(&inst->work, y, u_now, y_next);
+        mpc_step(&inst->work, sample_time(inst, t + Ts), y_next, u, &d);
+        mem->next_u[0] = u[0];
+        mem->next_u[1] = u[1];
+        mem->has_next = 1.0;
+        mem->next_status = d.status;
+        mem->next_iterations = d.iterations;
+        mem->next_slack = isnan(d.slack_max) ? -1.0 : d.slack_max;
     }
     memcpy(inst->snap.states, &inst->work.mem, sizeof(MPCMemory)); /* the memory the outputs at t left */
     return CORE_OK;

@@ -257,6 +257,10 @@ const char *mpc_check(const MPCSettings *s, char *why, int size) {
         snprintf(why, size, "mode must be 0 (tracking) or 1 (velocity), got %d", s->mode);
         return why;
     }
+    if (s->delay_comp != 0 && s->delay_comp != 1) {
+        snprintf(why, size, "delay compensation must be 0 (off) or 1 (on), got %d", s->delay_comp);
+        return why;
+    }
     if (s->safe_stop_after < 0) {
         snprintf(why, size, "safe_stop_after must be >= 0 (0: never), got %d", s->safe_stop_after);
         return why;
@@ -572,11 +576,49 @@ static void condense(MPCWork *w, const double z0[9]) {
     }
 }
 
+/* The model at the measured tank mass: re-derived once it has moved MASS_STEP (or for a restored memory). */
+static void follow_mass(MPCWork *w, double m_measured) {
+    const double m_h = m_measured > 0.0 ? m_measured : 0.0, m_lin = w->mem.m_lin;
+    if (m_lin < 0.0 || fabs(m_h - m_lin) >= MASS_STEP) set_mass(w, m_h);
+    else if (w->lin_mass != m_lin) set_mass(w, m_lin);
+}
+
+void mpc_predict(MPCWork *w, const double y[10], const double u[2], double y_next[10]) {
+    const double Ts = w->set.Ts, *Cd = w->Cd;
+    double x1[4], v0, w0, v1, w1, heading, step;
+    int r, c;
+    for (r = 0; r < 10; r++) y_next[r] = y[r];
+    for (r = 0; r < 10; r++)
+        if (!isfinite(y[r])) return; /* mpc_step refuses it */
+    follow_mass(w, y[9]);
+    for (r = 0; r < 4; r++) {
+        double v = 0.0;
+        for (c = 0; c < 4; c++) v += w->Ad[r * 4 + c] * y[c];
+        for (c = 0; c < 2; c++) v += w->Bd[r * 2 + c] * u[c];
+        x1[r] = v;
+    }
+    v0 = w0 = v1 = w1 = 0.0;
+    for (c = 0; c < 4; c++) {
+        v0 += Cd[c] * y[c];
+        w0 += Cd[4 + c] * y[c];
+        v1 += Cd[c] * x1[c];
+        w1 += Cd[4 + c] * x1[c];
+    }
+    for (r = 0; r < 4; r++) y_next[r] = x1[r];
+    y_next[6] = y[6] + 0.5 * Ts * (w0 + w1);
+    heading = 0.5 * (y[6] + y_next[6]);
+    step = 0.5 * Ts * (v0 + v1);
+    y_next[4] = y[4] + step * cos(heading);
+    y_next[5] = y[5] + step * sin(heading);
+    y_next[7] = v1;
+    y_next[8] = w1;
+}
+
 void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag) {
     const MPCSettings *s = &w->set;
     MPCMemory *mem = &w->mem;
     const double t0 = now();
-    double z0[9], ref[5], m_h, xr0[4];
+    double z0[9], ref[5], xr0[4];
     double *param = w->param;
     int i, j, k, r, ok, status, finite = 1;
     diag->iterations = 0;
@@ -589,9 +631,7 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
         return;
     }
     for (i = 0; i < 10; i++) finite &= isfinite(y[i]) != 0;
-    m_h = y[9] > 0.0 ? y[9] : 0.0;
-    if (finite && (mem->m_lin < 0.0 || fabs(m_h - mem->m_lin) >= MASS_STEP)) set_mass(w, m_h);
-    else if (finite && w->lin_mass != mem->m_lin) set_mass(w, mem->m_lin); /* a restored memory */
+    if (finite) follow_mass(w, y[9]);
     /* the reference at t + i Ts, i = 0..P, and the steady state along it */
     for (i = 0; i <= P_; i++) {
         mpc_reference(s, t + i * s->Ts, ref);

@@ -55,6 +55,7 @@ typedef struct {
     double du_weight[2], du_max;      /* weights on the duty increments; their bound per step (0: none) */
     int du_soft;                      /* the bound with a slack (structural, as du_max) */
     double i_max;                     /* a soft bound on each motor's |current| [A] (structural); 0: none */
+    int delay_comp;                   /* 1: plan a step ahead (controller.c; mpc_predict) */
     /* plant parameters of the prediction model (models/parameters.py's names) */
     double R_a, L_a, K_b, R_z, U_0, J_m, K_r, P_G, r_w, m_b, m_h0, J_B, L_L, L_R, K_v, K_w;
     MPCAxis ref_x, ref_y;
@@ -64,6 +65,8 @@ typedef struct {
 typedef struct {
     double last_u[2];
     double has_plan, failures, stopped, m_lin; /* m_lin < 0: not linearised yet */
+    /* delay compensation: the duties planned for the next step, and their solve's diagnostics */
+    double next_u[2], has_next, next_status, next_iterations, next_slack;
     double plan[2 * MPC_P];                    /* the last planned duties, stage-major (u_L, u_R) */
 } MPCMemory;
 
@@ -122,6 +125,9 @@ void mpc_init(MPCWork *w, const MPCSettings *set);
 /* One controller call at time t with the measurement y = (i_L, i_R, omega_L, omega_R, x, y, alpha, v, omega, m_h):
  * writes the duties to apply, u[2], and the diagnostics; updates w->mem. */
 void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag);
+/* The measurement one sample on with the duties u held, through the prediction model at the measured tank mass
+ * (models/error_model.py's predict_step): delay compensation's prediction. */
+void mpc_predict(MPCWork *w, const double y[10], const double u[2], double y_next[10]);
 /* The reference at t: x, y, alpha, v, omega (models/trajectories.py's reference()). */
 void mpc_reference(const MPCSettings *set, double t, double out[5]);
 

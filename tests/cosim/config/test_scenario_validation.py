@@ -21,6 +21,11 @@ from sprayer_cosim.cosim.errors import ScenarioError
 #: (id, overrides of circle-feasible, the message's pattern)
 ROWS = {"field.rows": 2, "field.length": 4.0}  # a small field over circle-feasible (its reference and start replaced)
 OVERRIDES = [
+    (
+        "baseline-delay-compensation",
+        {"controller": "kanayama-pi", "mpc.delay_compensation": True},
+        r"mpc.delay_compensation plans the MPC's duties a step ahead; controller = 'kanayama-pi' has no plan",
+    ),
     ("field-rows", {"field.rows": -1}, r"field.rows must be an integer >= 0 \(0: no rows\), got -1"),
     ("field-turn-radius", {**ROWS, "field.turn_radius": -1.0}, r"field.turn_radius must be >= 0 m, got -1.0"),
     ("field-side", {**ROWS, "field.side": "up"}, r"field.side must be 'left' or 'right', got 'up'"),

@@ -199,14 +199,15 @@ def test_every_engine_runs_our_ssp_and_applies_its_parameters(tmp_path, engine, 
     assert moved["v"] > 1e-3
 
 
-def test_export_ssp_notes_an_input_signal_that_ssp_cannot_carry(tmp_path, capsys):
+def test_export_ssp_notes_an_input_signal_that_an_engine_runs_otherwise(tmp_path, capsys):
     from sprayer_cosim.cosim.cli import main
 
-    assert main(["export-ssp", "circle-disturbed", "--out", str(tmp_path)]) == 0
+    assert main(["export-ssp", "circle-disturbed", "--out", str(tmp_path)]) == 0  # its step is on the grid
+    assert capsys.readouterr().err == ""
+    ramp = ["--set", "inputs.F_d.type=ramp", "--set", "inputs.F_d.slope=0.5"]
+    assert main(["export-ssp", "circle-disturbed", *ramp, "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [
-        "note: inputs.F_d is a step signal; the SSP holds its value at t = 0 (0): SSP 1.0 has no signal sources"
-    ]
+    assert len(err) == 1 and err[0].startswith("note: inputs.F_d (ramp) changes within a control step")
 
 
 # -- the closed loop: SprayerRobot.fmu and SprayerMPC.fmu in one system --------------------------------------
@@ -248,89 +249,201 @@ print("RESULT", json.dumps([[float(r[f"robot.{c}"]) for c in sys.argv[3].split("
 LOOP_OUT = ("x", "y", "v", "omega", "alpha")
 # each engine's order of the data exchange, found by running it (docs/fmu.md, "Exchange order")
 ORDER = {"libcosim": "one-step-late", "ecos": "one-step-late", "fmpy": "one-step-late-zero-start"}
-
-
-def _master(name: str, exchange: str, controller: str = "ltv-mpc-c") -> tuple[np.ndarray, int]:
-    """The Python master's run at the control instants t_1..t_N: (rows of LOOP_OUT, N)."""
-    r = run_scenario(name, {"controller": controller, "sim.exchange": exchange})
-    ts = r.timeseries
-    n_sub = int(round(r.scenario.mpc.Ts / r.scenario.sim.record_step))
-    rows = ts[list(LOOP_OUT)].to_numpy()[n_sub::n_sub]
-    return rows, len(rows)
-
-
-@pytest.mark.parametrize(
+ENGINES = pytest.mark.parametrize(
     "engine, module, version",
     [("libcosim", "libcosimpy", 2), ("ecos", "ecospy", 2), ("ecos", "ecospy", 3), ("fmpy", "fmpy", 2)],
     ids=["libcosim-fmi2", "ecos-fmi2", "ecos-fmi3", "fmpy-fmi2"],
 )
+#: a user's own scenario file: another mass, horizon, weights and start pose, du_weight, the spray on, a force step
+#: and a noisy torque
+OWN_ROBOT = str(Path(__file__).resolve().parents[3] / "examples" / "own-robot.toml")
+
+
+def _exportable() -> list[str]:
+    from sprayer_cosim.cosim.config.c_support import closed_loop_ssp_refusal
+    from sprayer_cosim.cosim.config.catalog import builtin_scenarios
+    from sprayer_cosim.cosim.config.scenario import load_scenario
+
+    return [n for n in builtin_scenarios() if closed_loop_ssp_refusal(load_scenario(n)) is None]
+
+
+#: (scenario, overrides): every built-in scenario the closed-loop SSP carries, and the user's
+CASES = [(n, {}) for n in _exportable()] + [(OWN_ROBOT, {})]
+CASE_IDS = [n for n, _ in CASES[:-1]] + ["own-robot"]
+_RUNS: dict = {}
+
+
+def _master_run(name: str, overrides: dict, exchange: str, compensation: bool, controller: str = "ltv-mpc-c"):
+    """The Python master's run (cached): its rows of LOOP_OUT at the control instants t_1..t_N, and its end
+    error (position, or |(e_v, e_omega)| in velocity mode)."""
+    key = (name, repr(sorted(overrides.items())), exchange, compensation, controller)
+    if key not in _RUNS:
+        settings = {**overrides, "controller": controller, "sim.exchange": exchange}
+        r = run_scenario(name, {**settings, "mpc.delay_compensation": compensation})
+        ts = r.timeseries
+        n_sub = int(round(r.scenario.mpc.Ts / r.scenario.sim.record_step))
+        last = ts.iloc[-1]
+        end = np.hypot(last["e_v"], last["e_omega"]) if r.scenario.mode == "velocity" else r.metrics["position"]["end"]
+        _RUNS[key] = (ts[list(LOOP_OUT)].to_numpy()[n_sub::n_sub], float(end))
+    return _RUNS[key]
+
+
+def _master(name: str, exchange: str, controller: str = "ltv-mpc-c") -> tuple[np.ndarray, int]:
+    """The uncompensated master's rows at t_1..t_N, and N."""
+    rows, _ = _master_run(name, {}, exchange, False, controller)
+    return rows, len(rows)
+
+
+def _engine_loop(engine: str, ssp: Path, n: int, name: str) -> np.ndarray:
+    code = {"libcosim": LOOP_LIBCOSIM, "ecos": LOOP_ECOS, "fmpy": LOOP_FMPY}[engine]
+    return np.array(_run([code, str(ssp), str(n), ",".join(LOOP_OUT), name]))
+
+
+@ENGINES
+@pytest.mark.slow
+@pytest.mark.parametrize("name, overrides", CASES, ids=CASE_IDS)
+def test_every_engine_runs_the_exported_loop_as_the_master_and_tracks_as_the_zero_delay_master(
+    tmp_path, engine, module, version, name, overrides
+):
+    """The exported SSP (delay compensation on, the disturbances from the signal source) in each engine, against
+    the master in that engine's order; and how well it tracks against the paper's loop with no delay at all."""
+    from sprayer_cosim.cosim.config.scenario import load_scenario
+    from sprayer_cosim.cosim.sim.exchange import export_ssp
+
+    _need(module)
+    sc = load_scenario(name, overrides)
+    ssp, notes = export_ssp(sc, tmp_path, fmi_version=version)
+    assert notes == []
+    want, end = _master_run(name, overrides, ORDER[engine], True)
+    got = _engine_loop(engine, ssp, len(want), sc.name)
+    assert got.shape == want.shape
+    # measured: at most 4.4e-10 m (libcosim, whose clock is integer ns: eight-disturbed), 0 (Ecos, FMPy)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    _, ideal = _master_run(name, overrides, "zero-delay", False)
+    if engine == "fmpy" and name == OWN_ROBOT:
+        # FMPy's connections start at 0: the plant gets no duty over the first step and the controller plans its
+        # second from zeros. From this user's start off the reference that costs 3.7x the ideal's end error
+        # (9.2 mm against 2.5 mm; benchmarks/delay_compensation.py); a built-in scenario starts on it
+        assert end < 5 * ideal
+    else:  # within 2x of the ideal (or both within 1 um, m/s: converged), in the engine's own order
+        assert end <= 2 * max(ideal, 1e-6), (end, ideal)
+    if name == "circle-feasible" and engine != "fmpy":  # and without compensation it does not
+        assert _master_run(name, overrides, ORDER[engine], False)[1] > 10 * ideal
+
+
+@ENGINES
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
-def test_every_engine_runs_the_closed_loop_ssp_as_the_python_master_in_its_exchange_order(
+def test_every_engine_runs_the_uncompensated_loop_as_the_master_in_its_exchange_order(
     tmp_path, engine, module, version, name
 ):
     from sprayer_cosim.cosim.sim.exchange import export_ssp
 
     _need(module)
-    ssp, notes = export_ssp(name, tmp_path, fmi_version=version)
+    ssp, notes = export_ssp(name, tmp_path, fmi_version=version, delay_compensation=False)
     assert notes == []
     want, n = _master(name, ORDER[engine])
-    code = {"libcosim": LOOP_LIBCOSIM, "ecos": LOOP_ECOS, "fmpy": LOOP_FMPY}[engine]
-    got = np.array(_run([code, str(ssp), str(n), ",".join(LOOP_OUT), name]))
+    got = _engine_loop(engine, ssp, n, name)
     assert got.shape == want.shape
-    # measured: 2e-12 m (libcosim, Ecos) and 4e-11 m (FMPy); the target is 1e-4 m and 1e-4 m/s
+    # measured: 2e-12 m (libcosim, Ecos) and 0 (FMPy, its zero start emulated exactly)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
     # the loop really is closed by the MPC the scenario sets: it tracks (velocity-step: v -> 1 m/s)
     if name == "velocity-step":
         assert abs(got[-1, 2] - 1.0) < 0.02 and abs(got[-1, 3] - 1.0) < 0.02
     # against the other orders the same engine differs by far more than the tolerance: the order matters
-    other = "zero-delay"
-    assert np.abs(_master(name, other)[0] - got).max() > 1e-3
-
-
-@pytest.mark.parametrize(
-    "exchange, atol",
-    # measured (x, y, v): 2.6e-8 zero-delay; 3.0e-5 one-step-late; 7.6e-6 zero-start. The two solvers stop within
-    # 1e-8 of the optimum (duties apart by 6e-7), and the loop that acts a step late amplifies that ~100-fold
-    [("zero-delay", 1e-6), ("one-step-late", 1e-4), ("one-step-late-zero-start", 1e-4)],
-)
-def test_the_python_mpc_and_the_c_mpc_close_the_same_loop_in_every_exchange_order(exchange, atol):
-    c, _ = _master("circle-feasible", exchange)
-    py, _ = _master("circle-feasible", exchange, controller="ltv-mpc")
-    np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=atol)  # x, y [m] and v [m/s]
+    assert np.abs(_master(name, "zero-delay")[0] - got).max() > 1e-3
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sequential, order", [(False, "one-step-late"), (True, "zero-delay")])
-@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
-def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequential, order, name):
-    """fmu-manipulation-toolbox's container: in parallel mode it exchanges as libcosim does, in sequential mode
-    (the plant first) as the Python master does. Its parameters are the scenario's, as start values."""
+@pytest.mark.parametrize("overrides", [{"mpc.du_weight": [1.0, 1.0]}, {"inputs.spray.value": 1.0}])
+def test_fmpys_zero_start_is_emulated_exactly_with_du_weight_and_spray(tmp_path, overrides):
+    """FMPy's MPC first steps on all-zero inputs: what it remembers (its last duty, its model's tank mass) is
+    from zeros; the master's one-step-late-zero-start does the same (it differed by 2.5 cm with du_weight)."""
+    from sprayer_cosim.cosim.config.scenario import load_scenario
+    from sprayer_cosim.cosim.sim.exchange import export_ssp
+
+    sc = load_scenario("circle-feasible", overrides)
+    ssp, _ = export_ssp(sc, tmp_path, delay_compensation=False)
+    want, _ = _master_run("circle-feasible", overrides, "one-step-late-zero-start", False)
+    got = _engine_loop("fmpy", ssp, len(want), sc.name)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)  # measured: 0
+
+
+@pytest.mark.parametrize(
+    "exchange, compensation, atol",
+    # measured (x, y, v): 2.6e-8 zero-delay; 3.0e-5 one-step-late; 7.6e-6 zero-start. The two solvers stop within
+    # 1e-8 of the optimum (duties apart by 6e-7), and the loop that acts a step late amplifies that ~100-fold; with
+    # delay compensation (the loop no longer late) 2.6e-8 in each order, 3.4e-8 zero-start
+    [
+        ("zero-delay", False, 1e-6),
+        ("one-step-late", False, 1e-4),
+        ("one-step-late-zero-start", False, 1e-4),
+        ("zero-delay", True, 1e-6),
+        ("one-step-late", True, 1e-6),
+        ("one-step-late-zero-start", True, 1e-6),
+    ],
+)
+def test_the_python_mpc_and_the_c_mpc_close_the_same_loop_in_every_exchange_order(exchange, compensation, atol):
+    c, _ = _master_run("circle-feasible", {}, exchange, compensation)
+    py, _ = _master_run("circle-feasible", {}, exchange, compensation, controller="ltv-mpc")
+    np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=atol)  # x, y [m] and v [m/s]
+
+
+def test_with_du_weight_the_c_mpc_remembers_the_duties_it_was_read_for_as_python_does():
+    """In a late order an engine reads the controller, then sets its new inputs, then steps it: the step commits
+    the duties that were read (those applied), which the Python MPC remembers too (before: 2.5e-3 m apart)."""
+    settings = {"mpc.du_weight": [1.0, 1.0]}
+    c, _ = _master_run("circle-feasible", settings, "one-step-late", False)
+    py, _ = _master_run("circle-feasible", settings, "one-step-late", False, controller="ltv-mpc")
+    np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=1e-6)  # measured 3.7e-8
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "sequential, compensation, order",
+    [(False, True, "one-step-late"), (True, False, "zero-delay")],
+    ids=["parallel", "sequential"],
+)
+@pytest.mark.parametrize(
+    "name, overrides",
+    [c for c, i in zip(CASES, CASE_IDS, strict=True) if i in ("eight-disturbed", "own-robot")],
+    ids=["eight-disturbed", "own-robot"],
+)
+def test_an_fmu_container_of_the_ssps_own_fmus_runs_the_closed_loop(
+    tmp_path, sequential, compensation, order, name, overrides
+):
+    """fmu-manipulation-toolbox's container of the FMUs the SSP holds, with no start value of its own: each FMU
+    starts as the scenario on its own. In parallel mode it exchanges as libcosim does; in sequential mode (the
+    plant first) the controller steps with the plant's outputs at the end of the step, so its duties come with
+    no delay, as the Python master's: that order wants the SSP without delay compensation (docs/fmu.md)."""
+    import zipfile
+
     from fmpy import simulate_fmu
 
     from sprayer_cosim.cosim.config.scenario import load_scenario
-    from sprayer_cosim.cosim.sim.exchange import ssp_parameters
-    from sprayer_cosim.cosim.sim.mpc_c import controller_parameters
+    from sprayer_cosim.cosim.sim.exchange import export_ssp
+    from sprayer_cosim.cosim.sim.signal_source import driven
     from sprayer_cosim.fmu.mpc_variables import MEASURED
 
-    sc = load_scenario(name)
-    (tmp_path / "SprayerRobot.fmu").write_bytes(fmu_path(2).read_bytes())
-    (tmp_path / "SprayerMPC.fmu").write_bytes(fmu_path(2, controller=True).read_bytes())
-    plant, _ = ssp_parameters(sc)
-    mpc = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    sc = load_scenario(name, overrides)
+    ssp, _ = export_ssp(sc, tmp_path / "ssp", delay_compensation=compensation)
+    with zipfile.ZipFile(ssp) as zf:
+        fmus = [n for n in zf.namelist() if n.endswith(".fmu")]
+        for n in fmus:
+            (tmp_path / Path(n).name).write_bytes(zf.read(n))
     links = [["SprayerRobot.fmu", n, "SprayerMPC.fmu", n] for n in MEASURED]
     links += [["SprayerMPC.fmu", n, "SprayerRobot.fmu", n] for n in ("u_L", "u_R")]
+    links += [["SprayerSignals.fmu", n, "SprayerRobot.fmu", n] for n in driven(sc)]
     spec = {
         "name": "Loop.fmu",
         "step_size": 0.1,
         "sequential": sequential,
         "auto_link": False,
-        "fmu": ["SprayerRobot.fmu", "SprayerMPC.fmu"],
+        "fmu": ["SprayerRobot.fmu", "SprayerMPC.fmu"] + (["SprayerSignals.fmu"] if driven(sc) else []),
         "link": links,
         "output": [["SprayerRobot.fmu", n, n] for n in LOOP_OUT],
-        "start": [["SprayerRobot.fmu", k, v] for k, v in plant.items()]
-        + [["SprayerMPC.fmu", k, v] for k, v in mpc.items()],
     }
+    assert len(fmus) == len(spec["fmu"])
     (tmp_path / "loop.json").write_text(json.dumps(spec))
     tool = Path(sys.executable).parent / "fmucontainer"
     proc = subprocess.run(
@@ -343,7 +456,5 @@ def test_an_fmu_container_of_the_two_fmus_runs_the_closed_loop(tmp_path, sequent
     assert proc.returncode == 0 and (tmp_path / "Loop.fmu").exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
     res = simulate_fmu(str(tmp_path / "Loop.fmu"), stop_time=sc.duration, step_size=0.1, output_interval=0.1)
     got = np.array([[r[n] for n in LOOP_OUT] for r in res])[1:]
-    want, n = _master(name, order)
-    # measured (x, y, v, omega, alpha): 1.9e-12 parallel and 3.9e-14 sequential on circle-feasible, 2.2e-14 and
-    # 7.3e-15 on velocity-step
-    np.testing.assert_allclose(got[:n], want, rtol=0, atol=1e-9)
+    want, _ = _master_run(name, overrides, order, compensation)
+    np.testing.assert_allclose(got[: len(want)], want, rtol=0, atol=1e-9)

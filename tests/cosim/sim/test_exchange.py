@@ -61,7 +61,8 @@ def test_fmpy_simulate_fmu_with_an_input_table_matches_our_master_loop(version):
 
 
 def test_ssp_package_is_valid_ssp_with_component_relative_parameters(tmp_path):
-    """The schema holds; the bound names are the component's own; nothing libcosim or FMPy refuses is written.
+    """The schema holds; the bound names are the component's own; nothing libcosim or FMPy refuses is written;
+    the scenario's force step comes from the signal source, wired to the plant.
 
     That engines run it and apply the parameters is tests/cosim/sim/test_engines.py's.
     """
@@ -69,10 +70,13 @@ def test_ssp_package_is_valid_ssp_with_component_relative_parameters(tmp_path):
 
     ssp, _ = export_ssp("circle-disturbed", tmp_path, plant_only=True)
     ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
-    assert ssd.system.connectors == [] and ssd.system.connections == []  # libcosim: component-to-component only
-    (robot,) = ssd.system.elements
-    assert {c.kind for c in robot.connectors} == {"output"}  # FMPy's simulate_ssp fails on an unconnected input
-    assert [c.name for c in robot.connectors] == list(OUTPUT_NAMES)
+    assert ssd.system.connectors == []  # libcosim: component-to-component connections only
+    robot, signals = ssd.system.elements
+    assert (signals.name, signals.source, signals.parameterBindings) == ("signals", "resources/SprayerSignals.fmu", [])
+    wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
+    assert wires == {("signals", "F_d", "robot", "F_d")}  # the step; the constant spray is a start value
+    # every input listed is wired (FMPy's simulate_ssp fails on an unconnected input)
+    assert [(c.name, c.kind) for c in robot.connectors] == [("F_d", "input")] + [(n, "output") for n in OUTPUT_NAMES]
     binding = robot.parameterBindings[0]
     assert binding.source == "resources/circle-disturbed.ssv"
     params = read_ssv(str(ssp), resource=binding.source)  # validated too
@@ -82,6 +86,66 @@ def test_ssp_package_is_valid_ssp_with_component_relative_parameters(tmp_path):
     assert values["m_b"] == sc.parameters.m_b and values["alpha0"] == sc.start[2]  # relative to the component
     assert values["spray"] == 1.0 and values["F_d"] == 0.0  # constant spray; the step's value at t = 0
     assert set(values) == set(sc.fmu_parameters()) | {"F_d", "T_d", "spray"}
+
+
+#: a user's own scenario file: another mass, horizon, weights and start pose, du_weight, the spray on, a force step
+#: and a noisy torque (the signal source carries both)
+OWN_ROBOT = ROOT / "examples" / "own-robot.toml"
+
+
+def _start_values(fmu: Path) -> dict[str, float]:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    return {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_each_fmu_of_the_ssp_starts_as_the_scenario_on_its_own(tmp_path, version):
+    """No importer needs the SSV: each FMU's start values are the scenario's, and it initialises and runs alone."""
+    import zipfile
+
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    sc = load_scenario(OWN_ROBOT)
+    ssp, notes = export_ssp(sc, tmp_path, fmi_version=version)
+    assert notes == []
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(tmp_path / "ssp")
+    elements = {e.name: e for e in read_ssd(str(ssp)).system.elements}
+    assert set(elements) == {"robot", "mpc", "signals"}
+    for name, element in elements.items():
+        fmu = tmp_path / "ssp" / element.source
+        starts = _start_values(fmu)
+        for binding in element.parameterBindings:  # the SSV says nothing the FMU does not start with
+            for p in read_ssv(str(ssp), resource=binding.source).parameters:
+                assert starts[p.name] == float(p.value), (name, p.name)
+        res = simulate_fmu(str(fmu), stop_time=1.0, step_size=0.1, output_interval=0.1, fmi_type="CoSimulation")
+        assert np.isfinite(res[res.dtype.names[1]]).all(), name
+    robot = _start_values(tmp_path / "ssp" / elements["robot"].source)
+    assert (robot["m_b"], robot["x0"], robot["alpha0"], robot["spray"]) == (30.0, 1.1, 1.6, 1.0)
+    mpc = _start_values(tmp_path / "ssp" / elements["mpc"].source)
+    assert (mpc["mpc_P"], mpc["mpc_m"], mpc["mpc_W_x"], mpc["mpc_du_weight_L"], mpc["m_b"]) == (15, 4, 20, 0.5, 30)
+    assert mpc["mpc_delay_compensation"] == 1.0  # the SSP's default
+    # the MPC alone, from its start values, plans for the scenario's reference (its duties move the robot)
+    res = simulate_fmu(str(tmp_path / "ssp" / elements["mpc"].source), stop_time=0.3, step_size=0.1)
+    assert res["status"][0] == 0 and abs(res["u_L"][0]) > 0.01
+
+
+def test_the_controller_has_delay_compensation_unless_the_scenario_or_the_command_says_not(tmp_path):
+    from fmpy.ssp.ssd import read_ssv
+
+    from sprayer_cosim.cosim.cli import main
+
+    def compensation(ssp: Path) -> float:
+        values = {p.name: float(p.value) for p in read_ssv(str(ssp), resource="resources/mpc.ssv").parameters}
+        return values["mpc_delay_compensation"]
+
+    assert compensation(export_ssp("velocity-step", tmp_path / "a")[0]) == 1.0
+    sc = load_scenario("velocity-step", {"mpc.delay_compensation": False})
+    assert compensation(export_ssp(sc, tmp_path / "b")[0]) == 0.0
+    assert main(["export-ssp", "velocity-step", "--no-delay-compensation", "--out", str(tmp_path / "c")]) == 0
+    assert compensation(tmp_path / "c" / "velocity-step.ssp") == 0.0
 
 
 def test_the_closed_loop_ssp_wires_plant_and_controller_by_name_and_binds_each_its_own_set(tmp_path):

@@ -157,6 +157,73 @@ def test_non_finite_inputs_and_a_step_other_than_ts_are_refused(version):
             ctl.do_step(0.0, 0.05)
 
 
+def _duties(ctl: FMUController, steps: list[tuple[dict | None, dict | None]]) -> np.ndarray:
+    """Drive the controller: per step, the inputs set before its outputs are read (None: not read) and those set
+    after (None: none); the duties read, or NaN."""
+    out = []
+    for k, (before, after) in enumerate(steps):
+        u = [np.nan, np.nan]
+        if before is not None:
+            ctl.set_inputs(_meas(before))
+            u = ctl.outputs()[:2].copy()
+        if after is not None:
+            ctl.set_inputs(_meas(after))
+        ctl.do_step(0.1 * k, 0.1)
+        out.append(u)
+    return np.array(out)
+
+
+ROBOT = {n: 0.0 for n in MEASURED} | {"alpha": math.pi / 2, "m_h": 10.0}  # circle-feasible's start
+
+
+def _at(k: int) -> dict:
+    return ROBOT | {"y": 0.002 * k, "omega_L": 0.5 * k, "omega_R": 1.5 * k, "i_R": 0.5 * k}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_step_commits_the_duties_that_were_read_not_those_of_inputs_set_after(version):
+    """An engine in Jacobi order reads the controller, sets its new inputs, steps it: the duties it applied are
+    those it read, and the controller's memory (the last duty, which du_weight weighs) must be theirs."""
+    sc = load_scenario("circle-feasible", {"mpc.du_weight": [2.0, 2.0]})
+    params = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    with FMUController(fmu_path(version, controller=True), "mpc", version) as ctl:
+        ctl.initialize(params)
+        late = _duties(ctl, [(_at(0), _at(1)), (_at(1), _at(2)), (_at(2), None)])  # read, then set the next
+        ctl.initialize(params)
+        read_only = _duties(ctl, [(_at(0), None), (_at(1), None), (_at(2), None)])
+        ctl.initialize(params)
+        unread = _duties(ctl, [(None, _at(1)), (_at(1), None), (_at(2), None)])  # stepped on inputs never read
+    np.testing.assert_array_equal(late, read_only)  # what was set after the read changed nothing
+    assert np.abs(unread[1:] - read_only[1:]).max() > 1e-4  # a step with no read commits the inputs it holds
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_under_delay_compensation_the_duties_are_the_plan_of_the_step_before(version):
+    """From the second step on the duties depend on no input at their instant (the same in every exchange
+    order); each is the plan made a step before from the state predicted with the duty then applied, as the
+    Python MPC under the same compensation plans it."""
+    from sprayer_cosim.cosim.sim.parts import make_controller
+    from sprayer_cosim.models.trajectories import reference
+
+    sc = load_scenario("circle-feasible", {"mpc.delay_compensation": True})
+    params = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    with FMUController(fmu_path(version, controller=True), "mpc", version) as ctl:
+        ctl.initialize(params)
+        ahead, other = [], []
+        for k in range(4):  # at each instant: the duties read with other inputs, then with the step's own
+            ctl.set_inputs(_meas(_at(k) | {"x": 0.01}))
+            other.append(ctl.outputs()[:2].copy())
+            ctl.set_inputs(_meas(_at(k)))
+            ahead.append(ctl.outputs()[:2].copy())
+            ctl.do_step(0.1 * k, 0.1)
+    ahead, other = np.array(ahead), np.array(other)
+    assert np.abs(other[0] - ahead[0]).max() > 1e-3  # the first come from the inputs read: nothing planned yet
+    np.testing.assert_array_equal(other[1:], ahead[1:])
+    python = make_controller(sc)
+    want = [python.solve(_at(k), reference(sc.reference, k * 0.1 + np.arange(12) * 0.1)).u for k in range(4)]
+    np.testing.assert_allclose(ahead, np.array(want), rtol=0, atol=1e-6)
+
+
 def test_the_controller_holds_its_memory_in_the_fmu_state():
     """A restored state replays the same duties: the plan and the failure count live in the FMU state."""
     with _controller() as ctl:
