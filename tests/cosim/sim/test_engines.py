@@ -398,16 +398,20 @@ def test_with_du_weight_the_c_mpc_remembers_the_duties_it_was_read_for_as_python
     np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=1e-6)  # measured 3.7e-8
 
 
+#: the container in parallel mode (compensated, as libcosim) on every case; in sequential mode (uncompensated, as
+#: the master's zero-delay order) on two with the signal source
+CONTAINER = [(False, True, "one-step-late", *c) for c in CASES] + [
+    (True, False, "zero-delay", *c)
+    for c, i in zip(CASES, CASE_IDS, strict=True)
+    if i in ("eight-disturbed", "own-robot")
+]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "sequential, compensation, order",
-    [(False, True, "one-step-late"), (True, False, "zero-delay")],
-    ids=["parallel", "sequential"],
-)
-@pytest.mark.parametrize(
-    "name, overrides",
-    [c for c, i in zip(CASES, CASE_IDS, strict=True) if i in ("eight-disturbed", "own-robot")],
-    ids=["eight-disturbed", "own-robot"],
+    "sequential, compensation, order, name, overrides",
+    CONTAINER,
+    ids=[f"parallel-{i}" for i in CASE_IDS] + ["sequential-eight-disturbed", "sequential-own-robot"],
 )
 def test_an_fmu_container_of_the_ssps_own_fmus_runs_the_closed_loop(
     tmp_path, sequential, compensation, order, name, overrides
