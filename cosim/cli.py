@@ -22,6 +22,7 @@ EXAMPLES = {
     "review": "cosim review circle-feasible --set estimator.type=ekf",
     "export-ssp": "cosim export-ssp circle-feasible --out exchange\n  cosim export-ssp eight --plant-only --out ex",
     "export-crosscheck": "cosim export-crosscheck exchange/cross-check",
+    "build-controller": "cosim build-controller --target cortex-m7 --scenario velocity-step --out targets",
 }
 
 
@@ -223,6 +224,26 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_build_controller(args: argparse.Namespace) -> int:
+    import json
+    import shutil
+
+    from sprayer_cosim.cosim.config.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)  # checked before anything is built
+    from sprayer_cosim.cosim.sim.pil import target_program
+    from sprayer_cosim.fmu.targets import sizes
+
+    program = target_program(sc.mpc, args.target)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(program, out / f"sprayer-mpc-{args.target}.elf")
+    figures = {"target": args.target, "scenario": sc.name, **sizes(args.target, program)}
+    (out / f"sprayer-mpc-{args.target}.json").write_text(json.dumps(figures, indent=2) + "\n")
+    print(json.dumps(figures))
+    return 0
+
+
 def _cmd_export_crosscheck(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.sim.exchange import export_crosscheck
 
@@ -349,6 +370,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="the controller without delay compensation (its duties then act a step late in libcosim and Ecos); "
         "by default it is on unless the scenario sets mpc.delay_compensation",
     )
+
+    p = add(
+        "build-controller",
+        "build the C controller for a processor (the PIL program: docs/embedded.md) and print its sizes",
+        _cmd_build_controller,
+    )
+    p.add_argument("--target", required=True, choices=("host", "aarch64", "cortex-m7"), help="the processor")
+    p.add_argument("--scenario", default="circle-feasible", help="the scenario whose QP it carries")
+    p.add_argument("--out", default=".", help="output directory (default: .)")
 
     p = add(
         "export-crosscheck",

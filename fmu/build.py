@@ -111,7 +111,8 @@ def generate_config_h(token: str, spec: FmuSpec = PLANT) -> str:
     lines += [f"    IDX_{v.name} = {k}," for k, v in enumerate(spec.variables)]
     lines += ["};", "", "/* value references */", "enum {"]
     lines += [f"    VR_{v.name} = {v.vr}," for v in spec.variables]
-    lines += ["};", "", "extern const VariableInfo model_variables[N_VARIABLES];", "", "#endif /* CONFIG_H */", ""]
+    lines += ["};", "", "#ifdef CORE_H /* the variable table, for the core (a model file may use the indices alone) */"]
+    lines += ["extern const VariableInfo model_variables[N_VARIABLES];", "#endif", "", "#endif /* CONFIG_H */", ""]
     return "\n".join(lines)
 
 

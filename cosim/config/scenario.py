@@ -57,6 +57,7 @@ from sprayer_cosim.cosim.config.tables import (
     EstimatorConfig,
     MPCConfig,
     PathConfig,
+    PILConfig,
     SimConfig,
 )
 from sprayer_cosim.cosim.config.validate import validate
@@ -147,6 +148,7 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         "reference": set((base or {}).get("reference", {})) | {"type"},
         "plant": {"fmu": None, "names": set(PLANT_NAMES)},
         "path": {f.name for f in dataclasses.fields(PathConfig)},
+        "pil": {f.name for f in dataclasses.fields(PILConfig)},
         "field": {f.name for f in dataclasses.fields(FieldConfig)},
         "spray": {f.name for f in dataclasses.fields(SprayConfig)},
     }

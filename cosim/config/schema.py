@@ -36,6 +36,7 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
         MeasurementConfig,
         MPCConfig,
         PathConfig,
+        PILConfig,
         PlantConfig,
         SimConfig,
         StartConfig,
@@ -67,6 +68,7 @@ def rows() -> list[tuple[str, list[tuple[str, str, str, Any, str, str]]]]:
     out.append(("[measurement]", [(k, t, u, "", r, m) for k, t, u, r, m in MeasurementConfig.KEYS]))
     out.append(("[estimator]", _keyed("estimator", EstimatorConfig)))
     out.append(("[path]", _keyed("path", PathConfig)))
+    out.append(("[pil]", _keyed("pil", PILConfig)))
     out.append(("[field]", _keyed("field", FieldConfig)))
     out.append(("[spray]", _keyed("spray", SprayConfig)))
     out.append(("[plant]", [(k, t, u, "", r, m) for k, t, u, r, m in PlantConfig.KEYS]))

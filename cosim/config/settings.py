@@ -20,6 +20,7 @@ from sprayer_cosim.cosim.config.tables import (
     MeasurementConfig,
     MPCConfig,
     PathConfig,
+    PILConfig,
     PlantConfig,
     SimConfig,
 )
@@ -30,7 +31,7 @@ Mode = Literal["tracking", "velocity"]
 SignalKind = Literal["constant", "step", "ramp", "noise"]
 TABLES = (
     "reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant", "path", "model",
-    "field", "spray",
+    "field", "spray", "pil",
 )  # fmt: skip
 CONTROLLERS = ("ltv-mpc", "kanayama-pi", "ltv-mpc-c")
 SIGNAL_NAMES = ("F_d", "T_d", "spray")
@@ -179,6 +180,7 @@ class Scenario:
     estimator: EstimatorConfig = EstimatorConfig()
     plant: PlantConfig = PlantConfig()
     path: PathConfig = PathConfig()
+    pil: PILConfig = PILConfig()
     field: FieldConfig = FieldConfig()
     spray: SprayConfig = SprayConfig()
     #: the field's path (models.field.FieldPlan), when there is a field; set by the scenario's validation
@@ -237,5 +239,6 @@ class Scenario:
                 if self.field.active
                 else {}
             ),
+            **({"pil": dataclasses.asdict(self.pil)} if self.pil.target != "none" else {}),
             "set_keys": sorted(self.set_keys),
         }

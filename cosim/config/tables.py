@@ -304,6 +304,25 @@ class StartConfig:
     alpha: float = setting(0.0, "rad", "initial heading", range="finite")
 
 
+#: the processors the C controller runs on in the loop (fmu/targets.py)
+PIL_TARGETS = ("none", "host", "aarch64", "cortex-m7")
+
+
+@dataclasses.dataclass(frozen=True)
+class PILConfig:
+    """``[pil]``: the C controller on an emulated processor, processor-in-the-loop (:mod:`cosim.sim.pil`)."""
+
+    target: str = setting(
+        "none",
+        "",
+        "the processor the C controller (controller = 'ltv-mpc-c') runs on, the master exchanging frames with it "
+        "each step: host (a native program), aarch64 (Linux, under qemu-aarch64), cortex-m7 (bare, under "
+        "qemu-system-arm, its instructions counted); none: in the master's process, as SprayerMPC.fmu",
+        rule=one_of(*PIL_TARGETS),
+    )
+    timeout: float = setting(10.0, "s", "how long the master waits for the target's answer to a frame", rule=positive())
+
+
 @dataclasses.dataclass(frozen=True)
 class PathConfig:
     """``[path]``: follow the reference as a path, its progress governed (:mod:`cosim.control.governor`)."""

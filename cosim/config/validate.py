@@ -27,6 +27,7 @@ from sprayer_cosim.cosim.config.tables import (
     MeasurementConfig,
     MPCConfig,
     PathConfig,
+    PILConfig,
     PlantConfig,
     SimConfig,
     StartConfig,
@@ -220,6 +221,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
             f"(fastest pole {limit.pole.real:.0f} 1/s); the run would diverge. Use sim.h_int <= {limit.h_max:.4g}"
         )
     path = parse_table(PathConfig, table_in(raw, "path"), "path")
+    pil = parse_table(PILConfig, table_in(raw, "pil"), "pil")
     field, spray, plan = _field(raw, source, mpc, path, params)
     if plan is not None:  # a field is driven under path following, at its working speed, from its path's start
         path = dataclasses.replace(path, follow=True, speed=path.speed or field.speed)
@@ -256,6 +258,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         estimator=estimator,
         plant=PlantConfig.from_table(table_in(raw, "plant"), source),
         path=path,
+        pil=pil,
         field=field,
         spray=spray,
         field_plan=plan,
@@ -265,6 +268,12 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         raise ScenarioError(
             "mpc.delay_compensation plans the MPC's duties a step ahead; controller = 'kanayama-pi' has no plan: "
             "use controller = 'ltv-mpc' or 'ltv-mpc-c', or leave mpc.delay_compensation false"
+        )
+    if pil.target != "none" and (controller != "ltv-mpc-c" or sim.exchange != "zero-delay"):
+        raise ScenarioError(
+            f"pil.target = {pil.target!r} runs the C controller on its processor in the master's zero-delay order: "
+            "set controller = 'ltv-mpc-c' and leave sim.exchange at 'zero-delay' (the target's own delay: "
+            "mpc.delay_compensation)"
         )
     if controller == "ltv-mpc-c":
         why = c_controller_refusal(scenario)

@@ -62,6 +62,10 @@ def make_controller(sc: Scenario) -> Controller:
         from sprayer_cosim.cosim.control.baseline import KanayamaPI
 
         return KanayamaPI(sc.mpc, sc.model, sc.mode)
+    if sc.controller == "ltv-mpc-c" and sc.pil.target != "none":
+        from sprayer_cosim.cosim.sim.pil import PILController
+
+        return PILController(sc.mpc, sc.model, sc.mode, sc.reference, sc.pil.target, sc.pil.timeout)
     if sc.controller == "ltv-mpc-c":
         from sprayer_cosim.cosim.sim.mpc_c import CompiledMPC
 

@@ -84,6 +84,7 @@ class ClosedLoop:
         self.n_sub = int(round(Ts / sc.sim.record_step))
         self.h = Ts / self.n_sub
         self.N = sc.n_steps
+        self.own_controller = controller is None
         self.ctrl = controller or make_controller(sc)
         self.sensor = Sensor(sc)
         self.out_index = {n: k for k, n in enumerate(OUTPUT_NAMES)}
@@ -237,6 +238,8 @@ class ClosedLoop:
     def close(self) -> None:
         if self.own_plant:
             self.plant.close()
+        if self.own_controller and hasattr(self.ctrl, "close"):  # a controller with a process of its own (PIL)
+            self.ctrl.close()
 
     def result(self, wall0: float) -> RunResult:
         """The run's time series, metrics and metadata (run.json)."""
@@ -279,6 +282,7 @@ class ClosedLoop:
             "supply": supply_summary(
                 df["time"], df["u_L"], df["u_R"], df["i_L"], df["i_R"], df.get("U_bat"), df.get("SoC")
             ),
+            "pil": self.ctrl.report() if self.sc.pil.target != "none" else None,  # the target's figures
             "fmu": str(plant.path),
             "fmu_guid": plant.md.guid,
             "fmu_parameters_not_set": self.unset,

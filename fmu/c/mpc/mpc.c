@@ -15,9 +15,10 @@
 #include "linalg.h"
 
 #include <math.h>
-#include <stdio.h>
 #include <string.h>
+#ifndef MPC_NO_CLOCK
 #include <time.h>
+#endif
 
 #define P_ MPC_P
 #define M_ MPC_M
@@ -27,11 +28,15 @@
 /* models/plant.py's MASS_STEP: the model is re-derived once the tank mass has moved this far [kg] */
 #define MASS_STEP 0.05
 
+#ifdef MPC_NO_CLOCK /* a bare-metal target: no wall clock (the solve time is 0; the PIL counts instructions) */
+static double now(void) { return 0.0; }
+#else
 static double now(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
+#endif
 
 /* -- the reference ------------------------------------------------------------------------ */
 
@@ -192,103 +197,103 @@ const char *mpc_check(const MPCSettings *s, char *why, int size) {
     const MPCAxis *axes[2] = {&s->ref_x, &s->ref_y};
     int i, k;
     if (s->P < s->m) {
-        snprintf(why, size, "P must be >= m (prediction horizon %d < control horizon %d)", s->P, s->m);
+        MPC_WHY(why, size, "P must be >= m (prediction horizon %d < control horizon %d)", s->P, s->m);
         return why;
     }
     if (s->P != MPC_P || s->m != MPC_M) {
-        snprintf(why, size,
+        MPC_WHY(why, size,
                  "this controller was generated for P = %d, m = %d, not P = %d, m = %d; "
                  "generate it for them with cosim build-fmu --controller --scenario",
                  MPC_P, MPC_M, s->P, s->m);
         return why;
     }
     if (!(s->Ts > 0) || bad(s->Ts)) {
-        snprintf(why, size, "Ts must be positive and finite, got %g", s->Ts);
+        MPC_WHY(why, size, "Ts must be positive and finite, got %g", s->Ts);
         return why;
     }
     for (i = 0; i < 3; i++)
         if (bad(s->W[i]) || s->W[i] < 0) {
-            snprintf(why, size, "the output weight W[%d] must be finite and >= 0, got %g", i, s->W[i]);
+            MPC_WHY(why, size, "the output weight W[%d] must be finite and >= 0, got %g", i, s->W[i]);
             return why;
         }
     for (i = 0; i < 2; i++)
         if (bad(s->L[i]) || !(s->L[i] > 0)) {
-            snprintf(why, size, "the move weight L[%d] must be finite and > 0, got %g", i, s->L[i]);
+            MPC_WHY(why, size, "the move weight L[%d] must be finite and > 0, got %g", i, s->L[i]);
             return why;
         }
     if (s->v_max != MPC_QP_V_MAX || s->omega_max != MPC_QP_OMEGA_MAX || s->u_max != MPC_QP_U_MAX ||
         s->slack_weight != MPC_QP_SLACK_WEIGHT) {
-        snprintf(why, size,
+        MPC_WHY(why, size,
                  "this controller's QP has v_max = %g, omega_max = %g, u_max = %g, slack_weight = %g built in; "
                  "generate it for others with cosim build-fmu --controller --scenario",
                  MPC_QP_V_MAX, MPC_QP_OMEGA_MAX, MPC_QP_U_MAX, MPC_QP_SLACK_WEIGHT);
         return why;
     }
     if (s->terminal != 0 && s->terminal != 1) {
-        snprintf(why, size, "terminal must be 0 (none) or 1 (the LQR cost-to-go), got %d", s->terminal);
+        MPC_WHY(why, size, "terminal must be 0 (none) or 1 (the LQR cost-to-go), got %d", s->terminal);
         return why;
     }
     if (s->terminal && s->mode == MPC_TRACKING && s->W[0] != s->W[1]) {
-        snprintf(why, size, "the terminal weight needs W_x = W_y here (got %g, %g); or set terminal = 0", s->W[0],
+        MPC_WHY(why, size, "the terminal weight needs W_x = W_y here (got %g, %g); or set terminal = 0", s->W[0],
                  s->W[1]);
         return why;
     }
     for (i = 0; i < 2; i++)
         if (bad(s->du_weight[i]) || s->du_weight[i] < 0) {
-            snprintf(why, size, "the increment weight du_weight[%d] must be finite and >= 0, got %g", i,
+            MPC_WHY(why, size, "the increment weight du_weight[%d] must be finite and >= 0, got %g", i,
                      s->du_weight[i]);
             return why;
         }
     if (s->i_max != MPC_QP_I_MAX) {
-        snprintf(why, size,
+        MPC_WHY(why, size,
                  "this controller's QP has i_max = %g built in; generate it for others with "
                  "cosim build-fmu --controller --scenario",
                  MPC_QP_I_MAX);
         return why;
     }
     if (s->du_max != MPC_QP_DU_MAX || s->du_soft != MPC_QP_DU_SOFT) {
-        snprintf(why, size,
+        MPC_WHY(why, size,
                  "this controller's QP has du_max = %g (soft: %d) built in; generate it for others with "
                  "cosim build-fmu --controller --scenario",
                  MPC_QP_DU_MAX, MPC_QP_DU_SOFT);
         return why;
     }
     if (s->mode != MPC_TRACKING && s->mode != MPC_VELOCITY) {
-        snprintf(why, size, "mode must be 0 (tracking) or 1 (velocity), got %d", s->mode);
+        MPC_WHY(why, size, "mode must be 0 (tracking) or 1 (velocity), got %d", s->mode);
         return why;
     }
     if (s->delay_comp != 0 && s->delay_comp != 1) {
-        snprintf(why, size, "delay compensation must be 0 (off) or 1 (on), got %d", s->delay_comp);
+        MPC_WHY(why, size, "delay compensation must be 0 (off) or 1 (on), got %d", s->delay_comp);
         return why;
     }
     if (s->safe_stop_after < 0) {
-        snprintf(why, size, "safe_stop_after must be >= 0 (0: never), got %d", s->safe_stop_after);
+        MPC_WHY(why, size, "safe_stop_after must be >= 0 (0: never), got %d", s->safe_stop_after);
         return why;
     }
     for (i = 0; i < 11; i++)
         if (bad(plant_pos[i]) || !(plant_pos[i] > 0)) {
-            snprintf(why, size, "plant parameter %s must be positive and finite, got %g", pos_names[i], plant_pos[i]);
+            MPC_WHY(why, size, "plant parameter %s must be positive and finite, got %g", pos_names[i], plant_pos[i]);
             return why;
         }
     for (i = 0; i < 5; i++)
         if (bad(plant_nonneg[i]) || plant_nonneg[i] < 0) {
-            snprintf(why, size, "plant parameter %s must be finite and >= 0, got %g", nonneg_names[i],
+            MPC_WHY(why, size, "plant parameter %s must be finite and >= 0, got %g", nonneg_names[i],
                      plant_nonneg[i]);
             return why;
         }
     for (i = 0; i < 2; i++) {
         const MPCAxis *a = axes[i];
         if (a->n_terms < 0 || a->n_terms > MPC_TERMS) {
-            snprintf(why, size, "reference axis %c has %d terms; at most %d", "xy"[i], a->n_terms, MPC_TERMS);
+            MPC_WHY(why, size, "reference axis %c has %d terms; at most %d", "xy"[i], a->n_terms, MPC_TERMS);
             return why;
         }
         if (bad(a->offset) || bad(a->rate)) {
-            snprintf(why, size, "reference axis %c: offset and rate must be finite", "xy"[i]);
+            MPC_WHY(why, size, "reference axis %c: offset and rate must be finite", "xy"[i]);
             return why;
         }
         for (k = 0; k < a->n_terms; k++)
             if (bad(a->amp[k]) || bad(a->freq[k]) || bad(a->phase[k])) {
-                snprintf(why, size, "reference axis %c: term %d must be finite", "xy"[i], k + 1);
+                MPC_WHY(why, size, "reference axis %c: term %d must be finite", "xy"[i], k + 1);
                 return why;
             }
     }
@@ -756,3 +761,43 @@ failed:
     diag->status = status;
     diag->solve_time = now() - t0;
 }
+
+/* -- one controller call, with or without delay compensation -------------------------------------------------- */
+
+double mpc_sample(const MPCSettings *set, double t) { return floor(t / set->Ts + 0.5) * set->Ts; }
+
+void mpc_output(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag) {
+    MPCMemory *mem = &w->mem;
+    if (!w->set.delay_comp || mem->has_next == 0.0) {
+        mpc_step(w, t, y, u, diag);
+        return;
+    }
+    u[0] = mem->last_u[0] = mem->next_u[0];
+    u[1] = mem->last_u[1] = mem->next_u[1];
+    diag->status = (int)mem->next_status;
+    diag->iterations = (int)mem->next_iterations;
+    diag->slack_max = mem->next_slack < 0.0 ? NAN : mem->next_slack;
+    diag->solve_time = 0.0; /* the solve ran in the step before */
+}
+
+void mpc_plan_next(MPCWork *w, double t, const double y[10], const double u_now[2]) {
+    MPCMemory *mem = &w->mem;
+    MPCDiagnostics d;
+    double y_next[10], u[2];
+    mpc_predict(w, y, u_now, y_next);
+    mpc_step(w, t + w->set.Ts, y_next, u, &d);
+    mem->next_u[0] = u[0];
+    mem->next_u[1] = u[1];
+    mem->has_next = 1.0;
+    mem->next_status = d.status;
+    mem->next_iterations = d.iterations;
+    mem->next_slack = isnan(d.slack_max) ? -1.0 : d.slack_max;
+}
+
+#ifdef MPC_NO_STDIO
+void mpc_why_plain(char *why, int size, const char *format, ...) { /* the sentence, its values left out */
+    int k = 0;
+    for (; k < size - 1 && format[k]; k++) why[k] = format[k];
+    why[k] = '\0';
+}
+#endif

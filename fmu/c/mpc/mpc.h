@@ -24,6 +24,16 @@
 
 #include "mpc_qp.h"
 
+/* Why a setting is refused, into why[size]: with snprintf where the target has stdio; else (MPC_NO_STDIO, a bare
+ * target whose snprintf of doubles would want a heap) the sentence alone, its values left out. */
+#ifdef MPC_NO_STDIO
+void mpc_why_plain(char *why, int size, const char *format, ...);
+#define MPC_WHY(why, size, ...) mpc_why_plain(why, size, __VA_ARGS__)
+#else
+#include <stdio.h>
+#define MPC_WHY(why, size, ...) snprintf(why, size, __VA_ARGS__)
+#endif
+
 #define MPC_TERMS 4 /* cosine terms per reference axis */
 #define MPC_NU (2 * MPC_M)
 #define MPC_TAIL 11                /* the tail's state: the 9 errors and the move before (du_weight) */
@@ -120,11 +130,21 @@ typedef struct {
 
 /* Check the settings against the QP this library was generated for; NULL if they are usable, else why not. */
 const char *mpc_check(const MPCSettings *set, char *why, int size);
+/* The settings from SprayerMPC's parameter values (the FMU's value array, as the generated config.h indexes it):
+ * NULL if usable, else why not (settings.c). */
+const char *mpc_settings_from(const double *values, MPCSettings *set, char *why, int size);
 /* Set an instance up (after mpc_check); resets its memory. */
 void mpc_init(MPCWork *w, const MPCSettings *set);
 /* One controller call at time t with the measurement y = (i_L, i_R, omega_L, omega_R, x, y, alpha, v, omega, m_h):
  * writes the duties to apply, u[2], and the diagnostics; updates w->mem. */
 void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag);
+/* The controller's sample instant nearest t: k Ts for the nearest whole k. */
+double mpc_sample(const MPCSettings *set, double t);
+/* The duties at sample instant t from y: under delay compensation, once a plan for t exists (mpc_plan_next), that
+ * plan, whatever y; else mpc_step's solve. */
+void mpc_output(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag);
+/* Delay compensation: with the duties u_now applied from t, plan those of t + Ts from y predicted a sample on. */
+void mpc_plan_next(MPCWork *w, double t, const double y[10], const double u_now[2]);
 /* The measurement one sample on with the duties u held, through the prediction model at the measured tank mass
  * (models/error_model.py's predict_step): delay compensation's prediction. */
 void mpc_predict(MPCWork *w, const double y[10], const double u[2], double y_next[10]);

@@ -22,6 +22,11 @@ from sprayer_cosim.cosim.errors import ScenarioError
 ROWS = {"field.rows": 2, "field.length": 4.0}  # a small field over circle-feasible (its reference and start replaced)
 OVERRIDES = [
     (
+        "pil-python-mpc",
+        {"pil.target": "host"},
+        r"pil.target = 'host' runs the C controller on its processor in the master's zero-delay order",
+    ),
+    (
         "baseline-delay-compensation",
         {"controller": "kanayama-pi", "mpc.delay_compensation": True},
         r"mpc.delay_compensation plans the MPC's duties a step ahead; controller = 'kanayama-pi' has no plan",

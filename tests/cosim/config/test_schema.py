@@ -13,7 +13,7 @@ from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.config.settings import SIGNAL_KEYS, TOP_KEYS, Signal, TopLevel
 from sprayer_cosim.cosim.config.spec import convert, specs
 from sprayer_cosim.cosim.config.spraying import FieldConfig, SprayConfig
-from sprayer_cosim.cosim.config.tables import EstimatorConfig, MPCConfig, PathConfig, SimConfig
+from sprayer_cosim.cosim.config.tables import EstimatorConfig, MPCConfig, PathConfig, PILConfig, SimConfig
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.models.parameters import SPECS, ParameterError
 
@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[3]
 
 
 TABLES = {"": TopLevel, "mpc": MPCConfig, "sim": SimConfig, "estimator": EstimatorConfig, "path": PathConfig,
-          "field": FieldConfig, "spray": SprayConfig}  # fmt: skip
+          "pil": PILConfig, "field": FieldConfig, "spray": SprayConfig}  # fmt: skip
 
 
 def _fields(cls) -> set[str]:
@@ -40,7 +40,7 @@ def test_every_setting_is_declared_once_and_documented_from_its_declaration():
             if spec.rule is not None and name != "name":  # the default is allowed (a name is always given)
                 assert spec.rule.ok(field.default), f"{prefix}{name}'s default is outside its own rule"
     tables = {"reference", "start", "mpc", "sim", "inputs", "parameters", "measurement", "estimator", "plant", "path",
-              "model", "field", "spray"}  # fmt: skip
+              "model", "field", "spray", "pil"}  # fmt: skip
     assert _fields(TopLevel) == TOP_KEYS - tables
     signal_keys = {row[0].rsplit(".", 1)[1] for row in Signal.KEYS}
     assert (

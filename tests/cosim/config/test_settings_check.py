@@ -11,7 +11,15 @@ import pytest
 from sprayer_cosim.cosim.config.scenario import builtin_raw, check_setting
 from sprayer_cosim.cosim.config.settings import SIGNAL_KEYS, SIGNAL_NAMES, TOP_KEYS
 from sprayer_cosim.cosim.config.spraying import FieldConfig, SprayConfig
-from sprayer_cosim.cosim.config.tables import MEASURABLE, PLANT_NAMES, EstimatorConfig, MPCConfig, PathConfig, SimConfig
+from sprayer_cosim.cosim.config.tables import (
+    MEASURABLE,
+    PLANT_NAMES,
+    EstimatorConfig,
+    MPCConfig,
+    PathConfig,
+    PILConfig,
+    SimConfig,
+)
 from sprayer_cosim.cosim.errors import ScenarioError
 from sprayer_cosim.models.parameters import Parameters
 
@@ -24,6 +32,7 @@ VALUES = (
     + [f"measurement.noise.{n}" for n in MEASURABLE]
     + [f"estimator.{f.name}" for f in dataclasses.fields(EstimatorConfig)]
     + [f"path.{f.name}" for f in dataclasses.fields(PathConfig)]
+    + [f"pil.{f.name}" for f in dataclasses.fields(PILConfig)]
     + [f"field.{f.name}" for f in dataclasses.fields(FieldConfig)]
     + [f"spray.{f.name}" for f in dataclasses.fields(SprayConfig)]
     + [f"plant.names.{n}" for n in PLANT_NAMES]
@@ -31,7 +40,7 @@ VALUES = (
     + sorted(
         TOP_KEYS
         - {"base", "mpc", "sim", "parameters", "start", "inputs", "measurement", "estimator"}
-        - {"reference", "plant", "path", "model", "field", "spray"}
+        - {"reference", "plant", "path", "model", "field", "spray", "pil"}
     )  # fmt: skip
 )
 

@@ -1,0 +1,60 @@
+"""The C controller on its processors: each target's sizes, and each step's cost on the Cortex-M7 in
+instructions (counted by qemu-system-arm under -icount), over every built-in scenario the C controller runs.
+
+    python benchmarks/pil.py
+
+Sizes: ``text`` is code and constants (flash), ``data`` + ``bss`` is RAM (the bss holds the controller's static
+workspace and, on the Cortex-M7, the linker script's 64 KB stack); the largest stack frame is gcc's
+-fstack-usage, the high-water mark the painted stack's, both in bytes. The budget assumes one instruction per
+cycle at the clock named: an estimate (a Cortex-M7 issues up to two a cycle, and flash wait states and cache
+misses cost cycles a simulator does not count).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sprayer_cosim.cosim.config.c_support import c_controller_refusal
+from sprayer_cosim.cosim.config.catalog import builtin_scenarios
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.sim.pil import target_program
+from sprayer_cosim.cosim.sim.runner import simulate
+from sprayer_cosim.fmu.targets import TARGETS, sizes
+
+#: a Cortex-M7 board's clock (the M4F, with no double-precision FPU, needs the single-precision build: not yet)
+CLOCKS = {"Cortex-M7 at 216 MHz (STM32F7)": 216e6}
+
+
+def main() -> None:
+    print("| target | text (flash) | data + bss (RAM) | largest stack frame |")
+    print("| --- | --- | --- | --- |")
+    for name in TARGETS:
+        if TARGETS[name].missing():
+            print(f"| {name} | (not built: {', '.join(TARGETS[name].missing())} missing) | | |")
+            continue
+        s = sizes(name, target_program(load_scenario("circle-feasible").mpc, name))
+        print(f"| {name} | {s['text']} | {s['data'] + s['bss']} | {s['largest_frame']} |")
+    print()
+    print("| scenario | median | p95 | worst | per iteration (median) | most iterations | stack high-water |"
+          + "".join(f" worst, % of Ts on a {c} |" for c in CLOCKS))  # fmt: skip
+    print("| --- " * (7 + len(CLOCKS)) + "|")
+    worst = []
+    for name in builtin_scenarios():
+        if c_controller_refusal(load_scenario(name)):  # what the C controller does not run (path following)
+            continue
+        sc = load_scenario(name, {"controller": "ltv-mpc-c", "pil.target": "cortex-m7"})
+        r = simulate(sc).meta["pil"]
+        worst.append(r["instructions_max"])
+        budget = "".join(f" {100 * r['instructions_max'] / hz / sc.mpc.Ts:.2f} % |" for hz in CLOCKS.values())
+        print(
+            f"| {name} | {r['instructions_median']:.0f} | {r['instructions_p95']:.0f} | {r['instructions_max']:.0f} | "
+            f"{r['instructions_per_iteration_median']:.0f} | {r['iterations_max']} | "
+            f"{r['stack_high_water_bytes']:.0f} |{budget}"
+        )
+    print(
+        f"\nworst step over every scenario: {max(worst):.0f} instructions (median of the worsts {np.median(worst):.0f})"
+    )
+
+
+if __name__ == "__main__":
+    main()

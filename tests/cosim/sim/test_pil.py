@@ -1,0 +1,132 @@
+"""Processor-in-the-loop: the C controller on the host, on aarch64 Linux under qemu-aarch64 and bare on a
+Cortex-M7 under qemu-system-arm, in the loop with the plant FMU; against the host C controller (SprayerMPC.fmu).
+
+The emulators come from Debian (.ci/run installs them); under CI=true a missing one fails the test.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sprayer_cosim.cosim.config.scenario import load_scenario
+from sprayer_cosim.cosim.sim.pil import PILController, PILError, Target, frame
+from sprayer_cosim.cosim.sim.runner import run_scenario
+from sprayer_cosim.fmu.targets import TARGETS, build_target, sizes
+
+COLUMNS = ["x", "y", "alpha", "v", "omega", "u_L", "u_R"]
+
+
+def _need(name: str) -> None:
+    missing = TARGETS[name].missing()
+    if missing:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"the {name} target needs {missing}; .ci/run installs them")
+        pytest.skip(f"the {name} target needs {missing}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["host", "aarch64", "cortex-m7"])
+@pytest.mark.parametrize(
+    "name, overrides",
+    [("circle-feasible", {}), ("velocity-step", {"mpc.delay_compensation": True}), ("eight", {"mpc.terminal": "lqr"})],
+    ids=["circle-feasible", "velocity-step-compensated", "eight-lqr"],
+)
+def test_the_loop_on_the_target_equals_the_host_c_controller(target, name, overrides):
+    _need(target)
+    pil = run_scenario(name, {**overrides, "controller": "ltv-mpc-c", "pil.target": target})
+    host = run_scenario(name, {**overrides, "controller": "ltv-mpc-c"})
+    assert pil.meta["controller"] == f"LTVMPC-C@{target}" and pil.meta["pil"]["target"] == target
+    # measured: 0 on the host and aarch64 (no fused multiply-add, glibc's libm), 9.7e-13 m on the Cortex-M7
+    # (newlib's libm)
+    np.testing.assert_allclose(pil.timeseries[COLUMNS].to_numpy(), host.timeseries[COLUMNS].to_numpy(), atol=1e-9)
+    report = pil.meta["pil"]
+    if target == "cortex-m7":  # counted on the target: a step is some 10^5 to 10^6 instructions
+        assert 1e4 < report["instructions_median"] <= report["instructions_p95"] <= report["instructions_max"] < 1e8
+        assert 1e3 < report["stack_high_water_bytes"] < 64 * 1024  # within the linker script's 64 KB stack
+    else:
+        assert report["instructions_median"] is None
+
+
+def test_the_cortex_m7_counts_instructions_exactly():
+    """SysTick under qemu's -icount: a loop of exactly 2 n instructions counts 2 n, to the tick's 40."""
+    _need("cortex-m7")
+    sc = load_scenario("circle-feasible")
+    ctl = PILController(sc.mpc, sc.model, sc.mode, sc.reference, "cortex-m7")
+    try:
+        assert ctl.calibrate(1_000_000) == 2_000_000
+        assert abs(ctl.calibrate(12_345) - 24_690) <= 40
+    finally:
+        ctl.close()
+
+
+def test_the_bare_target_has_no_heap_and_its_sizes_are_measured():
+    _need("cortex-m7")
+    program = build_target("cortex-m7")
+    symbols = subprocess.run(["arm-none-eabi-nm", str(program)], capture_output=True, text=True, check=True).stdout
+    for name in ("malloc", "_sbrk", "free", "printf"):
+        assert f" {name}\n" not in symbols and f" _{name}_r\n" not in symbols, name
+    got = sizes("cortex-m7", program)
+    assert 10_000 < got["text"] < 200_000 and got["bss"] > 64 * 1024  # the workspace and the painted stack
+    assert 0 < got["largest_frame"] < 64 * 1024
+
+
+# -- the stream: frames, hangs, deaths and bad answers ------------------------------------------------------------
+def test_a_target_that_hangs_times_out_in_one_line():
+    t = Target("fake", ["sleep", "30"], timeout=0.3)
+    with pytest.raises(PILError, match=r"^the fake target did not answer the settings within pil.timeout = 0.3 s"):
+        t.ask(b"I", [1.0], "the settings")
+
+
+def test_a_target_that_dies_says_so():
+    t = Target("fake", [sys.executable, "-c", "import sys; sys.stderr.write('boom\\n')"], timeout=5)
+    with pytest.raises(PILError, match="stopped .*boom"):
+        t.ask(b"I", [1.0], "the settings")
+
+
+def test_an_answer_with_a_bad_crc_is_refused():
+    bad = frame(b"A", [1.0, 2.0])[:-1] + b"\x00"
+    code = f"import sys; sys.stdin.buffer.read(1); sys.stdout.buffer.write({bad!r}); sys.stdout.flush()"
+    t = Target("fake", [sys.executable, "-c", code], timeout=5)
+    with pytest.raises(PILError, match="fails its CRC"):
+        t.ask(b"I", [1.0], "the settings")
+
+
+def test_the_target_refuses_a_corrupted_frame_and_a_step_before_its_settings():
+    _need("host")
+    program = build_target("host")
+    good = frame(b"S", [0.0] * 11)
+    corrupted = good[:-1] + bytes([good[-1] ^ 0xFF])
+    proc = subprocess.run([str(program)], input=corrupted + good, capture_output=True, timeout=10)
+    answers = proc.stdout
+    assert answers[:3] == b"PLE" and answers.count(b"PLE") == 2  # a refusal each: the bad CRC, then no settings
+    (n,) = np.frombuffer(answers[3:5], "<u2")
+    said = np.frombuffer(answers[5 : 5 + 8 * int(n)], "<f8")
+    assert said[0] == 1 and bytes(int(c) for c in said[1:]).decode() == "a bad frame (its marker, count or CRC)"
+
+
+def test_pil_is_refused_where_it_cannot_run():
+    from sprayer_cosim.cosim.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="pil.target = 'host' runs the C controller on its processor"):
+        load_scenario("circle-feasible", {"pil.target": "host"})  # the Python MPC
+    with pytest.raises(ScenarioError, match="zero-delay"):
+        load_scenario(
+            "circle-feasible", {"controller": "ltv-mpc-c", "pil.target": "host", "sim.exchange": "one-step-late"}
+        )
+
+
+def test_a_missing_cross_compiler_is_named():
+    from sprayer_cosim.fmu.spec import BuildError
+
+    if shutil.which("aarch64-linux-gnu-gcc"):
+        path = os.environ["PATH"]
+        os.environ["PATH"] = "/nonexistent"
+        try:
+            with pytest.raises(BuildError, match="the aarch64 target needs aarch64-linux-gnu-gcc, qemu-aarch64"):
+                build_target("aarch64")
+        finally:
+            os.environ["PATH"] = path
