@@ -48,9 +48,13 @@ class BuildPyWithFMU(build_py):
         fmu = _source_namespace()
         target = Path(self.build_lib) / "sprayer_cosim" / "fmu"
         print(f"building SprayerRobot.fmu and SprayerMPC.fmu (FMI 2.0 and 3.0) into {target}")
+        built, missing = fmu.build.cross_platforms()
+        print(f"  with binaries for {', '.join(['this machine', *built])}")
+        for other in missing:
+            print(f"  no {other} binary: its cross compiler {fmu.build.CROSS[other][0]} is not installed")
         for spec in (fmu.build.PLANT, fmu.build.controller_spec()):
-            fmu.build_fmu(target, spec=spec)
-            fmu.build_fmu(target / "fmi3", fmi_version=3, spec=spec)
+            fmu.build_fmu(target, spec=spec, cross=True)
+            fmu.build_fmu(target / "fmi3", fmi_version=3, spec=spec, cross=True)
 
 
 setup(cmdclass={"build_py": BuildPyWithFMU})

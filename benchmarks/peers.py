@@ -26,7 +26,16 @@ from sprayer_cosim.cosim.control.peers import DoMPC, PythonControlMPC
 from sprayer_cosim.cosim.sim.runner import simulate
 
 SCENARIOS = ["velocity-step", "circle-feasible", "circle"]
-CONTROLLERS = {"ours": LTVMPC, "do-mpc": DoMPC, "python-control": PythonControlMPC}
+
+
+def _ours_daqp(config, params, mode):
+    """Our MPC with mpc.solver = "daqp": the same problem, DAQP's dual active set instead of Clarabel."""
+    import dataclasses
+
+    return LTVMPC(dataclasses.replace(config, solver="daqp"), params, mode)
+
+
+CONTROLLERS = {"ours": LTVMPC, "ours (DAQP)": _ours_daqp, "do-mpc": DoMPC, "python-control": PythonControlMPC}
 TARGETS = {"median_ms": 0.3, "p95_ms": 0.5, "wall_10s_s": 0.06, "speedup_vs_do_mpc": 40.0, "iae_margin": 0.10}
 
 

@@ -203,10 +203,25 @@ def compile_binary(
         raise BuildError(f"{first}\n{' '.join(cmd)}\n{proc.stderr}")
 
 
-def build_fmu(out_dir: str | Path, name: str | None = None, fmi_version: int = 2, spec: FmuSpec = PLANT) -> Path:
+#: binaries beyond this machine's, by Debian's cross compilers where present: compiler, FMI 2.0 and 3.0 folders
+CROSS = {"aarch64-linux": ("aarch64-linux-gnu-gcc", "aarch64-linux", "aarch64-linux")}
+
+
+def cross_platforms() -> tuple[list[str], list[str]]:
+    """The cross platforms this machine can build binaries for, and those it cannot (its compiler missing)."""
+    host = platform_folder_fmi3()
+    wanted = [p for p in CROSS if p != host]
+    return [p for p in wanted if shutil.which(CROSS[p][0])], [p for p in wanted if not shutil.which(CROSS[p][0])]
+
+
+def build_fmu(
+    out_dir: str | Path, name: str | None = None, fmi_version: int = 2, spec: FmuSpec = PLANT, cross: bool = False
+) -> Path:
     """Build ``out_dir/SprayerRobot.fmu`` (binary, sources, model description) for FMI 2.0 or 3.0; return its path.
 
-    ``spec`` chooses the FMU: :data:`PLANT` (default) or :func:`controller_spec` (SprayerMPC.fmu).
+    ``spec`` chooses the FMU: :data:`PLANT` (default) or :func:`controller_spec` (SprayerMPC.fmu). With
+    ``cross``, it also carries a binary for each platform of :data:`CROSS` whose cross compiler this machine has
+    (:func:`cross_platforms` says which it lacks).
 
     The archive is written to a temporary name and renamed, so a failed
     build never leaves a partial FMU.
@@ -227,6 +242,11 @@ def build_fmu(out_dir: str | Path, name: str | None = None, fmi_version: int = 2
         (root / "binaries" / folder).mkdir(parents=True)
         binary = root / "binaries" / folder / f"{spec.identifier}.so"
         compile_binary(root / "sources", binary, fmi_version=fmi_version, spec=spec)
+        for other in cross_platforms()[0] if cross else []:
+            cc, folder2, folder3 = CROSS[other]
+            folder = root / "binaries" / (folder2 if fmi_version == 2 else folder3)
+            folder.mkdir(parents=True)
+            compile_binary(root / "sources", folder / f"{spec.identifier}.so", cc, fmi_version=fmi_version, spec=spec)
         # a name of its own: concurrent builds of one FMU (two test or batch workers) each write theirs, then rename
         with atomic_path(target, suffix=".partial") as partial:
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:

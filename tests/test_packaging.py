@@ -31,7 +31,7 @@ def test_wheel_installs_under_one_namespace_beside_a_users_own_models_py(tmp_pat
     packages = {str(f.parent.relative_to(ROOT)) for top in TOP_FOLDERS for f in (ROOT / top).rglob("__init__.py")}
     for package in packages:  # every package of the source tree (pyproject lists them by hand) is in the wheel
         assert f"sprayer_cosim/{package}/__init__.py" in names, f"pyproject.toml's packages lack {package}"
-    sources = {str(f.relative_to(ROOT)) for f in (ROOT / "fmu" / "c").rglob("*") if f.suffix in (".c", ".h")}
+    sources = {str(f.relative_to(ROOT)) for f in (ROOT / "fmu" / "c").rglob("*") if f.suffix in (".c", ".h", ".ld")}
     for source in sources:  # every C source an FMU builds from (a scenario's controller or signal source)
         assert f"sprayer_cosim/{source}" in names, f"pyproject.toml's package-data lacks {source}"
     site = tmp_path / "site"

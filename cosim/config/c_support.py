@@ -24,6 +24,9 @@ def c_unsupported(config: MPCConfig, mode: str = "tracking") -> str | None:
             "mpc.terminal = 'lqr' with W_x != W_y in tracking mode (its Riccati equation turns with the heading: "
             "not in C yet); make W_x = W_y or set mpc.terminal = 'none'"
         )
+    if config.solver != "clarabel":
+        solver = config.solver
+        return f"mpc.solver = {solver!r} (the C controller has its own interior-point solver); leave it 'clarabel'"
     if config.corridor > 0:
         return "mpc.corridor (not in C yet); leave it 0"
     if config.velocity_model != "lagged":

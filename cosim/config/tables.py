@@ -140,6 +140,13 @@ class MPCConfig:
     )
     i_max: float = setting(0.0, "A", _I_MAX_DOC, rule=at_least(0.0, "a current >= 0 A (0: no bound)"))
     delay_compensation: bool = setting(False, "", _DELAY_DOC)
+    solver: str = setting(
+        "clarabel",
+        "",
+        "the Python MPC's QP solver on the same problem: Clarabel (interior point, the default) or DAQP (dual active "
+        "set, dense; `pip install daqp`); the C controller has its own",
+        rule=one_of("clarabel", "daqp"),
+    )
 
     def validate(self) -> None:
         check_instance(self, "mpc")

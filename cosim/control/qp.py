@@ -132,6 +132,7 @@ class CompiledQP:
         self._settings.verbose = False
         for key, value in SETTINGS.items():
             setattr(self._settings, key, value)
+        self.backend = "clarabel"
         self._checked = False
         self._verified = [False]  # shared by forks: the compiled data matched cvxpy's once (the map is the same)
 
@@ -154,6 +155,45 @@ class CompiledQP:
             variables={v.name(): col for v, col, _size, _shape in self._vars},
             cones=tuple(type(k).__name__ for k in self._cones),
         )
+
+    def with_backend(self, backend: str) -> CompiledQP:
+        """A fork that solves with ``backend``: ``"clarabel"`` (the default), or ``"daqp"``, DAQP's dual active-set
+        method on the same canonical data (dense: 30 variables, 80 rows), its singular Hessian (the slacks carry
+        no quadratic cost) regularised by its own proximal iterations."""
+        if backend not in ("clarabel", "daqp"):
+            raise ValueError(f"unknown QP backend {backend!r}")
+        twin = self.fork()
+        twin.backend = backend
+        if backend == "daqp":
+            try:
+                import daqp  # noqa: F401
+            except ImportError:
+                raise ImportError("mpc.solver = 'daqp' needs the daqp package: pip install daqp") from None
+            P = self._P.toarray()
+            twin._H = np.ascontiguousarray(P + np.triu(P, 1).T)  # the full Hessian from its upper triangle
+            zero = sum(k.dim for k in self._cones if type(k).__name__ == "ZeroConeT")
+            twin._sense = np.zeros(self._m, dtype=np.intc)
+            twin._sense[:zero] = 5  # equalities: active and immutable
+            twin._zero_rows = zero
+            cols = np.repeat(np.arange(self._n), np.diff(self._A_indptr))
+            twin._A_flat = np.asarray(self._A_indices) * self._n + cols  # each nonzero's place in the dense A
+            twin._A_dense = np.zeros(self._m * self._n)
+            twin._lower = np.full(self._m, -1e30)
+        return twin
+
+    def _solve_daqp(self, q: np.ndarray, A_data: np.ndarray, b: np.ndarray) -> str:
+        import daqp
+
+        self._A_dense[self._A_flat] = A_data
+        A = self._A_dense.reshape(self._m, self._n)
+        lower = self._lower
+        lower[: self._zero_rows] = b[: self._zero_rows]
+        x, _, exitflag, info = daqp.solve(self._H, q, A, b, lower, self._sense, eps_prox=1e-5, primal_tol=1e-8)
+        self.iterations = int(info["iterations"])
+        if exitflag < 1:
+            return f"solver_error (DAQP exit flag {exitflag})"
+        self._x = np.asarray(x)
+        return cp.OPTIMAL
 
     def fork(self) -> CompiledQP:
         """A solver of its own over the same compiled data (cheap: the canonicalisation is shared).
@@ -240,6 +280,12 @@ class CompiledQP:
                 if not self.fast:
                     return self.solve(values, assign)
                 self._verified[0] = True
+        if self.backend == "daqp":
+            status = self._solve_daqp(q, A_data, b)
+            if assign and self._x is not None:
+                for v, col, size, shape in self._vars:
+                    v.value = self._x[col : col + size].reshape(shape, order="F")
+            return status
         if self._solver is None or not self._solver.is_data_update_allowed():
             self._solver = clarabel.DefaultSolver(self._P, q, self._matrix(A_data), b, self._cones, self._settings)
         else:

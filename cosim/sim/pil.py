@@ -154,9 +154,9 @@ class PILController(ControllerBase):
             raise PILError(f"the {self.target.name} target refused step {self.k}: {_refusal(out)}")
         self.k += 1
         code = int(out[2])
+        self.iterations.append(int(out[3]))
         if out[5] >= 0:
             self.instructions.append(float(out[5]))
-            self.iterations.append(int(out[3]))
         self.stack = max(self.stack, float(out[6]))
         seq = np.full((2, self.config.P), np.nan)
         seq[:, 0] = out[:2]

@@ -105,7 +105,7 @@ class LTVMPC(ControllerBase):
         return float(np.max(self._value(self.qp.S)))
 
     def _new_solver(self) -> CompiledQP:
-        return self.qp.solver()
+        return self.qp.solver().with_backend(self.config.solver)
 
     @property
     def parameter_values(self) -> dict[cp.Parameter, np.ndarray]:
@@ -257,7 +257,10 @@ class LTVMPC(ControllerBase):
                 return self.solver.solve(self._values, assign=False)
             for param, value in self._values.items():
                 param.value = value
-            self.problem.solve(solver=cp.CLARABEL, **SETTINGS)
+            if self.config.solver == "daqp":
+                self.problem.solve(solver=cp.DAQP)
+            else:
+                self.problem.solve(solver=cp.CLARABEL, **SETTINGS)
         except (cp.error.SolverError, ValueError) as exc:
             return f"solver_error ({str(exc).splitlines()[0][:80]})"
         return str(self.problem.status)

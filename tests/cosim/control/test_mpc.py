@@ -695,3 +695,22 @@ def test_a_soft_corridor_on_the_lateral_error_keeps_the_robot_nearer_its_row():
         lat[corridor] = np.abs(lateral_error(ref, df["x"].to_numpy(), df["y"].to_numpy()))
     # measured: max 0.759 -> 0.609 m, mean 0.245 -> 0.198 m
     assert lat[0.05].max() < 0.9 * lat[0.0].max() and lat[0.05].mean() < 0.9 * lat[0.0].mean()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step", "eight"])
+def test_daqp_solves_the_same_problem_as_clarabel(name):
+    """mpc.solver = "daqp": DAQP's dual active set on the same canonical data; Clarabel is the oracle. Measured
+    (duties over whole closed loops): 6.4e-7 circle-feasible, 2.8e-7 velocity-step, 1.0e-6 eight."""
+    pytest.importorskip("daqp")
+    from sprayer_cosim.cosim.sim.runner import run_scenario
+
+    clarabel = run_scenario(name).timeseries[["u_L", "u_R"]].to_numpy()
+    daqp = run_scenario(name, {"mpc.solver": "daqp"})
+    assert daqp.meta["solver_failures"] == 0
+    np.testing.assert_allclose(daqp.timeseries[["u_L", "u_R"]].to_numpy(), clarabel, rtol=0, atol=1e-5)
+
+
+def test_the_c_controller_refuses_another_python_solver():
+    with pytest.raises(ScenarioError, match="mpc.solver = 'daqp' .the C controller has its own interior-point solver"):
+        load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.solver": "daqp"})

@@ -303,9 +303,9 @@ def test_1000_instantiate_run_free_cycles_under_valgrind(tmp_path, version):
     md = read_model_description(str(path))
     with zipfile.ZipFile(path) as zf:
         zf.extractall(tmp_path / "u")
-    folder = "linux64" if version == 2 else "x86_64-linux"
-    so = next((tmp_path / "u" / "binaries").glob("*/SprayerMPC.so"))
-    assert so.parent.name in (folder, "aarch64-linux")
+    folder = build.platform_folder() if version == 2 else build.platform_folder_fmi3()  # this machine's binary
+    so = tmp_path / "u" / "binaries" / folder / "SprayerMPC.so"
+    assert so.exists()
     exe = tmp_path / "harness"
     include = ROOT / "fmu" / "c" / f"fmi{version}"
     source = ROOT / "tests" / "fmu" / "c" / ("harness.c" if version == 2 else "harness3.c")

@@ -130,3 +130,17 @@ def test_a_missing_cross_compiler_is_named():
                 build_target("aarch64")
         finally:
             os.environ["PATH"] = path
+
+
+def test_the_solver_stays_under_its_cap_over_a_sampled_region():
+    """The certificate (cosim/sim/certificate.py) on circle-feasible: 500 samples, each solved well under the cap
+    (benchmarks/certificate.py runs 10 000 per scenario)."""
+    from sprayer_cosim.cosim.sim.certificate import certify, iteration_cap, sample_region
+
+    _need("host")
+    sc = load_scenario("circle-feasible")
+    got = certify(sc, 500, seed=3)
+    assert got["cap"] == iteration_cap() == 60
+    assert got["at_cap"] == 0 and got["solved"] == 500 and 5 <= got["iterations_median"] <= got["iterations_max"] < 30
+    region = sample_region(sc, 200, seed=3)  # the region is what it says: off the reference, beyond the bounds
+    assert max(abs(m["v"]) for m in region) > 1.2 and max(m["m_h"] for m in region) <= sc.parameters.m_h0

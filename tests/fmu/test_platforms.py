@@ -1,0 +1,77 @@
+"""Binaries for other platforms: each FMU carries one for aarch64 Linux beside this machine's, built by Debian's
+cross compiler, and each runs the C harness (instantiate, step, serialize, restore, free) under qemu-aarch64.
+
+.ci/run installs the cross tools; under CI=true a missing one fails the test.
+"""
+
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+
+from sprayer_cosim.fmu import build
+
+pytestmark = pytest.mark.c
+ROOT = Path(__file__).resolve().parents[2]
+SYSROOT = "/usr/aarch64-linux-gnu"  # Debian's libc6-arm64-cross: the loader and libc the binaries link to
+CONTROLLER = [  # the controller's interface for the harness: its 10 inputs and its outputs
+    "-DHARNESS_INPUTS=1,2,3,4,5,6,7,8,9,10",
+    "-DHARNESS_VALUES=0.5,0.5,5.0,5.0,0.1,0.0,1.5,0.3,0.2,10.0",
+    "-DHARNESS_OUTPUTS=20,21,22,23,24",
+]
+
+
+def _need() -> None:
+    missing = [t for t in ("aarch64-linux-gnu-gcc", "qemu-aarch64") if not shutil.which(t)]
+    if missing:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{missing} missing; .ci/run installs gcc-aarch64-linux-gnu and qemu-user")
+        pytest.skip(f"{missing} missing")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("which", ["plant", "controller"])
+def test_the_fmu_carries_an_aarch64_binary_that_runs_under_qemu(tmp_path, version, which):
+    _need()
+    spec = build.PLANT if which == "plant" else build.controller_spec()
+    fmu = build.build_fmu(tmp_path, fmi_version=version, spec=spec, cross=True)
+    host = build.platform_folder() if version == 2 else build.platform_folder_fmi3()
+    with zipfile.ZipFile(fmu) as zf:
+        binaries = sorted(n for n in zf.namelist() if n.startswith("binaries/"))
+        zf.extractall(tmp_path / "u")
+    assert binaries == sorted(f"binaries/{f}/{spec.identifier}.so" for f in (host, "aarch64-linux"))
+    so = tmp_path / "u" / "binaries" / "aarch64-linux" / f"{spec.identifier}.so"
+    machine = (
+        subprocess.run(["file", "-b", str(so)], capture_output=True, text=True).stdout if shutil.which("file") else ""
+    )
+    assert not machine or "aarch64" in machine
+    exe = tmp_path / "harness"
+    source = ROOT / "tests" / "fmu" / "c" / ("harness.c" if version == 2 else "harness3.c")
+    include = ROOT / "fmu" / "c" / f"fmi{version}"
+    defines = CONTROLLER if which == "controller" else []
+    cmd = ["aarch64-linux-gnu-gcc", "-std=c99", "-Wall", "-Werror", *defines, f"-I{include}", str(source)]
+    subprocess.run([*cmd, "-o", str(exe), "-ldl"], check=True)
+    guid = read_model_description(str(fmu)).guid
+    proc = subprocess.run(
+        ["qemu-aarch64", "-L", SYSROOT, str(exe), str(so), guid, "200"], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "200 iterations OK" in proc.stdout
+
+
+def test_a_machine_without_the_cross_compiler_builds_this_machines_binary_and_says_what_it_left_out(
+    tmp_path, monkeypatch
+):
+    monkeypatch.setitem(build.CROSS, "aarch64-linux", ("no-such-cross-gcc", "aarch64-linux", "aarch64-linux"))
+    built, missing = build.cross_platforms()
+    assert built == [] and missing == ["aarch64-linux"]
+    fmu = build.build_fmu(tmp_path, cross=True)
+    with zipfile.ZipFile(fmu) as zf:
+        assert [n for n in zf.namelist() if n.startswith("binaries/")] == [
+            f"binaries/{build.platform_folder()}/SprayerRobot.so"
+        ]
