@@ -21,8 +21,8 @@ from sprayer_cosim.cosim.sim.pil import target_program
 from sprayer_cosim.cosim.sim.runner import simulate
 from sprayer_cosim.fmu.targets import TARGETS, sizes
 
-#: a Cortex-M7 board's clock (the M4F, with no double-precision FPU, needs the single-precision build: not yet)
-CLOCKS = {"Cortex-M7 at 216 MHz (STM32F7)": 216e6}
+#: each bare target's board clock for the budget: a Cortex-M7 board in double, a Cortex-M4F board in single precision
+CLOCKS = {"cortex-m7": ("216 MHz (STM32F7)", 216e6), "cortex-m4f": ("168 MHz (STM32F4)", 168e6)}
 
 
 def main() -> None:
@@ -34,26 +34,27 @@ def main() -> None:
             continue
         s = sizes(name, target_program(load_scenario("circle-feasible").mpc, name))
         print(f"| {name} | {s['text']} | {s['data'] + s['bss']} | {s['largest_frame']} |")
-    print()
-    print("| scenario | median | p95 | worst | per iteration (median) | most iterations | stack high-water |"
-          + "".join(f" worst, % of Ts on a {c} |" for c in CLOCKS))  # fmt: skip
-    print("| --- " * (7 + len(CLOCKS)) + "|")
-    worst = []
-    for name in builtin_scenarios():
-        if c_controller_refusal(load_scenario(name)):  # what the C controller does not run (path following)
+    for target, (clock, hz) in CLOCKS.items():
+        if TARGETS[target].missing():
             continue
-        sc = load_scenario(name, {"controller": "ltv-mpc-c", "pil.target": "cortex-m7"})
-        r = simulate(sc).meta["pil"]
-        worst.append(r["instructions_max"])
-        budget = "".join(f" {100 * r['instructions_max'] / hz / sc.mpc.Ts:.2f} % |" for hz in CLOCKS.values())
-        print(
-            f"| {name} | {r['instructions_median']:.0f} | {r['instructions_p95']:.0f} | {r['instructions_max']:.0f} | "
-            f"{r['instructions_per_iteration_median']:.0f} | {r['iterations_max']} | "
-            f"{r['stack_high_water_bytes']:.0f} |{budget}"
-        )
-    print(
-        f"\nworst step over every scenario: {max(worst):.0f} instructions (median of the worsts {np.median(worst):.0f})"
-    )
+        print(f"\n{target}, instructions per control step:\n")
+        print("| scenario | median | p95 | worst | per iteration (median) | most iterations | failed solves | "
+              f"stack high-water | worst, % of Ts at {clock} |")  # fmt: skip
+        print("| --- " * 9 + "|")
+        worst = []
+        for name in builtin_scenarios():
+            if c_controller_refusal(load_scenario(name)):  # what the C controller does not run (path following)
+                continue
+            run = simulate(load_scenario(name, {"controller": "ltv-mpc-c", "pil.target": target}))
+            r = run.meta["pil"]
+            worst.append(r["instructions_max"])
+            print(
+                f"| {name} | {r['instructions_median']:.0f} | {r['instructions_p95']:.0f} | "
+                f"{r['instructions_max']:.0f} | {r['instructions_per_iteration_median']:.0f} | {r['iterations_max']} | "
+                f"{run.meta['solver_failures']} | {r['stack_high_water_bytes']:.0f} | "
+                f"{100 * r['instructions_max'] / hz / run.scenario.mpc.Ts:.2f} % |"
+            )
+        print(f"\nworst step: {max(worst):.0f} instructions (median of the scenarios' worsts {np.median(worst):.0f})")
 
 
 if __name__ == "__main__":

@@ -376,7 +376,12 @@ def build_parser() -> argparse.ArgumentParser:
         "build the C controller for a processor (the PIL program: docs/embedded.md) and print its sizes",
         _cmd_build_controller,
     )
-    p.add_argument("--target", required=True, choices=("host", "aarch64", "cortex-m7"), help="the processor")
+    p.add_argument(
+        "--target",
+        required=True,
+        choices=("host", "host-float", "aarch64", "cortex-m7", "cortex-m4f"),
+        help="the processor",
+    )
     p.add_argument("--scenario", default="circle-feasible", help="the scenario whose QP it carries")
     p.add_argument("--out", default=".", help="output directory (default: .)")
 

@@ -114,7 +114,7 @@ def controller_spec(qp_dir: str | Path | None = None, starts: dict[str, float] |
             "mpc/ipm.c",
             "mpc/mpc_qp.c",
         ),
-        ("core.h", "mpc/mpc.h", "mpc/linalg.h", "mpc/mpc_qp.h"),
+        ("core.h", "mpc/mpc.h", "mpc/linalg.h", "mpc/mpc_real.h", "mpc/mpc_qp.h"),
         discrete=True,
         qp_dir=None if qp_dir is None else qp,
         cflags=("-funroll-loops",),

@@ -62,6 +62,37 @@ TARGETS = {
         ("qemu-aarch64",),
         size_tool="aarch64-linux-gnu-size",
     ),
+    "host-float": Target(
+        "host-float",
+        "this machine, the single-precision build",
+        "gcc",
+        ("-O2", "-DMPC_FLOAT", "-fsingle-precision-constant"),
+        ("port_posix.c",),
+        (),
+    ),
+    "cortex-m4f": Target(
+        "cortex-m4f",
+        "a Cortex-M4F with a single-precision FPU (mps2-an386), bare, the single-precision build, under "
+        "qemu-system-arm",
+        "arm-none-eabi-gcc",
+        (
+            "-O2",
+            "-mcpu=cortex-m4",
+            "-mthumb",
+            "-mfpu=fpv4-sp-d16",
+            "-mfloat-abi=hard",
+            "-ffunction-sections",
+            "-fdata-sections",
+            "-DMPC_NO_CLOCK",
+            "-DMPC_NO_STDIO",
+            "-DMPC_FLOAT",
+            "-fsingle-precision-constant",
+        ),
+        ("port_cortexm.c",),
+        ("qemu-system-arm",),
+        counts_instructions=True,
+        size_tool="arm-none-eabi-size",
+    ),
     "cortex-m7": Target(
         "cortex-m7",
         "a Cortex-M7 with a double-precision FPU (mps2-an500), bare, under qemu-system-arm",
@@ -108,8 +139,9 @@ def build_target(name: str, qp_dir: str | Path | None = None) -> Path:
     if missing:
         raise BuildError(
             f"the {name} target needs {', '.join(missing)}: install Debian's "
-            + {"aarch64": "gcc-aarch64-linux-gnu and qemu-user", "cortex-m7": "gcc-arm-none-eabi, "
-               "libnewlib-arm-none-eabi and qemu-system-arm"}.get(name, "gcc")
+            + {"aarch64": "gcc-aarch64-linux-gnu and qemu-user"}.get(
+                name, "gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm" if "cortex" in name else "gcc"
+            )
         )  # fmt: skip
     spec = controller_spec(qp_dir)
     sources = [C_DIR / s if s != "mpc/mpc_qp.c" or qp_dir is None else Path(qp_dir) / "mpc_qp.c" for s in MPC_SOURCES]
@@ -143,9 +175,10 @@ def build_target(name: str, qp_dir: str | Path | None = None) -> Path:
 
 def target_command(name: str, program: Path) -> list[str]:
     """How to run ``program`` on target ``name``: its frames on the command's standard input and output."""
-    if name == "cortex-m7":  # the stream on the semihosting console: qemu's standard input and output
+    if name.startswith("cortex-m"):  # the stream on the semihosting console: qemu's standard input and output
+        board, cpu = ("mps2-an500", "cortex-m7") if name == "cortex-m7" else ("mps2-an386", "cortex-m4")
         return [
-            *("qemu-system-arm", "-M", "mps2-an500", "-cpu", "cortex-m7", "-display", "none", "-monitor", "none"),
+            *("qemu-system-arm", "-M", board, "-cpu", cpu, "-display", "none", "-monitor", "none"),
             *("-serial", "none", "-icount", "shift=0", "-semihosting", "-kernel", str(program)),
         ]
     return [*TARGETS[name].runner, str(program)]

@@ -312,7 +312,7 @@ class StartConfig:
 
 
 #: the processors the C controller runs on in the loop (fmu/targets.py)
-PIL_TARGETS = ("none", "host", "aarch64", "cortex-m7")
+PIL_TARGETS = ("none", "host", "host-float", "aarch64", "cortex-m7", "cortex-m4f")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -323,8 +323,9 @@ class PILConfig:
         "none",
         "",
         "the processor the C controller (controller = 'ltv-mpc-c') runs on, the master exchanging frames with it "
-        "each step: host (a native program), aarch64 (Linux, under qemu-aarch64), cortex-m7 (bare, under "
-        "qemu-system-arm, its instructions counted); none: in the master's process, as SprayerMPC.fmu",
+        "each step: host (a native program), host-float (its single-precision build), aarch64 (Linux, under "
+        "qemu-aarch64), cortex-m7 (bare, under qemu-system-arm, its instructions counted), cortex-m4f (the same, "
+        "the single-precision build); none: in the master's process, as SprayerMPC.fmu",
         rule=one_of(*PIL_TARGETS),
     )
     timeout: float = setting(10.0, "s", "how long the master waits for the target's answer to a frame", rule=positive())

@@ -50,7 +50,7 @@ def _sparse(prefix: str, m, index: str) -> list[tuple[str, str, np.ndarray]]:
     return [
         ("int", f"{prefix}_ptr", m.indptr),
         ("int", f"{prefix}_{index}", m.indices),
-        ("double", f"{prefix}_val", m.data),
+        ("mpc_real", f"{prefix}_val", m.data),
     ]
 
 
@@ -58,7 +58,7 @@ def _c_array(ctype: str, name: str, values) -> str:
     values = list(values)
     if not values:  # C forbids empty arrays
         values = [0]
-    if ctype == "double":
+    if ctype == "mpc_real":
         body = ", ".join(repr(float(v)) for v in values)
     else:
         body = ", ".join(str(int(v)) for v in values)
@@ -111,7 +111,7 @@ def generate(config: MPCConfig | None = None) -> dict[str, str]:
         ("int", "mpc_qp_b_row", cm.b_rows),
         *_sparse("mpc_qp_P", P, "row"),  # P's upper triangle, CSC
     ]
-    h = [HEADER, "#ifndef MPC_QP_H", "#define MPC_QP_H", ""]
+    h = [HEADER, "#ifndef MPC_QP_H", "#define MPC_QP_H", "", '#include "mpc_real.h"', ""]
     h += [f"#define {k} {int(v)}" for k, v in defines.items()]
     h += [f"#define {k} {float(v)!r}" for k, v in floats.items()]
     h += [""]

@@ -40,7 +40,7 @@ CoreStatus model_setup(CoreInstance *inst) {
     return CORE_OK;
 }
 
-static void measured(const double *v, double y[10]) {
+static void measured(const double *v, mpc_real y[10]) {
     int k;
     for (k = 0; k < 10; k++) y[k] = v[MEASURED[k]];
 }
@@ -49,7 +49,8 @@ static void measured(const double *v, double y[10]) {
  * taken, the plan made at the step before; else the solve from the inputs now), at the controller's sample instant
  * nearest the communication point (mpc_sample), so that every engine's clock gives the same instants. */
 void model_update(CoreInstance *inst) {
-    double *v = inst->snap.values, y[10], u[2];
+    double *v = inst->snap.values;
+    mpc_real y[10], u[2];
     MPCDiagnostics d;
     memcpy(&inst->work.mem, inst->snap.states, sizeof(MPCMemory)); /* from the committed memory, every time */
     measured(v, y);
@@ -71,8 +72,9 @@ CoreStatus model_step(CoreInstance *inst, double t, double h) {
         return CORE_ERROR;
     }
     if (inst->work.set.delay_comp) { /* the next step's plan, from the inputs now and the duties read */
-        const double *v = inst->snap.values, u_now[2] = {v[IDX_u_L], v[IDX_u_R]};
-        double y[10];
+        const double *v = inst->snap.values;
+        const mpc_real u_now[2] = {(mpc_real)v[IDX_u_L], (mpc_real)v[IDX_u_R]};
+        mpc_real y[10];
         measured(v, y);
         mpc_plan_next(&inst->work, mpc_sample(&inst->work.set, t), y, u_now);
     }

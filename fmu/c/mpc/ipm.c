@@ -24,14 +24,18 @@
 #include "mpc.h"
 
 #define IPM_MAX_ITER 60
+#ifdef MPC_FLOAT /* single precision resolves about 1e-7: the residuals stop near 1e-5 of the data */
+#define IPM_TOL 1e-5
+#else
 #define IPM_TOL 1e-8
+#endif
 #define IPM_STEP 0.995 /* the fraction of the step to the cone's boundary taken */
 #define N MPC_QP_N
 #define NR MPC_QP_ROWS
 
 /* Whether the map rows of CSC entries k1 and k2 (A's values as functions of the parameters) are equal (sign 1)
  * or opposite (sign -1) whatever the parameters. */
-static int same_map(int k1, int k2, double sign) {
+static int same_map(int k1, int k2, mpc_real sign) {
     int a = mpc_qp_map_ptr[k1], b = mpc_qp_map_ptr[k2];
     if (mpc_qp_map_ptr[k1 + 1] - a != mpc_qp_map_ptr[k2 + 1] - b) return 0;
     for (; a < mpc_qp_map_ptr[k1 + 1]; a++, b++)
@@ -41,7 +45,7 @@ static int same_map(int k1, int k2, double sign) {
 
 /* The groups of rows with equal or opposite R parts, and the D columns whose rows touch one group only. */
 static void group_rows(IPMWork *w) {
-    static const double signs[2] = {1.0, -1.0};
+    static const mpc_real signs[2] = {1.0, -1.0};
     int idx[NR * N]; /* (row, R position) -> CSC place, or -1 */
     int r, r2, j, k, c, g, t;
     for (k = 0; k < NR * N; k++) idx[k] = -1;
@@ -86,16 +90,16 @@ static void group_rows(IPMWork *w) {
     }
 }
 
-int mpc_cholesky(double *K, int n) {
+int mpc_cholesky(mpc_real *K, int n) {
     int i, j, k;
     for (j = 0; j < n; j++) {
-        double d = K[j * n + j];
+        mpc_real d = K[j * n + j];
         for (k = 0; k < j; k++) d -= K[j * n + k] * K[j * n + k];
         if (!(d > 0.0) || !isfinite(d)) return 1;
-        d = sqrt(d);
+        d = m_sqrt(d);
         K[j * n + j] = d;
         for (i = j + 1; i < n; i++) {
-            double v = K[i * n + j];
+            mpc_real v = K[i * n + j];
             for (k = 0; k < j; k++) v -= K[i * n + k] * K[j * n + k];
             K[i * n + j] = v / d;
         }
@@ -146,28 +150,28 @@ void ipm_setup(IPMWork *w) {
 }
 
 /* y = A x */
-static void a_times(IPMWork *w, const double *x, double *y) {
+static void a_times(IPMWork *w, const mpc_real *x, mpc_real *y) {
     const int nr = w->n_r;
-    double xr[N];
+    mpc_real xr[N];
     int i, g, r;
     for (i = 0; i < nr; i++) xr[i] = x[w->r_cols[i]];
     for (g = 0; g < w->n_g; g++) {
-        const double *a = w->a_g + g * nr;
-        double v = 0.0;
+        const mpc_real *a = w->a_g + g * nr;
+        mpc_real v = 0.0;
         for (i = 0; i < nr; i++) v += a[i] * xr[i];
         w->g_dot[g] = v;
     }
     for (r = 0; r < NR; r++) {
-        double v = w->row_g[r] >= 0 ? w->row_s[r] * w->g_dot[w->row_g[r]] : 0.0;
+        mpc_real v = w->row_g[r] >= 0 ? w->row_s[r] * w->g_dot[w->row_g[r]] : 0.0;
         if (w->row_d[r] >= 0) v += w->a_d[r] * x[w->d_cols[w->row_d[r]]];
         y[r] = v;
     }
 }
 
 /* y = A' z */
-static void at_times(IPMWork *w, const double *z, double *y) {
+static void at_times(IPMWork *w, const mpc_real *z, mpc_real *y) {
     const int nr = w->n_r;
-    double yr[N];
+    mpc_real yr[N];
     int i, g, r;
     for (g = 0; g < w->n_g; g++) w->g_dot[g] = 0.0;
     for (i = 0; i < w->n_d; i++) y[w->d_cols[i]] = 0.0;
@@ -177,19 +181,19 @@ static void at_times(IPMWork *w, const double *z, double *y) {
     }
     memset(yr, 0, nr * sizeof *yr);
     for (g = 0; g < w->n_g; g++) {
-        const double *a = w->a_g + g * nr, f = w->g_dot[g];
+        const mpc_real *a = w->a_g + g * nr, f = w->g_dot[g];
         for (i = 0; i < nr; i++) yr[i] += a[i] * f;
     }
     for (i = 0; i < nr; i++) y[w->r_cols[i]] = yr[i];
 }
 
 /* y = P x */
-static void p_times(const IPMWork *w, const double *x, double *y) {
+static void p_times(const IPMWork *w, const mpc_real *x, mpc_real *y) {
     const int nr = w->n_r;
     int i, k;
     for (i = 0; i < w->n_d; i++) y[w->d_cols[i]] = w->P_d[i] * x[w->d_cols[i]];
     for (i = 0; i < nr; i++) {
-        double v = 0.0;
+        mpc_real v = 0.0;
         for (k = 0; k < nr; k++) v += w->P_r[i * nr + k] * x[w->r_cols[k]];
         y[w->r_cols[i]] = v;
     }
@@ -199,9 +203,9 @@ static void p_times(const IPMWork *w, const double *x, double *y) {
  * row of K_rd) and the Schur complement K_RR - K_RD diag(d)^-1 K_DR, factored as L L' (lower triangle of K).
  * A D column that touches one group only enters that group's weight: K_RR = P_RR + sum_g g_w a_g a_g'.
  * Returns 0 on success. */
-static int factor(IPMWork *w, const double *wt) {
+static int factor(IPMWork *w, const mpc_real *wt) {
     const int nr = w->n_r, nd = w->n_d;
-    double *K = w->K, *Krd = w->K_rd;
+    mpc_real *K = w->K, *Krd = w->K_rd;
     int i, j, k, r, g;
     memcpy(K, w->P_r, nr * nr * sizeof *K);
     memcpy(w->d, w->P_d, nd * sizeof *w->d);
@@ -219,7 +223,7 @@ static int factor(IPMWork *w, const double *wt) {
         if (w->d_group[dk] == gr) {
             w->c_d[dk] += w->row_s[r] * wt[r] * w->a_d[r];
         } else { /* a D column coupled to several groups: its row of K_RD, dense */
-            const double f = w->row_s[r] * wt[r] * w->a_d[r], *a = w->a_g + gr * nr;
+            const mpc_real f = w->row_s[r] * wt[r] * w->a_d[r], *a = w->a_g + gr * nr;
             for (i = 0; i < nr; i++) Krd[k * nr + i] += f * a[i];
         }
     }
@@ -228,19 +232,19 @@ static int factor(IPMWork *w, const double *wt) {
         if (w->d_group[k] >= 0) w->g_w[w->d_group[k]] -= w->c_d[k] * w->c_d[k] / w->d[k];
     }
     for (g = 0; g < w->n_g; g++) {
-        const double *a = w->a_g + g * nr, f = w->g_w[g];
+        const mpc_real *a = w->a_g + g * nr, f = w->g_w[g];
         for (i = 0; i < nr; i++) {
-            const double fa = f * a[i];
-            double *row = K + i * nr;
+            const mpc_real fa = f * a[i];
+            mpc_real *row = K + i * nr;
             for (j = 0; j <= i; j++) row[j] += fa * a[j];
         }
     }
     for (k = 0; k < nd; k++) {
-        const double *v = Krd + k * nr, inv = 1.0 / w->d[k];
+        const mpc_real *v = Krd + k * nr, inv = 1.0 / w->d[k];
         if (w->d_group[k] != -1) continue;
         for (i = 0; i < nr; i++) {
-            const double vi = v[i] * inv;
-            double *row = K + i * nr;
+            const mpc_real vi = v[i] * inv;
+            mpc_real *row = K + i * nr;
             for (j = 0; j <= i; j++) row[j] -= vi * v[j];
         }
     }
@@ -248,7 +252,7 @@ static int factor(IPMWork *w, const double *wt) {
 }
 
 /* A D column's coupling to R: c_d a_g, or its row of K_rd. */
-static const double *coupling(const IPMWork *w, int k, double *scale) {
+static const mpc_real *coupling(const IPMWork *w, int k, mpc_real *scale) {
     if (w->d_group[k] >= 0) {
         *scale = w->c_d[k];
         return w->a_g + w->d_group[k] * w->n_r;
@@ -258,32 +262,32 @@ static const double *coupling(const IPMWork *w, int k, double *scale) {
 }
 
 /* x = (P + A'WA)^-1 x by the blocks of factor() */
-static void kkt_solve(IPMWork *w, double *x) {
+static void kkt_solve(IPMWork *w, mpc_real *x) {
     const int nr = w->n_r, nd = w->n_d;
-    const double *K = w->K;
-    double *y = w->y_r;
+    const mpc_real *K = w->K;
+    mpc_real *y = w->y_r;
     int i, k;
     for (i = 0; i < nr; i++) y[i] = x[w->r_cols[i]];
     for (k = 0; k < nd; k++) { /* r_R - K_RD diag(d)^-1 r_D */
-        double c;
-        const double *v = coupling(w, k, &c), f = c * x[w->d_cols[k]] / w->d[k];
+        mpc_real c;
+        const mpc_real *v = coupling(w, k, &c), f = c * x[w->d_cols[k]] / w->d[k];
         if (f != 0.0)
             for (i = 0; i < nr; i++) y[i] -= v[i] * f;
     }
     for (i = 0; i < nr; i++) {
-        double v = y[i];
+        mpc_real v = y[i];
         for (k = 0; k < i; k++) v -= K[i * nr + k] * y[k];
         y[i] = v / K[i * nr + i];
     }
     for (i = nr - 1; i >= 0; i--) {
-        double v = y[i];
+        mpc_real v = y[i];
         for (k = i + 1; k < nr; k++) v -= K[k * nr + i] * y[k];
         y[i] = v / K[i * nr + i];
     }
     for (i = 0; i < nr; i++) x[w->r_cols[i]] = y[i];
     for (k = 0; k < nd; k++) { /* x_D = (r_D - K_DR x_R) / d */
-        double c, acc = 0.0;
-        const double *v = coupling(w, k, &c);
+        mpc_real c, acc = 0.0;
+        const mpc_real *v = coupling(w, k, &c);
         if (c != 0.0)
             for (i = 0; i < nr; i++) acc += v[i] * y[i];
         x[w->d_cols[k]] = (x[w->d_cols[k]] - c * acc) / w->d[k];
@@ -291,7 +295,7 @@ static void kkt_solve(IPMWork *w, double *x) {
 }
 
 /* The Newton direction for the complementarity residual rc (the factor of W = z/s is in w->K). */
-static void direction(IPMWork *w, const double *rc, double *dx, double *ds, double *dz) {
+static void direction(IPMWork *w, const mpc_real *rc, mpc_real *dx, mpc_real *ds, mpc_real *dz) {
     int i;
     for (i = 0; i < NR; i++) w->t[i] = w->w[i] * w->rp[i] - rc[i] / w->s[i];
     at_times(w, w->t, dx);
@@ -305,8 +309,8 @@ static void direction(IPMWork *w, const double *rc, double *dx, double *ds, doub
 }
 
 /* The largest step in (0, cap] that keeps s + a ds and z + a dz nonnegative. */
-static double max_step(const IPMWork *w, const double *ds, const double *dz, double cap) {
-    double a = cap;
+static mpc_real max_step(const IPMWork *w, const mpc_real *ds, const mpc_real *dz, mpc_real cap) {
+    mpc_real a = cap;
     int i;
     for (i = 0; i < NR; i++) {
         if (ds[i] < 0.0 && -w->s[i] / ds[i] < a) a = -w->s[i] / ds[i];
@@ -315,17 +319,17 @@ static double max_step(const IPMWork *w, const double *ds, const double *dz, dou
     return a;
 }
 
-static double norm_inf(const double *v, int n) {
-    double m = 0.0;
+static mpc_real norm_inf(const mpc_real *v, int n) {
+    mpc_real m = 0.0;
     int i;
     for (i = 0; i < n; i++)
-        if (fabs(v[i]) > m) m = fabs(v[i]);
+        if (m_fabs(v[i]) > m) m = m_fabs(v[i]);
     return m;
 }
 
 /* Shift v into the cone, as CVXOPT does: v + (1 + max(-v)) if any entry is not positive. */
-static void into_cone(double *v) {
-    double shift = -v[0];
+static void into_cone(mpc_real *v) {
+    mpc_real shift = -v[0];
     int i;
     for (i = 1; i < NR; i++)
         if (-v[i] > shift) shift = -v[i];
@@ -333,19 +337,19 @@ static void into_cone(double *v) {
         for (i = 0; i < NR; i++) v[i] += 1.0 + shift;
 }
 
-int ipm_solve(IPMWork *w, const double *param) {
+int ipm_solve(IPMWork *w, const mpc_real *param) {
     const int nr = w->n_r;
     int i, j, k, it;
-    double bnorm, qnorm;
+    mpc_real bnorm, qnorm;
     /* the canonical data: q, A and b as mpc_qp.c's linear maps of the parameter vector */
     for (i = 0; i < N; i++) {
-        double v = 0.0;
+        mpc_real v = 0.0;
         for (k = mpc_qp_q_ptr[i]; k < mpc_qp_q_ptr[i + 1]; k++) v += mpc_qp_q_val[k] * param[mpc_qp_q_col[k]];
         w->q[i] = v;
     }
     memset(w->b, 0, sizeof w->b);
     for (i = 0; i < MPC_QP_A_NNZ + MPC_QP_B_NNZ; i++) {
-        double v = 0.0;
+        mpc_real v = 0.0;
         for (k = mpc_qp_map_ptr[i]; k < mpc_qp_map_ptr[i + 1]; k++) v += mpc_qp_map_val[k] * param[mpc_qp_map_col[k]];
         if (i < MPC_QP_A_NNZ)
             w->A_val[i] = -v;
@@ -379,7 +383,7 @@ int ipm_solve(IPMWork *w, const double *param) {
     into_cone(w->z);
 
     for (it = 0; it < IPM_MAX_ITER; it++) {
-        double gap = 0.0, mu, mu_aff = 0.0, sigma, alpha, pcost = 0.0;
+        mpc_real gap = 0.0, mu, mu_aff = 0.0, sigma, alpha, pcost = 0.0;
         a_times(w, w->x, w->rp);
         for (i = 0; i < NR; i++) w->rp[i] += w->s[i] - w->b[i];
         p_times(w, w->x, w->rd);
@@ -390,7 +394,7 @@ int ipm_solve(IPMWork *w, const double *param) {
         w->iterations = it;
         if (!isfinite(gap) || !isfinite(pcost)) return 2;
         if (norm_inf(w->rp, NR) <= IPM_TOL * (1.0 + bnorm) && norm_inf(w->rd, N) <= IPM_TOL * (1.0 + qnorm) &&
-            (gap <= IPM_TOL || gap <= IPM_TOL * fabs(pcost)))
+            (gap <= IPM_TOL || gap <= IPM_TOL * m_fabs(pcost)))
             return 0;
         mu = gap / NR;
         for (i = 0; i < NR; i++) w->w[i] = w->z[i] / w->s[i];

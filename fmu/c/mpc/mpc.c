@@ -40,33 +40,33 @@ static double now(void) {
 
 /* -- the reference ------------------------------------------------------------------------ */
 
-static void axis(const MPCAxis *a, double t, double out[3]) {
+static void axis(const MPCAxis *a, mpc_real t, mpc_real out[3]) {
     int k;
     out[0] = a->offset + a->rate * t;
     out[1] = a->rate;
     out[2] = 0.0;
     for (k = 0; k < a->n_terms; k++) {
-        double arg = a->freq[k] * t + a->phase[k], c = cos(arg), s = sin(arg);
+        mpc_real arg = a->freq[k] * t + a->phase[k], c = m_cos(arg), s = m_sin(arg);
         out[0] += a->amp[k] * c;
         out[1] -= a->amp[k] * a->freq[k] * s;
         out[2] -= a->amp[k] * a->freq[k] * a->freq[k] * c;
     }
 }
 
-void mpc_reference(const MPCSettings *set, double t, double out[5]) {
-    double x[3], y[3], speed2;
+void mpc_reference(const MPCSettings *set, mpc_real t, mpc_real out[5]) {
+    mpc_real x[3], y[3], speed2;
     axis(&set->ref_x, t, x);
     axis(&set->ref_y, t, y);
     speed2 = x[1] * x[1] + y[1] * y[1];
     out[0] = x[0];
     out[1] = y[0];
-    out[2] = atan2(y[1], x[1]);
-    out[3] = sqrt(speed2);
+    out[2] = m_atan2(y[1], x[1]);
+    out[3] = m_sqrt(speed2);
     out[4] = speed2 > 1e-18 ? (x[1] * y[2] - y[1] * x[2]) / speed2 : 0.0;
 }
 
-static double wrap(double a) { /* to (-pi, pi], as Python's (a + pi) % (2 pi) - pi */
-    double w = fmod(a + PI, 2.0 * PI);
+static mpc_real wrap(mpc_real a) { /* to (-pi, pi], as Python's (a + pi) % (2 pi) - pi */
+    mpc_real w = m_fmod(a + PI, 2.0 * PI);
     if (w < 0.0) w += 2.0 * PI;
     w -= PI;
     return w == -PI ? PI : w;
@@ -75,14 +75,14 @@ static double wrap(double a) { /* to (-pi, pi], as Python's (a + pi) % (2 pi) - 
 /* -- the prediction model -------------------------------------------------------------------- */
 
 /* A (4x4), B (4x2) of eq. 9 at tank mass m_h (models/plant.py's linear_matrices). */
-static void linear_matrices(const MPCSettings *p, double m_h, double *A, double *B) {
-    const double rG = p->r_w / p->P_G, D = p->L_L + p->L_R, rG2_D = rG * rG / D, m = p->m_b + m_h;
-    const double a_l = p->K_r + p->K_v * rG2_D * p->L_R, a_r = p->K_r + p->K_v * rG2_D * p->L_L;
-    const double b_l = p->J_m + m * rG2_D * p->L_R, b_r = p->J_m + m * rG2_D * p->L_L;
-    const double c_l = p->K_r * p->L_L + p->K_w * rG2_D, c_r = p->K_r * p->L_R + p->K_w * rG2_D;
-    const double d_l = p->J_m * p->L_L + p->J_B * rG2_D, d_r = p->J_m * p->L_R + p->J_B * rG2_D;
-    const double S = b_l * d_r + b_r * d_l, Kb = p->K_b, La = p->L_a;
-    const double a[16] = {-(p->R_a + p->R_z) / La,
+static void linear_matrices(const MPCSettings *p, mpc_real m_h, mpc_real *A, mpc_real *B) {
+    const mpc_real rG = p->r_w / p->P_G, D = p->L_L + p->L_R, rG2_D = rG * rG / D, m = p->m_b + m_h;
+    const mpc_real a_l = p->K_r + p->K_v * rG2_D * p->L_R, a_r = p->K_r + p->K_v * rG2_D * p->L_L;
+    const mpc_real b_l = p->J_m + m * rG2_D * p->L_R, b_r = p->J_m + m * rG2_D * p->L_L;
+    const mpc_real c_l = p->K_r * p->L_L + p->K_w * rG2_D, c_r = p->K_r * p->L_R + p->K_w * rG2_D;
+    const mpc_real d_l = p->J_m * p->L_L + p->J_B * rG2_D, d_r = p->J_m * p->L_R + p->J_B * rG2_D;
+    const mpc_real S = b_l * d_r + b_r * d_l, Kb = p->K_b, La = p->L_a;
+    const mpc_real a[16] = {-(p->R_a + p->R_z) / La,
                           -p->R_z / La,
                           -Kb / La,
                           0.0,
@@ -104,10 +104,10 @@ static void linear_matrices(const MPCSettings *p, double m_h, double *A, double 
 }
 
 /* Re-derive everything that depends only on the tank mass (LTVMPC.set_mass, _precompute_dynamics). */
-static void set_mass(MPCWork *w, double m_h) {
+static void set_mass(MPCWork *w, mpc_real m_h) {
     const MPCSettings *p = &w->set;
-    double A[16], B[8], M[36], E[36];
-    const double rG = p->r_w / p->P_G, D = p->L_L + p->L_R, g = rG / D, Ts = p->Ts;
+    mpc_real A[16], B[8], M[36], E[36];
+    const mpc_real rG = p->r_w / p->P_G, D = p->L_L + p->L_R, g = rG / D, Ts = p->Ts;
     int i, j, k, r, c;
     linear_matrices(p, m_h, A, B);
     memset(M, 0, sizeof M);
@@ -127,23 +127,23 @@ static void set_mass(MPCWork *w, double m_h) {
     w->Cd[7] = g;
     /* the steady state that holds unit (v, omega): wheel speeds, then currents, then duties (steady_state) */
     for (c = 0; c < 2; c++) {
-        const double v = c == 0 ? 1.0 : 0.0, om = c == 0 ? 0.0 : 1.0;
-        const double aa = v * D / rG, bb = om * D / rG, wl = (aa - p->L_L * bb) / D, wr = wl + bb;
+        const mpc_real v = c == 0 ? 1.0 : 0.0, om = c == 0 ? 0.0 : 1.0;
+        const mpc_real aa = v * D / rG, bb = om * D / rG, wl = (aa - p->L_L * bb) / D, wr = wl + bb;
         /* i = -A[2:4, 0:2]^-1 A[2:4, 2:4] w */
-        const double r0 = A[10] * wl + A[11] * wr, r1 = A[14] * wl + A[15] * wr;
-        const double det = A[8] * A[13] - A[9] * A[12];
-        const double il = -(A[13] * r0 - A[9] * r1) / det, ir = -(-A[12] * r0 + A[8] * r1) / det;
-        const double x[4] = {il, ir, wl, wr};
+        const mpc_real r0 = A[10] * wl + A[11] * wr, r1 = A[14] * wl + A[15] * wr;
+        const mpc_real det = A[8] * A[13] - A[9] * A[12];
+        const mpc_real il = -(A[13] * r0 - A[9] * r1) / det, ir = -(-A[12] * r0 + A[8] * r1) / det;
+        const mpc_real x[4] = {il, ir, wl, wr};
         for (r = 0; r < 4; r++) w->x_of_ref[r * 2 + c] = x[r];
         for (r = 0; r < 2; r++) {
-            double v2 = 0.0;
+            mpc_real v2 = 0.0;
             for (k = 0; k < 4; k++) v2 += A[r * 4 + k] * x[k];
             w->u_of_ref[r * 2 + c] = -v2 / B[r * 2 + r];
         }
     }
     for (r = 0; r < 4; r++)
         for (c = 0; c < 2; c++) {
-            double v = 0.0;
+            mpc_real v = 0.0;
             for (k = 0; k < 4; k++) v += w->Ad[r * 4 + k] * w->x_of_ref[k * 2 + c];
             for (k = 0; k < 2; k++) v += w->Bd[r * 2 + k] * w->u_of_ref[k * 2 + c];
             w->drift[r * 2 + c] = v;
@@ -151,12 +151,12 @@ static void set_mass(MPCWork *w, double m_h) {
     /* Mx(i) = d x_D(i) / d moves, Vx(i) = C_D Mx(i), stages 0..P */
     memset(w->Mx, 0, sizeof w->Mx);
     for (i = 0; i < P_; i++) {
-        const double *cur = w->Mx + i * 4 * NU;
-        double *next = w->Mx + (i + 1) * 4 * NU;
+        const mpc_real *cur = w->Mx + i * 4 * NU;
+        mpc_real *next = w->Mx + (i + 1) * 4 * NU;
         const int mv = i < M_ - 1 ? i : M_ - 1;
         for (r = 0; r < 4; r++)
             for (c = 0; c < NU; c++) {
-                double v = 0.0;
+                mpc_real v = 0.0;
                 for (k = 0; k < 4; k++) v += w->Ad[r * 4 + k] * cur[k * NU + c];
                 next[r * NU + c] = v;
             }
@@ -166,7 +166,7 @@ static void set_mass(MPCWork *w, double m_h) {
     for (i = 0; i <= P_; i++)
         for (r = 0; r < 2; r++)
             for (c = 0; c < NU; c++) {
-                double v = 0.0;
+                mpc_real v = 0.0;
                 for (k = 0; k < 4; k++) v += w->Cd[r * 4 + k] * w->Mx[(i * 4 + k) * NU + c];
                 w->Vx[(i * 2 + r) * NU + c] = v;
             }
@@ -179,7 +179,7 @@ static void set_mass(MPCWork *w, double m_h) {
     for (i = 1; i <= P_; i++)
         for (r = 0; r < 2; r++)
             memcpy(w->Gv + (2 * (i - 1) + r) * NU, w->Vx + ((p->mode == MPC_VELOCITY ? i : i - 1) * 2 + r) * NU,
-                   NU * sizeof(double));
+                   NU * sizeof(mpc_real));
     w->lin_mass = m_h;
     w->mem.m_lin = m_h;
     w->tail_state = 0; /* the terminal weight depends on the model */
@@ -187,12 +187,12 @@ static void set_mass(MPCWork *w, double m_h) {
 
 /* -- set-up -------------------------------------------------------------------------------- */
 
-static int bad(double v) { return !isfinite(v); }
+static int bad(mpc_real v) { return !isfinite(v); }
 
 const char *mpc_check(const MPCSettings *s, char *why, int size) {
-    const double plant_pos[] = {s->R_a, s->L_a, s->K_b, s->U_0, s->J_m, s->P_G, s->r_w, s->m_b, s->J_B, s->L_L, s->L_R};
+    const mpc_real plant_pos[] = {s->R_a, s->L_a, s->K_b, s->U_0, s->J_m, s->P_G, s->r_w, s->m_b, s->J_B, s->L_L, s->L_R};
     const char *pos_names[] = {"R_a", "L_a", "K_b", "U_0", "J_m", "P_G", "r_w", "m_b", "J_B", "L_L", "L_R"};
-    const double plant_nonneg[] = {s->R_z, s->K_r, s->K_v, s->K_w, s->m_h0};
+    const mpc_real plant_nonneg[] = {s->R_z, s->K_r, s->K_v, s->K_w, s->m_h0};
     const char *nonneg_names[] = {"R_z", "K_r", "K_v", "K_w", "m_h0"};
     const MPCAxis *axes[2] = {&s->ref_x, &s->ref_y};
     int i, k;
@@ -313,11 +313,11 @@ void mpc_init(MPCWork *w, const MPCSettings *set) {
     /* the moves' weights (each move counted for the stages that hold it) ... */
     for (j = 0; j < M_; j++)
         for (c = 0; c < 2; c++)
-            w->H_const[(2 * j + c) * NU + 2 * j + c] = (j < M_ - 1 ? 1.0 : (double)(P_ - M_ + 1)) * set->L[c];
+            w->H_const[(2 * j + c) * NU + 2 * j + c] = (j < M_ - 1 ? 1.0 : (mpc_real)(P_ - M_ + 1)) * set->L[c];
     /* ... and the increments': delta(i) = u(i) - u(i-1) = Dflat u + delta0, weighted by du_weight */
     for (i = 0; i < P_; i++)
         for (c = 0; c < 2; c++) {
-            double *row = w->Dflat + (2 * i + c) * NU;
+            mpc_real *row = w->Dflat + (2 * i + c) * NU;
             row[2 * hold(i) + c] += 1.0;
             if (i > 0) row[2 * hold(i - 1) + c] -= 1.0;
             for (j = 0; j < NU; j++)
@@ -329,8 +329,8 @@ void mpc_init(MPCWork *w, const MPCSettings *set) {
 /* -- one step ------------------------------------------------------------------------------- */
 
 /* L L' = H (NU x NU) and Rinv = (L')^-1, upper triangular: R = L' is LAPACK's dpotrf factor. */
-static int cholesky_inverse(double *H, double *Rinv) {
-    double L[NU * NU], Li[NU * NU];
+static int cholesky_inverse(mpc_real *H, mpc_real *Rinv) {
+    mpc_real L[NU * NU], Li[NU * NU];
     int i, j, k;
     memcpy(L, H, sizeof L);
     if (mpc_cholesky(L, NU)) return 1;
@@ -338,7 +338,7 @@ static int cholesky_inverse(double *H, double *Rinv) {
     for (j = 0; j < NU; j++) { /* column j of L^-1 by forward substitution */
         Li[j * NU + j] = 1.0 / L[j * NU + j];
         for (i = j + 1; i < NU; i++) {
-            double v = 0.0;
+            mpc_real v = 0.0;
             for (k = j; k < i; k++) v -= L[i * NU + k] * Li[k * NU + j];
             Li[i * NU + j] = v / L[i * NU + i];
         }
@@ -349,18 +349,18 @@ static int cholesky_inverse(double *H, double *Rinv) {
 }
 
 /* v within [lo, hi]. */
-static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+static mpc_real clamp(mpc_real v, mpc_real lo, mpc_real hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 /* Saturation to [-1, 1]; a NaN (a model that extreme parameters broke) gives 0: the motors brake. */
-static double clip1(double v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : (v == v ? v : 0.0)); }
+static mpc_real clip1(mpc_real v) { return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : (v == v ? v : 0.0)); }
 
 /* The QP failed: the previous plan shifted by a stage (its last move repeated), else the clipped steady state;
  * either way the move from the duty applied last within du_max, where it is set (LTVMPC._fallback). */
-static void fallback(MPCWork *w, double u[2]) {
+static void fallback(MPCWork *w, mpc_real u[2]) {
     MPCMemory *m = &w->mem;
     int r;
     if (m->has_plan != 0.0) {
-        memmove(m->plan, m->plan + 2, (2 * P_ - 2) * sizeof(double));
+        memmove(m->plan, m->plan + 2, (2 * P_ - 2) * sizeof(mpc_real));
         u[0] = clip1(m->plan[0]);
         u[1] = clip1(m->plan[1]);
     } else {
@@ -374,12 +374,12 @@ static void fallback(MPCWork *w, double u[2]) {
 /* -- the terminal weight: the LQR cost-to-go of the tail (LTVMPC.terminal_weight, W_x = W_y) ------------ */
 
 /* The tail's weight in the reference's frame at (v_r, omega_r): W0 = P - Q on the error states. 0 if none. */
-static int tail_weight(MPCWork *w, double v_r, double om_r) {
+static int tail_weight(MPCWork *w, mpc_real v_r, mpc_real om_r) {
     const MPCSettings *s = &w->set;
     const int tracking = s->mode == MPC_TRACKING, n = tracking ? 9 : 4;
     const int du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
-    double A[MPC_TAIL * MPC_TAIL], B[MPC_TAIL * 2], Q[MPC_TAIL * MPC_TAIL], S[MPC_TAIL * 2], R[2];
-    const double Ts = s->Ts, c = cos(om_r * Ts), sn = sin(om_r * Ts);
+    mpc_real A[MPC_TAIL * MPC_TAIL], B[MPC_TAIL * 2], Q[MPC_TAIL * MPC_TAIL], S[MPC_TAIL * 2], R[2];
+    const mpc_real Ts = s->Ts, c = m_cos(om_r * Ts), sn = m_sin(om_r * Ts);
     int i, j, k;
     memset(A, 0, sizeof A);
     memset(B, 0, sizeof B);
@@ -390,7 +390,7 @@ static int tail_weight(MPCWork *w, double v_r, double om_r) {
         for (j = 0; j < 2; j++) B[i * 2 + j] = w->Bd[i * 2 + j];
     }
     if (tracking) { /* eq. 21 at heading 0 (the frame's), the frame turning by omega_r Ts a step */
-        double rows[2][MPC_TAIL];
+        mpc_real rows[2][MPC_TAIL];
         for (i = 0; i < 2; i++)
             for (j = 0; j < 4; j++) A[(4 + i) * nt + j] = w->Cd[i * 4 + j];
         A[6 * nt + 4] = Ts;
@@ -426,13 +426,13 @@ static int tail_weight(MPCWork *w, double v_r, double om_r) {
 }
 
 /* The terminal weight in the world frame at the horizon's end, into Wt (nt x nt); 0 when there is none. */
-static int terminal_weight(MPCWork *w, double *Wt) {
+static int terminal_weight(MPCWork *w, mpc_real *Wt) {
     const MPCSettings *s = &w->set;
     const int tracking = s->mode == MPC_TRACKING, n = tracking ? 9 : 4;
     const int du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
-    const double v_r = w->r[2 * P_], om_r = w->r[2 * P_ + 1], a = w->alpha_r[P_];
+    const mpc_real v_r = w->r[2 * P_], om_r = w->r[2 * P_ + 1], a = w->alpha_r[P_];
     /* as LTVMPC's cache: per (v_r, omega_r) rounded to 1e-6, computed at the first values seen */
-    const double key[2] = {round(v_r * 1e6) / 1e6, round(om_r * 1e6) / 1e6};
+    const mpc_real key[2] = {m_round(v_r * 1e6) / 1e6, m_round(om_r * 1e6) / 1e6};
     int i, j;
     if (w->tail_state == 0 || key[0] != w->tail_key[0] || key[1] != w->tail_key[1]) {
         w->tail_state = tail_weight(w, v_r, om_r) ? 1 : -1;
@@ -442,14 +442,14 @@ static int terminal_weight(MPCWork *w, double *Wt) {
     if (w->tail_state < 0) return 0;
     memcpy(Wt, w->W0, nt * nt * sizeof *Wt);
     if (tracking) { /* T' W0 T, T rotating the position errors into the frame at the heading a */
-        const double ca = cos(a), sa = sin(a);
+        const mpc_real ca = m_cos(a), sa = m_sin(a);
         for (i = 0; i < nt; i++) { /* columns 6, 7: W0 T */
-            const double x = Wt[i * nt + 6], y = Wt[i * nt + 7];
+            const mpc_real x = Wt[i * nt + 6], y = Wt[i * nt + 7];
             Wt[i * nt + 6] = x * ca - y * sa;
             Wt[i * nt + 7] = x * sa + y * ca;
         }
         for (j = 0; j < nt; j++) { /* rows 6, 7: T' (W0 T) */
-            const double x = Wt[6 * nt + j], y = Wt[7 * nt + j];
+            const mpc_real x = Wt[6 * nt + j], y = Wt[7 * nt + j];
             Wt[6 * nt + j] = ca * x - sa * y;
             Wt[7 * nt + j] = sa * x + ca * y;
         }
@@ -457,25 +457,25 @@ static int terminal_weight(MPCWork *w, double *Wt) {
     return 1;
 }
 
-static void condense(MPCWork *w, const double z0[9]) {
+static void condense(MPCWork *w, const mpc_real z0[9]) {
     const MPCSettings *s = &w->set;
     const int tracking = s->mode == MPC_TRACKING, ny = tracking ? 3 : 2;
-    const double Ts = s->Ts;
-    double xa[4], xn[4], va[2 * (P_ + 1)], aa[P_ + 1], acc[2 * NU], hacc[2];
+    const mpc_real Ts = s->Ts;
+    mpc_real xa[4], xn[4], va[2 * (P_ + 1)], aa[P_ + 1], acc[2 * NU], hacc[2];
     int i, k, r, c;
     memcpy(xa, z0, sizeof xa);
     va[0] = z0[4];
     va[1] = z0[5];
     aa[0] = z0[8];
     for (i = 1; i <= P_; i++) { /* x_D(i) - x_ref(i) at u = 0: xa(i) = A_D xa(i-1) + d_D(i-1) */
-        const double *r0 = w->r + 2 * (i - 1), *r1 = w->r + 2 * i;
-        double cv[2];
+        const mpc_real *r0 = w->r + 2 * (i - 1), *r1 = w->r + 2 * i;
+        mpc_real cv[2];
         for (r = 0; r < 2; r++) {
             cv[r] = 0.0;
             for (k = 0; k < 4; k++) cv[r] += w->Cd[r * 4 + k] * xa[k];
         }
         for (r = 0; r < 4; r++) {
-            double v = w->drift[r * 2] * r0[0] + w->drift[r * 2 + 1] * r0[1];
+            mpc_real v = w->drift[r * 2] * r0[0] + w->drift[r * 2 + 1] * r0[1];
             v -= w->x_of_ref[r * 2] * r1[0] + w->x_of_ref[r * 2 + 1] * r1[1];
             for (k = 0; k < 4; k++) v += w->Ad[r * 4 + k] * xa[k];
             xn[r] = v;
@@ -490,7 +490,7 @@ static void condense(MPCWork *w, const double z0[9]) {
             w->hi[2 * (i - 1) + r] = w->x_of_ref[r * 2] * r1[0] + w->x_of_ref[r * 2 + 1] * r1[1] + xa[r];
         if (!tracking) { /* velocity mode: the outputs are C_D xa(i) */
             for (r = 0; r < 2; r++) {
-                double v = 0.0;
+                mpc_real v = 0.0;
                 for (k = 0; k < 4; k++) v += w->Cd[r * 4 + k] * xa[k];
                 w->hv[2 * (i - 1) + r] = v;
                 w->hy[2 * (i - 1) + r] = v;
@@ -503,33 +503,33 @@ static void condense(MPCWork *w, const double z0[9]) {
         hacc[1] = z0[7];
         for (i = 1; i <= P_; i++) {
             const int kk = i - 1;
-            const double ca = cos(w->alpha_r[kk]), sa = sin(w->alpha_r[kk]), vTs = w->r[2 * kk] * Ts;
-            const double bk[2] = {ca * Ts, sa * Ts}, ak[2] = {-vTs * sa, vTs * ca};
-            const double *vuse = kk >= 1 ? w->Vx + (2 * (kk - 1)) * NU : NULL; /* Vuse(k) = Vx(k-1), v row */
-            const double *as = w->As + kk * NU;
+            const mpc_real ca = m_cos(w->alpha_r[kk]), sa = m_sin(w->alpha_r[kk]), vTs = w->r[2 * kk] * Ts;
+            const mpc_real bk[2] = {ca * Ts, sa * Ts}, ak[2] = {-vTs * sa, vTs * ca};
+            const mpc_real *vuse = kk >= 1 ? w->Vx + (2 * (kk - 1)) * NU : NULL; /* Vuse(k) = Vx(k-1), v row */
+            const mpc_real *as = w->As + kk * NU;
             for (r = 0; r < 2; r++) {
                 for (c = 0; c < NU; c++) acc[r * NU + c] += (vuse ? bk[r] * vuse[c] : 0.0) + ak[r] * as[c];
                 hacc[r] += bk[r] * va[2 * kk] + ak[r] * aa[kk];
-                memcpy(w->Gy + (3 * kk + r) * NU, acc + r * NU, NU * sizeof(double));
+                memcpy(w->Gy + (3 * kk + r) * NU, acc + r * NU, NU * sizeof(mpc_real));
                 w->hy[3 * kk + r] = hacc[r];
             }
-            memcpy(w->Gy + (3 * kk + 2) * NU, w->As + i * NU, NU * sizeof(double));
+            memcpy(w->Gy + (3 * kk + 2) * NU, w->As + i * NU, NU * sizeof(mpc_real));
             w->hy[3 * kk + 2] = aa[i];
             w->hv[2 * kk] = va[2 * i];
             w->hv[2 * kk + 1] = va[2 * i + 1];
         }
     } else {
         for (i = 1; i <= P_; i++)
-            for (r = 0; r < 2; r++) memcpy(w->Gy + (2 * (i - 1) + r) * NU, w->Vx + (2 * i + r) * NU, NU * sizeof(double));
+            for (r = 0; r < 2; r++) memcpy(w->Gy + (2 * (i - 1) + r) * NU, w->Vx + (2 * i + r) * NU, NU * sizeof(mpc_real));
     }
     /* the cost: H = Gy' diag(W) Gy + the moves' weights, g = Gy' diag(W) hy */
     memset(w->H, 0, sizeof w->H);
     memset(w->g, 0, sizeof w->g);
     for (i = 0; i < ny * P_; i++) {
-        const double wt = s->W[i % ny], *row = w->Gy + i * NU;
+        const mpc_real wt = s->W[i % ny], *row = w->Gy + i * NU;
         if (wt == 0.0) continue;
         for (r = 0; r < NU; r++) {
-            const double a = wt * row[r];
+            const mpc_real a = wt * row[r];
             w->g[r] += a * w->hy[i];
             for (c = 0; c <= r; c++) w->H[r * NU + c] += a * row[c];
         }
@@ -540,20 +540,20 @@ static void condense(MPCWork *w, const double z0[9]) {
     }
     /* the increments' linear term: Dflat' diag(du_weight) delta0 */
     for (i = 0; i < 2 * P_; i++) {
-        const double f = s->du_weight[i % 2] * w->delta0[i], *row = w->Dflat + i * NU;
+        const mpc_real f = s->du_weight[i % 2] * w->delta0[i], *row = w->Dflat + i * NU;
         if (f != 0.0)
             for (c = 0; c < NU; c++) w->g[c] += row[c] * f;
     }
     if (s->terminal) { /* z(P)' W z(P), z(P) = GzP u + hzP: the state at stage P (and the move before) */
-        double GzP[MPC_TAIL * NU], hzP[MPC_TAIL], Wt[MPC_TAIL * MPC_TAIL], WG[MPC_TAIL * NU], Wh[MPC_TAIL];
+        mpc_real GzP[MPC_TAIL * NU], hzP[MPC_TAIL], Wt[MPC_TAIL * MPC_TAIL], WG[MPC_TAIL * NU], Wh[MPC_TAIL];
         const int n = tracking ? 9 : 4, du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
         if (terminal_weight(w, Wt)) {
             memset(GzP, 0, sizeof GzP);
-            memcpy(GzP, w->Mx + P_ * 4 * NU, 4 * NU * sizeof(double));
+            memcpy(GzP, w->Mx + P_ * 4 * NU, 4 * NU * sizeof(mpc_real));
             memcpy(hzP, xa, sizeof xa);
             if (tracking) {
-                memcpy(GzP + 4 * NU, w->Vx + (P_ - 1) * 2 * NU, 2 * NU * sizeof(double));
-                memcpy(GzP + 6 * NU, w->Gy + 3 * (P_ - 1) * NU, 3 * NU * sizeof(double));
+                memcpy(GzP + 4 * NU, w->Vx + (P_ - 1) * 2 * NU, 2 * NU * sizeof(mpc_real));
+                memcpy(GzP + 6 * NU, w->Gy + 3 * (P_ - 1) * NU, 3 * NU * sizeof(mpc_real));
                 hzP[4] = va[2 * P_];
                 hzP[5] = va[2 * P_ + 1];
                 for (r = 0; r < 3; r++) hzP[6 + r] = w->hy[3 * (P_ - 1) + r];
@@ -567,7 +567,7 @@ static void condense(MPCWork *w, const double z0[9]) {
                 Wh[i] = 0.0;
                 for (c = 0; c < NU; c++) WG[i * NU + c] = 0.0;
                 for (k = 0; k < nt; k++) {
-                    const double v = Wt[i * nt + k];
+                    const mpc_real v = Wt[i * nt + k];
                     Wh[i] += v * hzP[k];
                     for (c = 0; c < NU; c++) WG[i * NU + c] += v * GzP[k * NU + c];
                 }
@@ -582,22 +582,22 @@ static void condense(MPCWork *w, const double z0[9]) {
 }
 
 /* The model at the measured tank mass: re-derived once it has moved MASS_STEP (or for a restored memory). */
-static void follow_mass(MPCWork *w, double m_measured) {
-    const double m_h = m_measured > 0.0 ? m_measured : 0.0, m_lin = w->mem.m_lin;
-    if (m_lin < 0.0 || fabs(m_h - m_lin) >= MASS_STEP) set_mass(w, m_h);
+static void follow_mass(MPCWork *w, mpc_real m_measured) {
+    const mpc_real m_h = m_measured > 0.0 ? m_measured : 0.0, m_lin = w->mem.m_lin;
+    if (m_lin < 0.0 || m_fabs(m_h - m_lin) >= MASS_STEP) set_mass(w, m_h);
     else if (w->lin_mass != m_lin) set_mass(w, m_lin);
 }
 
-void mpc_predict(MPCWork *w, const double y[10], const double u[2], double y_next[10]) {
-    const double Ts = w->set.Ts, *Cd = w->Cd;
-    double x1[4], v0, w0, v1, w1, heading, step;
+void mpc_predict(MPCWork *w, const mpc_real y[10], const mpc_real u[2], mpc_real y_next[10]) {
+    const mpc_real Ts = w->set.Ts, *Cd = w->Cd;
+    mpc_real x1[4], v0, w0, v1, w1, heading, step;
     int r, c;
     for (r = 0; r < 10; r++) y_next[r] = y[r];
     for (r = 0; r < 10; r++)
         if (!isfinite(y[r])) return; /* mpc_step refuses it */
     follow_mass(w, y[9]);
     for (r = 0; r < 4; r++) {
-        double v = 0.0;
+        mpc_real v = 0.0;
         for (c = 0; c < 4; c++) v += w->Ad[r * 4 + c] * y[c];
         for (c = 0; c < 2; c++) v += w->Bd[r * 2 + c] * u[c];
         x1[r] = v;
@@ -613,18 +613,18 @@ void mpc_predict(MPCWork *w, const double y[10], const double u[2], double y_nex
     y_next[6] = y[6] + 0.5 * Ts * (w0 + w1);
     heading = 0.5 * (y[6] + y_next[6]);
     step = 0.5 * Ts * (v0 + v1);
-    y_next[4] = y[4] + step * cos(heading);
-    y_next[5] = y[5] + step * sin(heading);
+    y_next[4] = y[4] + step * m_cos(heading);
+    y_next[5] = y[5] + step * m_sin(heading);
     y_next[7] = v1;
     y_next[8] = w1;
 }
 
-void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag) {
+void mpc_step(MPCWork *w, mpc_real t, const mpc_real y[10], mpc_real u[2], MPCDiagnostics *diag) {
     const MPCSettings *s = &w->set;
     MPCMemory *mem = &w->mem;
-    const double t0 = now();
-    double z0[9], ref[5], xr0[4];
-    double *param = w->param;
+    const mpc_real t0 = now();
+    mpc_real z0[9], ref[5], xr0[4];
+    mpc_real *param = w->param;
     int i, j, k, r, ok, status, finite = 1;
     diag->iterations = 0;
     diag->slack_max = NAN;
@@ -668,7 +668,7 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
     }
     /* the parameter vector, column-major, at cvxpy's offsets */
     for (i = 0; i < NU; i++) { /* q_w = Rinv' (2 g) */
-        double v = 0.0;
+        mpc_real v = 0.0;
         for (k = 0; k <= i; k++) v += w->Rinv[k * NU + i] * 2.0 * w->g[k];
         param[MPC_QP_OFF_Q_W + i] = v;
     }
@@ -676,14 +676,14 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
         for (i = 0; i < NU; i++) param[MPC_QP_OFF_R_INV + i + j * NU] = w->Rinv[i * NU + j];
     for (i = 0; i < 2 * P_; i++)
         for (j = 0; j < NU; j++) {
-            double v = 0.0;
+            mpc_real v = 0.0;
             for (k = 0; k <= j; k++) v += w->Gv[i * NU + k] * w->Rinv[k * NU + j];
             param[MPC_QP_OFF_G_W + i + j * 2 * P_] = v;
         }
     for (i = 0; i < 2 * P_; i++) param[MPC_QP_OFF_H_V + i] = w->hv[i] + w->r[2 + i];
     for (j = 0; j < M_; j++)
         for (r = 0; r < 2; r++) {
-            double hi = w->u_ref[2 * j + r], lo = hi;
+            mpc_real hi = w->u_ref[2 * j + r], lo = hi;
             if (j == M_ - 1) /* the held last move: the tightest of its stages' bounds */
                 for (k = j; k < P_; k++) {
                     if (w->u_ref[2 * k + r] > hi) hi = w->u_ref[2 * k + r];
@@ -695,7 +695,7 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
 #ifdef MPC_QP_OFF_D_W /* a bound on the increments: D_w = Dflat Rinv, and delta0 */
     for (i = 0; i < 2 * P_; i++) {
         for (j = 0; j < NU; j++) {
-            double v = 0.0;
+            mpc_real v = 0.0;
             for (k = 0; k <= j; k++) v += w->Dflat[i * NU + k] * w->Rinv[k * NU + j];
             param[MPC_QP_OFF_D_W + i + j * 2 * P_] = v;
         }
@@ -706,9 +706,9 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
 #ifdef MPC_QP_OFF_G_I /* a bound on the currents: G_i = (the currents' rows of Mx, stages 1..P) Rinv, and h_i */
     for (i = 0; i < P_; i++)
         for (r = 0; r < 2; r++) {
-            const double *row = w->Mx + ((i + 1) * 4 + r) * NU;
+            const mpc_real *row = w->Mx + ((i + 1) * 4 + r) * NU;
             for (j = 0; j < NU; j++) {
-                double v = 0.0;
+                mpc_real v = 0.0;
                 for (k = 0; k <= j; k++) v += row[k] * w->Rinv[k * NU + j];
                 param[MPC_QP_OFF_G_I + 2 * i + r + j * 2 * P_] = v;
             }
@@ -723,10 +723,10 @@ void mpc_step(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnost
         goto failed;
     }
     {
-        const double *wv = w->ipm.x + MPC_QP_COL_W, *sl = w->ipm.x + MPC_QP_COL_S;
-        double mv[NU], smax = sl[0];
+        const mpc_real *wv = w->ipm.x + MPC_QP_COL_W, *sl = w->ipm.x + MPC_QP_COL_S;
+        mpc_real mv[NU], smax = sl[0];
         for (i = 0; i < NU; i++) { /* the moves u~ = Rinv w */
-            double v = 0.0;
+            mpc_real v = 0.0;
             for (k = i; k < NU; k++) v += w->Rinv[i * NU + k] * wv[k];
             mv[i] = v;
         }
@@ -764,9 +764,9 @@ failed:
 
 /* -- one controller call, with or without delay compensation -------------------------------------------------- */
 
-double mpc_sample(const MPCSettings *set, double t) { return floor(t / set->Ts + 0.5) * set->Ts; }
+mpc_real mpc_sample(const MPCSettings *set, mpc_real t) { return m_floor(t / set->Ts + 0.5) * set->Ts; }
 
-void mpc_output(MPCWork *w, double t, const double y[10], double u[2], MPCDiagnostics *diag) {
+void mpc_output(MPCWork *w, mpc_real t, const mpc_real y[10], mpc_real u[2], MPCDiagnostics *diag) {
     MPCMemory *mem = &w->mem;
     if (!w->set.delay_comp || mem->has_next == 0.0) {
         mpc_step(w, t, y, u, diag);
@@ -780,10 +780,10 @@ void mpc_output(MPCWork *w, double t, const double y[10], double u[2], MPCDiagno
     diag->solve_time = 0.0; /* the solve ran in the step before */
 }
 
-void mpc_plan_next(MPCWork *w, double t, const double y[10], const double u_now[2]) {
+void mpc_plan_next(MPCWork *w, mpc_real t, const mpc_real y[10], const mpc_real u_now[2]) {
     MPCMemory *mem = &w->mem;
     MPCDiagnostics d;
-    double y_next[10], u[2];
+    mpc_real y_next[10], u[2];
     mpc_predict(w, y, u_now, y_next);
     mpc_step(w, t + w->set.Ts, y_next, u, &d);
     mem->next_u[0] = u[0];

@@ -2,6 +2,8 @@
 #ifndef MPC_QP_H
 #define MPC_QP_H
 
+#include "mpc_real.h"
+
 #define MPC_P 10
 #define MPC_M 5
 #define MPC_QP_N 30
@@ -28,15 +30,15 @@
 
 extern const int mpc_qp_q_ptr[];
 extern const int mpc_qp_q_col[];
-extern const double mpc_qp_q_val[];
+extern const mpc_real mpc_qp_q_val[];
 extern const int mpc_qp_map_ptr[];
 extern const int mpc_qp_map_col[];
-extern const double mpc_qp_map_val[];
+extern const mpc_real mpc_qp_map_val[];
 extern const int mpc_qp_A_ptr[];
 extern const int mpc_qp_A_row[];
 extern const int mpc_qp_b_row[];
 extern const int mpc_qp_P_ptr[];
 extern const int mpc_qp_P_row[];
-extern const double mpc_qp_P_val[];
+extern const mpc_real mpc_qp_P_val[];
 
 #endif /* MPC_QP_H */

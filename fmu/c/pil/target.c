@@ -90,10 +90,12 @@ int main(void) {
                 send('A', ack, 2);
             }
         } else if (type == 'S' && ready && n == 11) {
-            double y[10], u[2], out[7], start;
+            mpc_real y[10], u[2];
+            double out[7], start;
             MPCDiagnostics d;
-            const double t = mpc_sample(&work.set, payload[0]);
-            memcpy(y, payload + 1, sizeof y);
+            const mpc_real t = mpc_sample(&work.set, (mpc_real)payload[0]);
+            int k;
+            for (k = 0; k < 10; k++) y[k] = (mpc_real)payload[1 + k];
             start = pil_instructions();
             mpc_output(&work, t, y, u, &d);
             if (work.set.delay_comp) mpc_plan_next(&work, t, y, u);

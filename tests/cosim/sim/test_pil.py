@@ -144,3 +144,21 @@ def test_the_solver_stays_under_its_cap_over_a_sampled_region():
     assert got["at_cap"] == 0 and got["solved"] == 500 and 5 <= got["iterations_median"] <= got["iterations_max"] < 30
     region = sample_region(sc, 200, seed=3)  # the region is what it says: off the reference, beyond the bounds
     assert max(abs(m["v"]) for m in region) > 1.2 and max(m["m_h"] for m in region) <= sc.parameters.m_h0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["host-float", "cortex-m4f"])
+@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
+def test_the_single_precision_build_closes_the_loop_near_the_double_one(target, name):
+    """What single precision costs (docs/embedded.md): measured, positions within 7.8e-6 m (circle-feasible) and
+    2.5e-5 m (velocity-step) of the double controller's loop, duties within 5.2e-4 and 1.2e-3, no failed solve."""
+    _need(target)
+    single = run_scenario(name, {"controller": "ltv-mpc-c", "pil.target": target})
+    double = run_scenario(name, {"controller": "ltv-mpc-c"})
+    assert single.meta["solver_failures"] == 0
+    pos = ["x", "y"]
+    np.testing.assert_allclose(single.timeseries[pos].to_numpy(), double.timeseries[pos].to_numpy(), atol=1e-4)
+    duties = ["u_L", "u_R"]
+    np.testing.assert_allclose(single.timeseries[duties].to_numpy(), double.timeseries[duties].to_numpy(), atol=3e-3)
+    assert np.abs(single.timeseries[duties].to_numpy() - double.timeseries[duties].to_numpy()).max() > 1e-6  # float
+    assert single.meta["pil"]["workspace_bytes"] < 0.6 * 89_504  # its workspace in floats
