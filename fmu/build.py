@@ -203,8 +203,12 @@ def compile_binary(
         raise BuildError(f"{first}\n{' '.join(cmd)}\n{proc.stderr}")
 
 
-#: binaries beyond this machine's, by Debian's cross compilers where present: compiler, FMI 2.0 and 3.0 folders
-CROSS = {"aarch64-linux": ("aarch64-linux-gnu-gcc", "aarch64-linux", "aarch64-linux")}
+#: binaries beyond this machine's, by Debian's cross compilers where present: compiler, FMI 2.0 and 3.0 folders,
+#: the library's extension
+CROSS = {
+    "aarch64-linux": ("aarch64-linux-gnu-gcc", "aarch64-linux", "aarch64-linux", ".so"),
+    "x86_64-windows": ("x86_64-w64-mingw32-gcc", "win64", "x86_64-windows", ".dll"),
+}
 
 
 def cross_platforms() -> tuple[list[str], list[str]]:
@@ -243,10 +247,10 @@ def build_fmu(
         binary = root / "binaries" / folder / f"{spec.identifier}.so"
         compile_binary(root / "sources", binary, fmi_version=fmi_version, spec=spec)
         for other in cross_platforms()[0] if cross else []:
-            cc, folder2, folder3 = CROSS[other]
+            cc, folder2, folder3, ext = CROSS[other]
             folder = root / "binaries" / (folder2 if fmi_version == 2 else folder3)
             folder.mkdir(parents=True)
-            compile_binary(root / "sources", folder / f"{spec.identifier}.so", cc, fmi_version=fmi_version, spec=spec)
+            compile_binary(root / "sources", folder / f"{spec.identifier}{ext}", cc, fmi_version=fmi_version, spec=spec)
         # a name of its own: concurrent builds of one FMU (two test or batch workers) each write theirs, then rename
         with atomic_path(target, suffix=".partial") as partial:
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:

@@ -25,11 +25,14 @@ CONTROLLER = [  # the controller's interface for the harness: its 10 inputs and 
 ]
 
 
+TOOLS = ("aarch64-linux-gnu-gcc", "qemu-aarch64", "x86_64-w64-mingw32-gcc", "wine")
+
+
 def _need() -> None:
-    missing = [t for t in ("aarch64-linux-gnu-gcc", "qemu-aarch64") if not shutil.which(t)]
+    missing = [t for t in TOOLS if not shutil.which(t)]
     if missing:
         if os.environ.get("CI") == "true":
-            pytest.fail(f"{missing} missing; .ci/run installs gcc-aarch64-linux-gnu and qemu-user")
+            pytest.fail(f"{missing} missing; .ci/run installs the cross compilers, qemu-user and wine")
         pytest.skip(f"{missing} missing")
 
 
@@ -44,7 +47,11 @@ def test_the_fmu_carries_an_aarch64_binary_that_runs_under_qemu(tmp_path, versio
     with zipfile.ZipFile(fmu) as zf:
         binaries = sorted(n for n in zf.namelist() if n.startswith("binaries/"))
         zf.extractall(tmp_path / "u")
-    assert binaries == sorted(f"binaries/{f}/{spec.identifier}.so" for f in (host, "aarch64-linux"))
+    windows = "win64" if version == 2 else "x86_64-windows"
+    assert binaries == sorted(
+        [f"binaries/{f}/{spec.identifier}.so" for f in (host, "aarch64-linux")]
+        + [f"binaries/{windows}/{spec.identifier}.dll"]
+    )
     so = tmp_path / "u" / "binaries" / "aarch64-linux" / f"{spec.identifier}.so"
     machine = (
         subprocess.run(["file", "-b", str(so)], capture_output=True, text=True).stdout if shutil.which("file") else ""
@@ -67,11 +74,43 @@ def test_the_fmu_carries_an_aarch64_binary_that_runs_under_qemu(tmp_path, versio
 def test_a_machine_without_the_cross_compiler_builds_this_machines_binary_and_says_what_it_left_out(
     tmp_path, monkeypatch
 ):
-    monkeypatch.setitem(build.CROSS, "aarch64-linux", ("no-such-cross-gcc", "aarch64-linux", "aarch64-linux"))
+    for platform, (_, f2, f3, ext) in list(build.CROSS.items()):
+        monkeypatch.setitem(build.CROSS, platform, ("no-such-cross-gcc", f2, f3, ext))
     built, missing = build.cross_platforms()
-    assert built == [] and missing == ["aarch64-linux"]
+    assert built == [] and missing == ["aarch64-linux", "x86_64-windows"]
     fmu = build.build_fmu(tmp_path, cross=True)
     with zipfile.ZipFile(fmu) as zf:
         assert [n for n in zf.namelist() if n.startswith("binaries/")] == [
             f"binaries/{build.platform_folder()}/SprayerRobot.so"
         ]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("which", ["plant", "controller"])
+def test_the_fmu_carries_a_windows_binary_that_runs_under_wine(tmp_path, version, which):
+    _need()
+    spec = build.PLANT if which == "plant" else build.controller_spec()
+    fmu = build.build_fmu(tmp_path, fmi_version=version, spec=spec, cross=True)
+    folder = "win64" if version == 2 else "x86_64-windows"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(tmp_path / "u")
+    dll = tmp_path / "u" / "binaries" / folder / f"{spec.identifier}.dll"
+    imports = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)], capture_output=True, text=True).stdout
+    assert {line.split(":")[1].strip() for line in imports.splitlines() if "DLL Name" in line} <= {
+        "KERNEL32.dll",
+        "msvcrt.dll",
+    }  # Windows' own: no MinGW runtime DLL to ship beside it
+    exe = tmp_path / "harness.exe"
+    source = ROOT / "tests" / "fmu" / "c" / ("harness.c" if version == 2 else "harness3.c")
+    include = ROOT / "fmu" / "c" / f"fmi{version}"
+    defines = CONTROLLER if which == "controller" else []
+    cmd = ["x86_64-w64-mingw32-gcc", "-std=c99", "-Wall", "-Werror", *defines, f"-I{include}", str(source)]
+    subprocess.run([*cmd, "-o", str(exe)], check=True)
+    guid = read_model_description(str(fmu)).guid
+    env = {**os.environ, "WINEDEBUG": "-all"}
+    proc = subprocess.run(
+        ["wine", str(exe), str(dll), guid, "200"], capture_output=True, text=True, timeout=600, env=env
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "200 iterations OK" in proc.stdout

@@ -16,7 +16,7 @@
 
 #include <math.h>
 #include <string.h>
-#ifndef MPC_NO_CLOCK
+#if !defined(MPC_NO_CLOCK) && !defined(_WIN32)
 #include <time.h>
 #endif
 
@@ -30,6 +30,15 @@
 
 #ifdef MPC_NO_CLOCK /* a bare-metal target: no wall clock (the solve time is 0; the PIL counts instructions) */
 static double now(void) { return 0.0; }
+#elif defined(_WIN32) /* Windows' performance counter (clock_gettime would tie the DLL to libwinpthread) */
+__declspec(dllimport) int __stdcall QueryPerformanceCounter(long long *count);
+__declspec(dllimport) int __stdcall QueryPerformanceFrequency(long long *frequency);
+static double now(void) {
+    long long count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count / (double)frequency;
+}
 #else
 static double now(void) {
     struct timespec ts;

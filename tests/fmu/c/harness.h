@@ -2,7 +2,20 @@
 #ifndef HARNESS_H
 #define HARNESS_H
 
+#ifdef _WIN32 /* the loader's calls under their POSIX names (the harness runs under wine too) */
+#include <windows.h>
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+static void *dlopen(const char *path, int flags) {
+    (void)flags;
+    return (void *)LoadLibraryA(path);
+}
+static void *dlsym(void *lib, const char *name) { return (void *)GetProcAddress((HMODULE)lib, name); }
+static int dlclose(void *lib) { return !FreeLibrary((HMODULE)lib); }
+static const char *dlerror(void) { return "LoadLibraryA failed"; }
+#else
 #include <dlfcn.h>
+#endif
 #include <stdio.h>
 #include <stdlib.h>
 
