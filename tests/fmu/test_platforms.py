@@ -36,23 +36,38 @@ def _need() -> None:
         pytest.skip(f"{missing} missing")
 
 
+@pytest.fixture(scope="module")
+def cross_built(tmp_path_factory):
+    """The FMU (plant or controller, FMI 2.0 or 3.0) built with every cross binary, once per module, unzipped."""
+    built = {}
+
+    def get(version: int, which: str):
+        _need()
+        if (version, which) not in built:
+            spec = build.PLANT if which == "plant" else build.controller_spec()
+            folder = tmp_path_factory.mktemp(f"{which}{version}")
+            fmu = build.build_fmu(folder, fmi_version=version, spec=spec, cross=True)
+            with zipfile.ZipFile(fmu) as zf:
+                zf.extractall(folder / "u")
+            built[version, which] = (spec, fmu, folder / "u")
+        return built[version, which]
+
+    return get
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("which", ["plant", "controller"])
-def test_the_fmu_carries_an_aarch64_binary_that_runs_under_qemu(tmp_path, version, which):
-    _need()
-    spec = build.PLANT if which == "plant" else build.controller_spec()
-    fmu = build.build_fmu(tmp_path, fmi_version=version, spec=spec, cross=True)
+def test_the_fmu_carries_an_aarch64_binary_that_runs_under_qemu(tmp_path, cross_built, version, which):
+    spec, fmu, unzipped = cross_built(version, which)
     host = build.platform_folder() if version == 2 else build.platform_folder_fmi3()
-    with zipfile.ZipFile(fmu) as zf:
-        binaries = sorted(n for n in zf.namelist() if n.startswith("binaries/"))
-        zf.extractall(tmp_path / "u")
+    binaries = sorted(str(p.relative_to(unzipped)) for p in (unzipped / "binaries").rglob("*") if p.is_file())
     windows = "win64" if version == 2 else "x86_64-windows"
     assert binaries == sorted(
         [f"binaries/{f}/{spec.identifier}.so" for f in (host, "aarch64-linux")]
         + [f"binaries/{windows}/{spec.identifier}.dll"]
     )
-    so = tmp_path / "u" / "binaries" / "aarch64-linux" / f"{spec.identifier}.so"
+    so = unzipped / "binaries" / "aarch64-linux" / f"{spec.identifier}.so"
     machine = (
         subprocess.run(["file", "-b", str(so)], capture_output=True, text=True).stdout if shutil.which("file") else ""
     )
@@ -88,14 +103,10 @@ def test_a_machine_without_the_cross_compiler_builds_this_machines_binary_and_sa
 @pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("which", ["plant", "controller"])
-def test_the_fmu_carries_a_windows_binary_that_runs_under_wine(tmp_path, version, which):
-    _need()
-    spec = build.PLANT if which == "plant" else build.controller_spec()
-    fmu = build.build_fmu(tmp_path, fmi_version=version, spec=spec, cross=True)
+def test_the_fmu_carries_a_windows_binary_that_runs_under_wine(tmp_path, cross_built, version, which):
+    spec, fmu, unzipped = cross_built(version, which)
     folder = "win64" if version == 2 else "x86_64-windows"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(tmp_path / "u")
-    dll = tmp_path / "u" / "binaries" / folder / f"{spec.identifier}.dll"
+    dll = unzipped / "binaries" / folder / f"{spec.identifier}.dll"
     imports = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)], capture_output=True, text=True).stdout
     assert {line.split(":")[1].strip() for line in imports.splitlines() if "DLL Name" in line} <= {
         "KERNEL32.dll",
