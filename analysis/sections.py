@@ -181,8 +181,32 @@ def run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
                 else ""
             )
             + supply_sentence(meta)
+            + pil_sentence(meta)
         )
     return items
+
+
+def pil_sentence(meta: dict) -> str:
+    """The processor's part of a run's line, where its controller ran on one (processor-in-the-loop)."""
+    pil = meta.get("pil")
+    if not pil:
+        return ""
+    out = f" Its controller ran on the {pil['target']} target (processor-in-the-loop)"
+    if pil.get("instructions_max") is None:
+        return out + "."
+    out += (
+        f": a step took {pil['instructions_median'] / 1e6:.2f} million instructions (median), "
+        f"{pil['instructions_max'] / 1e6:.2f} million at worst, the stack reaching {pil['stack_high_water_bytes']:.0f} "
+        "bytes"
+    )
+    budget = pil.get("budget")
+    if budget:
+        out += (
+            f"; the worst step is {100 * budget['worst_share_of_Ts']:.2g} % of Ts on {budget['board']} at one "
+            "instruction a cycle (an estimate: the processor may issue two a cycle, and memory waits cost cycles "
+            "the emulator does not count)"
+        )
+    return out + "."
 
 
 def supply_sentence(meta: dict) -> str:

@@ -44,6 +44,8 @@ class Target:
     suffix: str = ""  # after the runner's program path (qemu-system-arm's options)
     counts_instructions: bool = False
     size_tool: str = "size"
+    #: a board of this processor and its clock, for the budget (a step's worst case as a share of Ts)
+    board: tuple[str, float] | None = None
 
     def missing(self) -> list[str]:
         """The tools this target needs that this machine lacks."""
@@ -92,6 +94,7 @@ TARGETS = {
         ("qemu-system-arm",),
         counts_instructions=True,
         size_tool="arm-none-eabi-size",
+        board=("an STM32F4 at 168 MHz", 168e6),
     ),
     "cortex-m7": Target(
         "cortex-m7",
@@ -112,6 +115,7 @@ TARGETS = {
         ("qemu-system-arm",),
         counts_instructions=True,
         size_tool="arm-none-eabi-size",
+        board=("an STM32F7 at 216 MHz", 216e6),
     ),
 }
 

@@ -25,6 +25,7 @@ from sprayer_cosim.cosim.control.protocol import ControllerBase, Plan
 from sprayer_cosim.cosim.errors import CosimError
 from sprayer_cosim.cosim.sim.mpc_c import STATUS, _qp_structure, controller_parameters
 from sprayer_cosim.fmu.mpc_variables import MEASURED
+from sprayer_cosim.fmu.targets import TARGETS
 
 MARK = b"PL"
 
@@ -173,6 +174,13 @@ class PILController(ControllerBase):
             figures = (np.median(ins), np.percentile(ins, 95), ins.max(), np.median(ins / its))
             counted = {f"instructions_{k}": float(v) for k, v in zip(keys, figures, strict=True)}
             counted["iterations_max"] = int(its.max())
+        board = TARGETS[self.target.name].board
+        if board and counted["instructions_max"] is not None:  # the worst step on a board, one instruction a cycle
+            counted["budget"] = {
+                "board": board[0],
+                "clock_hz": board[1],
+                "worst_share_of_Ts": counted["instructions_max"] / board[1] / self.config.Ts,
+            }
         return {
             "target": self.target.name,
             "program": str(self.program),

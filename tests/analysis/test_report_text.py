@@ -316,3 +316,20 @@ def test_the_temporary_file_is_a_hidden_sibling_so_the_rename_stays_on_one_file_
     ((src, dst),) = renamed
     assert os.path.dirname(src) == str(tmp_path) and dst == tmp_path / "report.md"
     assert os.path.basename(src).startswith(".report.md.")
+
+
+def test_a_run_on_a_processor_says_what_its_steps_cost_there():
+    from sprayer_cosim.analysis.sections import pil_sentence
+
+    pil = {
+        "target": "cortex-m7",
+        "instructions_median": 795_920.0,
+        "instructions_max": 1_206_440.0,
+        "stack_high_water_bytes": 10_652.0,
+        "budget": {"board": "an STM32F7 at 216 MHz", "clock_hz": 216e6, "worst_share_of_Ts": 1_206_440 / 216e6 / 0.1},
+    }
+    said = pil_sentence({"pil": pil})
+    assert "ran on the cortex-m7 target" in said and "0.80 million instructions (median), 1.21 million" in said
+    assert "5.6 % of Ts on an STM32F7 at 216 MHz" in said and "an estimate" in said
+    assert pil_sentence({"pil": {"target": "aarch64", "instructions_max": None}}).endswith("(processor-in-the-loop).")
+    assert pil_sentence({}) == ""
