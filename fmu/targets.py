@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import os
 import re
 import shutil
 import subprocess
@@ -20,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 from sprayer_cosim.analysis.files import atomic_path
+from sprayer_cosim.fmu import _cache_dir
 from sprayer_cosim.fmu.build import generate_config_h, instantiation_token
 from sprayer_cosim.fmu.spec import C_DIR, BuildError, controller_spec
 
@@ -29,6 +29,20 @@ MPC_SOURCES = ("mpc/settings.c", "mpc/mpc.c", "mpc/linalg.c", "mpc/ipm.c", "mpc/
 WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 #: the same rounding everywhere: no fused multiply-add (aarch64 and the M7 have one; x86-64's gcc does not use it)
 SAME_ROUNDING = ["-ffp-contract=off"]
+
+
+#: a bare Cortex-M: Thumb, the FPU's registers for arguments, unused sections dropped, no clock and no stdio
+BARE = (
+    "-O2",
+    "-mthumb",
+    "-mfloat-abi=hard",
+    "-ffunction-sections",
+    "-fdata-sections",
+    "-DMPC_NO_CLOCK",
+    "-DMPC_NO_STDIO",
+)
+#: the single-precision build (fmu/c/mpc/mpc_real.h)
+SINGLE = ("-DMPC_FLOAT", "-fsingle-precision-constant")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,7 +82,7 @@ TARGETS = {
         "host-float",
         "this machine, the single-precision build",
         "gcc",
-        ("-O2", "-DMPC_FLOAT", "-fsingle-precision-constant"),
+        ("-O2", *SINGLE),
         ("port_posix.c",),
         (),
     ),
@@ -77,19 +91,7 @@ TARGETS = {
         "a Cortex-M4F with a single-precision FPU (mps2-an386), bare, the single-precision build, under "
         "qemu-system-arm",
         "arm-none-eabi-gcc",
-        (
-            "-O2",
-            "-mcpu=cortex-m4",
-            "-mthumb",
-            "-mfpu=fpv4-sp-d16",
-            "-mfloat-abi=hard",
-            "-ffunction-sections",
-            "-fdata-sections",
-            "-DMPC_NO_CLOCK",
-            "-DMPC_NO_STDIO",
-            "-DMPC_FLOAT",
-            "-fsingle-precision-constant",
-        ),
+        ("-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", *BARE, *SINGLE),
         ("port_cortexm.c",),
         ("qemu-system-arm",),
         counts_instructions=True,
@@ -100,17 +102,7 @@ TARGETS = {
         "cortex-m7",
         "a Cortex-M7 with a double-precision FPU (mps2-an500), bare, under qemu-system-arm",
         "arm-none-eabi-gcc",
-        (
-            "-O2",
-            "-mcpu=cortex-m7",
-            "-mthumb",
-            "-mfpu=fpv5-d16",
-            "-mfloat-abi=hard",
-            "-ffunction-sections",
-            "-fdata-sections",
-            "-DMPC_NO_CLOCK",
-            "-DMPC_NO_STDIO",
-        ),
+        ("-mcpu=cortex-m7", "-mfpu=fpv5-d16", *BARE),
         ("port_cortexm.c",),
         ("qemu-system-arm",),
         counts_instructions=True,
@@ -130,11 +122,6 @@ def _key(target: Target, spec, qp_files: list[Path]) -> str:
     return h.hexdigest()[:24]
 
 
-def _cache() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "sprayer-cosim" / "targets"
-
-
 def build_target(name: str, qp_dir: str | Path | None = None) -> Path:
     """The PIL program for target ``name`` (cached by its sources' hash); a :class:`BuildError` names a missing
     cross compiler or a failed build."""
@@ -150,7 +137,7 @@ def build_target(name: str, qp_dir: str | Path | None = None) -> Path:
     spec = controller_spec(qp_dir)
     sources = [C_DIR / s if s != "mpc/mpc_qp.c" or qp_dir is None else Path(qp_dir) / "mpc_qp.c" for s in MPC_SOURCES]
     header = C_DIR / "mpc" / "mpc_qp.h" if qp_dir is None else Path(qp_dir) / "mpc_qp.h"
-    folder = _cache() / f"{name}-{_key(target, spec, [*sources, header])}"
+    folder = _cache_dir() / "targets" / f"{name}-{_key(target, spec, [*sources, header])}"
     program = folder / "pil.elf"
     if program.exists():
         return program

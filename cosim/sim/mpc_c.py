@@ -13,6 +13,7 @@ is refused when the scenario is read, with the setting to change.
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
 import threading
 import time
@@ -102,6 +103,36 @@ def _qp_structure(config: MPCConfig) -> tuple:
     return (c.P, c.m, c.v_max, c.omega_max, c.u_max, c.slack_weight, c.du_max, soft, c.i_max)
 
 
+def is_default_qp(config: MPCConfig) -> bool:
+    """Whether ``config``'s QP is the committed one (fmu/c/mpc/mpc_qp.c: P = 10, m = 5, the paper's bounds)."""
+    return _qp_structure(config) == _qp_structure(MPCConfig())
+
+
+@contextlib.contextmanager
+def generated_qp(config: MPCConfig):
+    """The folder of ``config``'s generated QP (``mpc_qp.h``, ``mpc_qp.c``), for the span of the ``with``; None for
+    the committed one."""
+    if is_default_qp(config):
+        yield None
+        return
+    from sprayer_cosim.cosim.control.codegen import write
+
+    with tempfile.TemporaryDirectory() as tmp:
+        yield write(tmp, config)[0].parent
+
+
+def plan_of(out, P: int, t0: float) -> Plan:
+    """The :class:`Plan` of the C controller's answer ``out`` = (u_L, u_R, status, iterations, slack_max, ...):
+    the duties, the first stage of a sequence it does not expose, its status in words, the call's time from ``t0``."""
+    code = int(out[2])
+    seq = np.full((2, P), np.nan)
+    seq[:, 0] = out[:2]
+    slack = float(out[4]) if code == 0 else float("nan")
+    stop = code in (3, 5)
+    u = np.array(out[:2], float)
+    return Plan(u, seq, STATUS[code], time.perf_counter() - t0, slack, code == 0, stop, code == 5)
+
+
 def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | None = None, starts=None) -> Path:
     """A SprayerMPC.fmu whose QP is ``config``'s: the packaged one for the default structure (P = 10, m = 5, the
     paper's bounds), else one generated from cvxpy and compiled (cached by its sources' hash; gcc needed).
@@ -109,15 +140,12 @@ def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | No
     ``starts`` (parameter name -> value) become its start values; with ``out`` the FMU is built there, else into
     the cache.
     """
-    from sprayer_cosim.cosim.control.codegen import write
     from sprayer_cosim.fmu import cached_fmu
     from sprayer_cosim.fmu.build import build_fmu, controller_spec
 
-    default = _qp_structure(config) == _qp_structure(MPCConfig())
-    if default and out is None and not starts:
+    if is_default_qp(config) and out is None and not starts:
         return fmu_path(fmi_version, controller=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        qp_dir = None if default else write(tmp, config)[0].parent
+    with generated_qp(config) as qp_dir:
         spec = controller_spec(qp_dir, starts)
         if out is not None:
             return build_fmu(out, fmi_version=fmi_version, spec=spec)
@@ -176,10 +204,5 @@ class CompiledMPC(ControllerBase):
             self.fmu.set_inputs([now[n] for n in MEASURED])
         self.fmu.do_step(self.t, self.config.Ts)
         self.t += self.config.Ts
-        code = int(out[2])
         self.iterations = int(out[3])
-        seq = np.full((2, self.config.P), np.nan)
-        seq[:, 0] = out[:2]
-        slack = float(out[4]) if code == 0 else float("nan")
-        stop = code in (3, 5)
-        return Plan(out[:2].copy(), seq, STATUS[code], time.perf_counter() - t0, slack, code == 0, stop, code == 5)
+        return plan_of(out, self.config.P, t0)

@@ -23,7 +23,7 @@ import numpy as np
 from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.control.protocol import ControllerBase, Plan
 from sprayer_cosim.cosim.errors import CosimError
-from sprayer_cosim.cosim.sim.mpc_c import STATUS, _qp_structure, controller_parameters
+from sprayer_cosim.cosim.sim.mpc_c import controller_parameters, generated_qp, plan_of
 from sprayer_cosim.fmu.mpc_variables import MEASURED
 from sprayer_cosim.fmu.targets import TARGETS
 
@@ -101,15 +101,10 @@ class Target:
 
 def target_program(config: MPCConfig, target: str) -> Path:
     """The PIL program of ``target`` for ``config``'s QP: the committed one, or one generated for its structure."""
-    import tempfile
-
-    from sprayer_cosim.cosim.control.codegen import write
     from sprayer_cosim.fmu.targets import build_target
 
-    if _qp_structure(config) == _qp_structure(MPCConfig()):
-        return build_target(target)
-    with tempfile.TemporaryDirectory() as tmp:
-        return build_target(target, write(tmp, config)[0].parent)
+    with generated_qp(config) as qp_dir:
+        return build_target(target, qp_dir)
 
 
 def _refusal(values: np.ndarray) -> str:
@@ -154,16 +149,11 @@ class PILController(ControllerBase):
         if kind != b"U":
             raise PILError(f"the {self.target.name} target refused step {self.k}: {_refusal(out)}")
         self.k += 1
-        code = int(out[2])
         self.iterations.append(int(out[3]))
         if out[5] >= 0:
             self.instructions.append(float(out[5]))
         self.stack = max(self.stack, float(out[6]))
-        seq = np.full((2, self.config.P), np.nan)
-        seq[:, 0] = out[:2]
-        slack = float(out[4]) if code == 0 else float("nan")
-        stop = code in (3, 5)
-        return Plan(out[:2].copy(), seq, STATUS[code], time.perf_counter() - t0, slack, code == 0, stop, code == 5)
+        return plan_of(out, self.config.P, t0)
 
     def report(self) -> dict:
         """What run.json says of the target: its name, program, workspace, stack and the steps' instructions."""
