@@ -31,13 +31,17 @@ from sprayer_cosim.cosim.batch.sweep import load_sweep
 from sprayer_cosim.cosim.sim.runner import run_scenario
 from sprayer_cosim.fmu.build import CFLAGS, controller_spec
 from sprayer_cosim.fmu.mpc_variables import MEASURED
+from sprayer_cosim.fmu.targets import MPC_SOURCES
 
 ROOT = Path(__file__).resolve().parent.parent
 MPC_DIR = ROOT / "fmu" / "c" / "mpc"
+C_DIR = MPC_DIR.parent
 SWEEP = ROOT / "examples" / "noise-montecarlo.toml"
 
 
-def c_harness(repeats: int) -> dict:
+def c_harness(repeats: int, defines: tuple[str, ...] = ()) -> dict:
+    """The harness's figures over circle-feasible's measurements, built with the controller's flags and ``defines``
+    (``("-DMPC_IPM_ONLY",)``: the interior point alone)."""
     r = run_scenario("circle-feasible")
     ts = r.timeseries
     n_sub = int(round(r.scenario.mpc.Ts / r.scenario.sim.record_step))
@@ -47,7 +51,8 @@ def c_harness(repeats: int) -> dict:
         np.savetxt(meas, rows, fmt="%.17g")
         exe = Path(tmp) / "mpc_harness"
         flags = [f for f in CFLAGS if f not in ("-fPIC", "-fvisibility=hidden")] + list(controller_spec().cflags)
-        sources = [MPC_DIR / f for f in ("mpc.c", "ipm.c", "mpc_qp.c")]
+        flags += list(defines)
+        sources = [C_DIR / f for f in MPC_SOURCES if f != "mpc/settings.c"]  # the harness sets its settings itself
         subprocess.run(
             ["gcc", *flags, f"-I{MPC_DIR}", str(ROOT / "benchmarks" / "c" / "mpc_harness.c"), *map(str, sources)]
             + ["-o", str(exe), "-lm"],
@@ -118,7 +123,7 @@ def main() -> None:
     h = c_harness(args.repeats)
     print(
         f"C step alone ({h['steps']} steps): median {h['median_us']:.1f} us, p95 {h['p95_us']:.1f} us, "
-        f"{h['iterations']:.1f} interior-point iterations"
+        f"{h['iterations']:.1f} solver iterations a step"
     )
     f = through_fmpy()
     print(

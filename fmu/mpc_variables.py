@@ -56,7 +56,7 @@ OUTPUTS = (
         "3 safe stop (duties 0; this solve was the last failure); 4 a non-finite measurement; "
         "5 stopped earlier (duties 0, no solve)",
     ),
-    Variable("iterations", 23, "output", "1", 0.0, "interior-point iterations of the solve"),
+    Variable("iterations", 23, "output", "1", 0.0, "the solve's iterations: the active set's, or the interior point's"),
     Variable(
         "slack_max", 24, "output", "1", 0.0, "largest slack of the soft speed bounds (-1 when the QP was not solved)"
     ),

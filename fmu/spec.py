@@ -112,6 +112,7 @@ def controller_spec(qp_dir: str | Path | None = None, starts: dict[str, float] |
             "mpc/mpc.c",
             "mpc/linalg.c",
             "mpc/ipm.c",
+            "mpc/qpas.c",
             "mpc/mpc_qp.c",
         ),
         ("core.h", "mpc/mpc.h", "mpc/linalg.h", "mpc/mpc_real.h", "mpc/mpc_qp.h"),

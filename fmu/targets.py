@@ -25,7 +25,7 @@ from sprayer_cosim.fmu.spec import C_DIR, BuildError, controller_spec
 
 PIL_DIR = C_DIR / "pil"
 #: the MPC's own sources, compiled into every target
-MPC_SOURCES = ("mpc/settings.c", "mpc/mpc.c", "mpc/linalg.c", "mpc/ipm.c", "mpc/mpc_qp.c")
+MPC_SOURCES = ("mpc/settings.c", "mpc/mpc.c", "mpc/linalg.c", "mpc/ipm.c", "mpc/qpas.c", "mpc/mpc_qp.c")
 WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 #: the same rounding everywhere: no fused multiply-add (aarch64 and the M7 have one; x86-64's gcc does not use it)
 SAME_ROUNDING = ["-ffp-contract=off"]

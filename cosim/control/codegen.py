@@ -8,7 +8,7 @@ vector, and P as a constant. This module writes that map, the constant P,
 the parameters' places in the vector and the variables' places in x as C
 arrays (``mpc_qp.h``, ``mpc_qp.c``). The C controller (``fmu/c/mpc``) fills
 the parameter vector as :meth:`cosim.control.mpc.condensing.Condenser.values` does and applies the map;
-``fmu/c/mpc/ipm.c`` solves the result.
+``fmu/c/mpc/qpas.c`` (the dual active set; ``ipm.c``, the interior point, where it cannot) solves the result.
 
 So the QP is defined once, in cvxpy; nothing in C restates its rows. This
 was chosen over cvxpygen, which generates the same map but with its solver's
@@ -96,6 +96,7 @@ def generate(config: MPCConfig | None = None) -> dict[str, str]:
         "MPC_QP_CONST_COL": cm.const_col,
         "MPC_QP_A_NNZ": cm.A_nnz,
         "MPC_QP_B_NNZ": len(cm.b_rows),
+        "MPC_QP_MAP_NNZ": A_map.nnz,
         "MPC_QP_COL_W": cols["w"],
         "MPC_QP_COL_S": cols["slack"],
         **{f"MPC_QP_OFF_{name.upper()}": params[name][0] for name in wanted},

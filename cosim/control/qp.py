@@ -181,6 +181,16 @@ class CompiledQP:
             twin._lower = np.full(self._m, -1e30)
         return twin
 
+    def with_settings(self, **settings) -> CompiledQP:
+        """A fork whose Clarabel solver takes ``settings`` on top of :data:`SETTINGS` (its own settings object:
+        a plain fork shares its parent's), e.g. tolerances of 1e-12 for an oracle."""
+        twin = self.fork()
+        twin._settings = clarabel.DefaultSettings()
+        twin._settings.verbose = False
+        for key, value in {**SETTINGS, **settings}.items():
+            setattr(twin._settings, key, value)
+        return twin
+
     def _solve_daqp(self, q: np.ndarray, A_data: np.ndarray, b: np.ndarray) -> str:
         import daqp
 

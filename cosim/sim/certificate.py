@@ -1,5 +1,9 @@
 """A worst-case certificate of the C controller's solver: over a sampled region of states and references, the
-interior-point iterations of each solve, against the cap at which the controller stops iterating.
+iterations of each solve, against the caps at which the controller stops iterating.
+
+The solver is the dual active set (``fmu/c/mpc/qpas.c``, at most ``AS_MAX_ITER`` steps); where it does not
+answer (its cap, infeasible rows) the interior-point method (``fmu/c/mpc/ipm.c``) solves the same QP: a
+solve's iterations are the active set's, or the interior point's where it handed over (``handed_over``).
 
 The region, around the scenario's reference at a random instant of its run: the pose off it by up to
 ``pose`` m and ``heading`` rad, the body speeds anywhere in [-0.2, 1.4] m/s and [-1.5, 1.5] rad/s (beyond the
@@ -21,10 +25,11 @@ from sprayer_cosim.models.plant import velocity_output_matrix
 from sprayer_cosim.models.trajectories import reference
 
 
-def iteration_cap() -> int:
-    """The solver's cap, read from its source (``IPM_MAX_ITER``)."""
-    found = re.search(r"#define IPM_MAX_ITER (\d+)", (C_DIR / "mpc" / "ipm.c").read_text())
-    assert found, "ipm.c defines IPM_MAX_ITER"
+def iteration_cap(name: str = "IPM_MAX_ITER", source: str = "ipm.c") -> int:
+    """A solver's cap, read from its source: the interior point's (``IPM_MAX_ITER``), or the active set's
+    (``iteration_cap("AS_MAX_ITER", "qpas.c")``)."""
+    found = re.search(rf"#define {name} (\d+)", (C_DIR / "mpc" / source).read_text())
+    assert found, f"{source} defines {name}"
     return int(found.group(1))
 
 
@@ -65,18 +70,21 @@ def certify(sc: Scenario, n: int, seed: int = 0, target: str = "host") -> dict:
     from sprayer_cosim.cosim.sim.pil import PILController
 
     ctl = PILController(sc.mpc, sc.model, sc.mode, sc.reference, target)
-    iterations, statuses, instructions = [], [], []
+    iterations, statuses, instructions, handed = [], [], [], []
     try:
         for meas in sample_region(sc, n, seed):
             ctl.k = meas["k"]
+            before = ctl.handovers
             plan = ctl.solve(meas)
             iterations.append(ctl.iterations[-1])
             statuses.append(plan.status)
+            handed.append(ctl.handovers > before)
         instructions = list(ctl.instructions)
     finally:
         ctl.close()
-    its = np.array(iterations)
+    its, handed = np.array(iterations), np.array(handed, dtype=bool)
     cap = iteration_cap()
+    active = its[~handed]
     return {
         "scenario": sc.name,
         "samples": n,
@@ -85,7 +93,10 @@ def certify(sc: Scenario, n: int, seed: int = 0, target: str = "host") -> dict:
         "iterations_max": int(its.max()),
         "iterations_p99": float(np.percentile(its, 99)),
         "iterations_median": float(np.median(its)),
-        "at_cap": int((its >= cap).sum()),
+        "at_cap": int((its[handed] >= cap).sum()),
+        "active_set_cap": iteration_cap("AS_MAX_ITER", "qpas.c"),
+        "active_set_iterations_max": int(active.max()) if active.size else None,
+        "handed_over": int(handed.sum()),
         "solved": int(sum(s == "optimal" for s in statuses)),
         "instructions_max": float(max(instructions)) if instructions else None,
     }

@@ -126,6 +126,9 @@ class PILController(ControllerBase):
         self.config, self.t, self.k = config, 0.0, 0
         self.instructions: list[float] = []
         self.iterations: list[int] = []
+        self.handovers = 0  # QP solves the active set handed to the interior point (fmu/c/mpc/qpas.c)
+        self.seconds: list[float] = []  # each step's time by the target's own clock, where it has one
+        self.qp_seconds: list[float] = []  # its last QP's solve alone, timed again (where the target has a clock)
         self.stack: float = -1.0
         self.program = target_program(config, target)
         spec = controller_spec()  # the value array's layout is the same for every QP
@@ -150,8 +153,13 @@ class PILController(ControllerBase):
             raise PILError(f"the {self.target.name} target refused step {self.k}: {_refusal(out)}")
         self.k += 1
         self.iterations.append(int(out[3]))
+        self.handovers += int(out[7])
         if out[5] >= 0:
             self.instructions.append(float(out[5]))
+        if out[8] >= 0:
+            self.seconds.append(float(out[8]))
+        if out[9] >= 0:
+            self.qp_seconds.append(float(out[9]))
         self.stack = max(self.stack, float(out[6]))
         return plan_of(out, self.config.P, t0)
 
@@ -171,12 +179,20 @@ class PILController(ControllerBase):
                 "clock_hz": board[1],
                 "worst_share_of_Ts": counted["instructions_max"] / board[1] / self.config.Ts,
             }
+        timed = {"step_seconds_median": None, "step_seconds_p95": None, "qp_seconds_median": None}
+        if self.qp_seconds:
+            timed["qp_seconds_median"] = float(np.median(self.qp_seconds))
+        if self.seconds:
+            secs = np.array(self.seconds)
+            timed |= {"step_seconds_median": float(np.median(secs)), "step_seconds_p95": float(np.percentile(secs, 95))}
         return {
             "target": self.target.name,
             "program": str(self.program),
             "workspace_bytes": self.workspace_bytes,
             "stack_high_water_bytes": self.stack if self.stack >= 0 else None,
             **counted,
+            "interior_point_handovers": self.handovers,
+            **timed,
         }
 
     def close(self) -> None:

@@ -17,6 +17,9 @@
  * the cone); stops when the primal and dual residuals and the gap s'z are
  * below IPM_TOL relative to the data (1e-8, Clarabel's default tolerances).
  * Everything lives in the caller's IPMWork: no allocation, no global state.
+ *
+ * qp_solve, the controller's call, tries the dual active set first (qpas.c: exact, and several times
+ * faster on this QP) and iterates here only where that returns unsolved.
  */
 #include <math.h>
 #include <string.h>
@@ -147,6 +150,9 @@ void ipm_setup(IPMWork *w) {
                 if (i != j) w->P_r[w->col_pos[j] * w->n_r + w->col_pos[i]] += mpc_qp_P_val[k];
             }
         }
+    for (r = 0; r < MPC_QP_A_NNZ + MPC_QP_B_NNZ; r++)
+        for (k = mpc_qp_map_ptr[r]; k < mpc_qp_map_ptr[r + 1]; k++) w->map_row[k] = r;
+    qpas_setup(w);
 }
 
 /* y = A x */
@@ -337,25 +343,22 @@ static void into_cone(mpc_real *v) {
         for (i = 0; i < NR; i++) v[i] += 1.0 + shift;
 }
 
-int ipm_solve(IPMWork *w, const mpc_real *param) {
+/* the canonical data: q, A and b as mpc_qp.c's linear maps of the parameter vector, A by its groups */
+static void load(IPMWork *w, const mpc_real *param) {
     const int nr = w->n_r;
-    int i, j, k, it;
-    mpc_real bnorm, qnorm;
-    /* the canonical data: q, A and b as mpc_qp.c's linear maps of the parameter vector */
+    int i, j, k;
     for (i = 0; i < N; i++) {
         mpc_real v = 0.0;
         for (k = mpc_qp_q_ptr[i]; k < mpc_qp_q_ptr[i + 1]; k++) v += mpc_qp_q_val[k] * param[mpc_qp_q_col[k]];
         w->q[i] = v;
     }
+    /* entry by entry (most values are one parameter's): the map's rows are in map_row */
+    for (i = 0; i < MPC_QP_A_NNZ + MPC_QP_B_NNZ; i++) w->map_out[i] = 0.0;
+    for (k = 0; k < mpc_qp_map_ptr[MPC_QP_A_NNZ + MPC_QP_B_NNZ]; k++)
+        w->map_out[w->map_row[k]] += mpc_qp_map_val[k] * param[mpc_qp_map_col[k]];
+    for (i = 0; i < MPC_QP_A_NNZ; i++) w->A_val[i] = -w->map_out[i];
     memset(w->b, 0, sizeof w->b);
-    for (i = 0; i < MPC_QP_A_NNZ + MPC_QP_B_NNZ; i++) {
-        mpc_real v = 0.0;
-        for (k = mpc_qp_map_ptr[i]; k < mpc_qp_map_ptr[i + 1]; k++) v += mpc_qp_map_val[k] * param[mpc_qp_map_col[k]];
-        if (i < MPC_QP_A_NNZ)
-            w->A_val[i] = -v;
-        else
-            w->b[mpc_qp_b_row[i - MPC_QP_A_NNZ]] = v;
-    }
+    for (i = 0; i < MPC_QP_B_NNZ; i++) w->b[mpc_qp_b_row[i]] = w->map_out[MPC_QP_A_NNZ + i];
     for (j = 0; j < N; j++)
         if (w->is_d[j])
             for (k = mpc_qp_A_ptr[j]; k < mpc_qp_A_ptr[j + 1]; k++) w->a_d[mpc_qp_A_row[k]] = w->A_val[k];
@@ -364,6 +367,11 @@ int ipm_solve(IPMWork *w, const mpc_real *param) {
             const int at = w->g_idx[j * N + i];
             w->a_g[j * nr + i] = at >= 0 ? w->A_val[at] : 0.0;
         }
+}
+
+static int ipm_iterate(IPMWork *w) {
+    int i, it;
+    mpc_real bnorm, qnorm;
     bnorm = norm_inf(w->b, NR);
     qnorm = norm_inf(w->q, N);
     w->iterations = 0;
@@ -420,4 +428,20 @@ int ipm_solve(IPMWork *w, const mpc_real *param) {
     }
     w->iterations = IPM_MAX_ITER;
     return 1;
+}
+
+int ipm_solve(IPMWork *w, const mpc_real *param) {
+    load(w, param);
+    w->method = 1;
+    return ipm_iterate(w);
+}
+
+int qp_solve(IPMWork *w, const mpc_real *param) {
+    load(w, param);
+#ifndef MPC_IPM_ONLY /* -DMPC_IPM_ONLY: the interior point alone (benchmarks/c_step.py compares the two) */
+    w->method = 0;
+    if (qpas_solve(w) == 0) return 0;
+#endif
+    w->method = 1;
+    return ipm_iterate(w);
 }

@@ -1,6 +1,6 @@
 /*
  * mpc.c -- one step of the LTV MPC: reference, linearisation, condensing, QP
- * data, solve (ipm.c), saturation and fallback. It is cosim/control/mpc's
+ * data, solve (qpas.c, ipm.c), saturation and fallback. It is cosim/control/mpc's
  * condensed form (LTVMPC.solve, Condenser.prediction and .values) for eq. 21's
  * lagged velocity model, with its options: the LQR terminal cost (by
  * doubling, where W_x = W_y), the weights on and bound of the duty
@@ -725,7 +725,9 @@ void mpc_step(MPCWork *w, mpc_real t, const mpc_real y[10], mpc_real u[2], MPCDi
         }
 #endif
     param[MPC_QP_CONST_COL] = 1.0;
-    ok = ipm_solve(&w->ipm, param);
+    ok = qp_solve(&w->ipm, param);
+    w->qp_solves++;
+    w->ipm_solves += (unsigned long)w->ipm.method;
     diag->iterations = w->ipm.iterations;
     if (ok != 0) {
         status = ok == 1 ? MPC_MAX_ITER : MPC_NUMERICAL;

@@ -15,7 +15,8 @@
  * min x'Px/2 + q'x s.t. A x + s = b, s >= 0 -- are a fixed linear map of the
  * parameter vector of the cvxpy problem in cosim/control/mpc/problem.py (condensed_problem).
  * cosim/control/codegen.py extracts that map from cvxpy and writes it as
- * constant arrays (mpc_qp.c, mpc_qp.h); ipm.c solves any QP of that form.
+ * constant arrays (mpc_qp.c, mpc_qp.h); qpas.c (a dual active set) solves any QP of that form with a positive
+ * definite P, and ipm.c (an interior point) any at all, where the active set cannot answer.
  *
  * Everything an instance changes lives in its MPCWork; the QP map is const.
  */
@@ -100,11 +101,18 @@ typedef struct {
     int g_idx[MPC_QP_ROWS * MPC_QP_N]; /* a group's R entries: their places in A's CSC values, or -1 */
     int d_group[MPC_QP_N];      /* the one group a D column's rows touch, or -1 (then K_rd holds its coupling) */
     mpc_real A_val[MPC_QP_A_NNZ]; /* A on its fixed pattern (CSC) */
+    mpc_real map_out[MPC_QP_A_NNZ + MPC_QP_B_NNZ]; /* A's values, then b's, as the map gives them */
+    int map_row[MPC_QP_MAP_NNZ];   /* each map entry's row: the value it adds to */
     mpc_real a_g[MPC_QP_ROWS * MPC_QP_N], a_d[MPC_QP_ROWS], g_w[MPC_QP_ROWS], c_d[MPC_QP_N], g_dot[MPC_QP_ROWS];
     mpc_real K[MPC_QP_N * MPC_QP_N], K_rd[MPC_QP_N * MPC_QP_N], d[MPC_QP_N], y_r[MPC_QP_N];
     mpc_real P_d[MPC_QP_N], P_r[MPC_QP_N * MPC_QP_N]; /* P's blocks: diagonal on D, dense on R */
     mpc_real q[MPC_QP_N], b[MPC_QP_ROWS];
     int iterations;
+    int method; /* the solve's method: 0 the active set (qpas.c), 1 the interior point */
+    /* the active-set solver (qpas.c), in the coordinates D then R */
+    int as_ok, as_pos[MPC_QP_ROWS], as_act[MPC_QP_N], as_nact, as_lo;
+    mpc_real as_J0[MPC_QP_N * MPC_QP_N], as_J[MPC_QP_N * MPC_QP_N], as_R[MPC_QP_N * MPC_QP_N];
+    mpc_real as_x[MPC_QP_N], as_u[MPC_QP_ROWS], as_gnorm[MPC_QP_ROWS];
 } IPMWork;
 
 typedef struct {
@@ -126,6 +134,8 @@ typedef struct {
     mpc_real H[MPC_NU * MPC_NU], g[MPC_NU], Rinv[MPC_NU * MPC_NU];
     mpc_real param[MPC_QP_NPARAM + 1];
     IPMWork ipm;
+    /* counts of this instance's QP solves, and of those the active set handed to the interior point */
+    unsigned long qp_solves, ipm_solves;
 } MPCWork;
 
 /* Check the settings against the QP this library was generated for; NULL if they are usable, else why not. */
@@ -156,8 +166,17 @@ unsigned long mpc_work_size(void);
 
 /* ipm.c: K = L L' in place (the lower triangle of an n x n row-major K, read and overwritten); 0 on success. */
 int mpc_cholesky(mpc_real *K, int n);
-/* ipm.c: solve the QP whose canonical data are mpc_qp.c's map of `param`. Returns 0 when solved. */
+/* ipm.c: solve the QP whose canonical data are mpc_qp.c's map of `param` by the interior-point method alone.
+ * Returns 0 when solved, 1 at the iteration cap, 2 on a numerical failure. */
 int ipm_solve(IPMWork *w, const mpc_real *param);
+/* ipm.c: the same QP by the active set (qpas.c), and by the interior-point method where that returns unsolved
+ * (or alone, built with -DMPC_IPM_ONLY);
+ * w->method says which answered. */
+int qp_solve(IPMWork *w, const mpc_real *param);
 void ipm_setup(IPMWork *w);
+/* qpas.c: the active set's set-up (from ipm_setup) and solve on loaded data; 0 when solved, 1 unsolved (the
+ * cap, or infeasible), -1 when the QP's P is not positive definite. */
+void qpas_setup(IPMWork *w);
+int qpas_solve(IPMWork *w);
 
 #endif /* SPRAYER_MPC_H */

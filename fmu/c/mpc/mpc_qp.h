@@ -12,6 +12,7 @@
 #define MPC_QP_CONST_COL 350
 #define MPC_QP_A_NNZ 660
 #define MPC_QP_B_NNZ 60
+#define MPC_QP_MAP_NNZ 760
 #define MPC_QP_COL_W 0
 #define MPC_QP_COL_S 10
 #define MPC_QP_OFF_Q_W 0

@@ -11,7 +11,10 @@
  *                      'C' a calibration: n, the target runs a loop of 2 n instructions   target -> 'K'
  *   target -> master   'A' ready: the size of its workspace [bytes], of its stack used so far [bytes]
  *                      'U' the duties: u_L, u_R, status, iterations, slack_max (-1: none), the step's cost in
- *                          instructions (-1: this target cannot count them), the stack's high-water mark [bytes]
+ *                          instructions (-1: this target cannot count them), the stack's high-water mark [bytes],
+ *                          the QP solves of the step the active set handed to the interior point, the step's
+ *                          time by the target's clock [s] (-1: no clock), and its last QP's solve alone, timed
+ *                          again on a copy of the solver (-1: no clock, or no QP solved)
  *                      'K' the instructions its counter saw over that loop (-1: not counted)
  *                      'E' a refusal: a code (1 a bad frame, 2 bad settings, 3 a step before 'I'); the
  *                          settings' refusal as its characters, one per double
@@ -28,5 +31,6 @@ void pil_start(void);                   /* once, before the first frame */
 double pil_instructions(void);          /* instructions executed so far, or -1 where not counted */
 double pil_stack_used(void);            /* the stack's high-water mark [bytes], or -1 where not measured */
 double pil_calibrate(unsigned long n);  /* the counted instructions of a loop of exactly 2 n, or -1 */
+double pil_seconds(void);               /* the target's monotonic clock [s], or -1 where it has none */
 
 #endif /* SPRAYER_PIL_H */

@@ -124,3 +124,5 @@ double pil_calibrate(unsigned long n) {
     __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(left)); /* two instructions a turn */
     return pil_instructions() - start;
 }
+
+double pil_seconds(void) { return -1.0; } /* no clock: the instructions are the cost */

@@ -1,8 +1,10 @@
 /*
  * port_posix.c -- the PIL target's port on a POSIX system (the host, aarch64 Linux under qemu-aarch64): the
- * stream on standard input and output; no instruction counter, no stack measurement.
+ * stream on standard input and output; no instruction counter, no stack measurement; the monotonic clock (under
+ * qemu-aarch64 it times the emulation, not a board).
  */
 #define _POSIX_C_SOURCE 200112L
+#include <time.h>
 #include <unistd.h>
 
 #include "pil.h"
@@ -35,4 +37,9 @@ double pil_stack_used(void) { return -1.0; }
 double pil_calibrate(unsigned long n) {
     (void)n;
     return -1.0;
+}
+double pil_seconds(void) {
+    struct timespec ts;
+    if (clock_gettime(CLOCK_MONOTONIC, &ts)) return -1.0;
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }

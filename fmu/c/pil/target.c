@@ -12,6 +12,9 @@
 #include "pil.h"
 
 static MPCWork work; /* static: no heap */
+#ifndef MPC_NO_CLOCK
+static IPMWork scratch; /* a copy of the step's solver, to time its last QP alone where the target has a clock */
+#endif
 static double payload[PIL_MAX_DOUBLES];
 
 static uint32_t crc32(uint32_t crc, const unsigned char *p, unsigned long n) {
@@ -91,22 +94,37 @@ int main(void) {
             }
         } else if (type == 'S' && ready && n == 11) {
             mpc_real y[10], u[2];
-            double out[7], start;
+            double out[10], start, clock0;
             MPCDiagnostics d;
             const mpc_real t = mpc_sample(&work.set, (mpc_real)payload[0]);
+            const unsigned long handed = work.ipm_solves, solves = work.qp_solves;
             int k;
             for (k = 0; k < 10; k++) y[k] = (mpc_real)payload[1 + k];
+            clock0 = pil_seconds();
             start = pil_instructions();
             mpc_output(&work, t, y, u, &d);
             if (work.set.delay_comp) mpc_plan_next(&work, t, y, u);
             out[5] = start < 0 ? -1.0 : pil_instructions() - start;
+            out[8] = clock0 < 0 ? -1.0 : pil_seconds() - clock0;
+            out[7] = (double)(work.ipm_solves - handed);
+            out[9] = -1.0;
+#ifndef MPC_NO_CLOCK
+            if (clock0 >= 0 && work.qp_solves > solves) { /* the last QP again, alone: data and solve */
+                memcpy(&scratch, &work.ipm, sizeof scratch);
+                clock0 = pil_seconds();
+                qp_solve(&scratch, work.param);
+                out[9] = pil_seconds() - clock0;
+            }
+#else
+            (void)solves;
+#endif
             out[0] = u[0];
             out[1] = u[1];
             out[2] = d.status;
             out[3] = d.iterations;
             out[4] = d.slack_max == d.slack_max ? d.slack_max : -1.0;
             out[6] = pil_stack_used();
-            send('U', out, 7);
+            send('U', out, 10);
         } else if (type == 'C' && n == 1) {
             double counted = pil_calibrate((unsigned long)payload[0]);
             send('K', &counted, 1);

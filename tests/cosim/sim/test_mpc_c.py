@@ -14,11 +14,15 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
+from sprayer_cosim.cosim.config.c_support import c_controller_refusal
+from sprayer_cosim.cosim.config.catalog import builtin_scenarios
 from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.config.tables import MPCConfig
+from sprayer_cosim.cosim.control.mpc import LTVMPC
+from sprayer_cosim.cosim.control.protocol import ControllerBase
 from sprayer_cosim.cosim.errors import FMUError, ScenarioError
 from sprayer_cosim.cosim.sim.mpc_c import CompiledMPC, FMUController, controller_parameters
-from sprayer_cosim.cosim.sim.runner import run_scenario
+from sprayer_cosim.cosim.sim.runner import run_scenario, simulate
 from sprayer_cosim.fmu import build, fmu_path
 from sprayer_cosim.fmu.mpc_variables import BY_NAME, MEASURED
 from sprayer_cosim.models.parameters import Parameters
@@ -61,6 +65,38 @@ def test_the_c_controller_runs_the_closed_loop_of_the_python_one(name, overrides
     np.testing.assert_allclose(ts[["x", "y", "alpha"]].to_numpy(), py[["x", "y", "alpha"]].to_numpy(), atol=1e-6)
     np.testing.assert_allclose(ts[["v", "omega"]].to_numpy(), py[["v", "omega"]].to_numpy(), atol=1e-5)  # 2.5e-6
     assert set(ts["solver_status"].dropna()) <= {"optimal", ""}
+
+
+#: Clarabel as the oracle: tolerances of 1e-12 (its defaults stop within 1e-8, duties up to 4.6e-6 off)
+TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10, "max_iter": 200}
+
+
+class _Shadowed(ControllerBase):
+    """The C controller in the loop, and the Python MPC with the oracle's Clarabel on each of its measurements."""
+
+    name = "LTVMPC-C"
+
+    def __init__(self, sc):
+        self.c = CompiledMPC(sc.mpc, sc.model, sc.mode, sc.reference, sc.sim.fmi_version)
+        self.oracle = LTVMPC(sc.mpc, sc.model, sc.mode)
+        self.oracle.solver = self.oracle._new_solver().with_settings(iterative_refinement_enable=True, **TIGHT)
+        self.du: list[float] = []
+
+    def solve(self, meas, ref):
+        plan = self.c.solve(meas, ref)
+        self.du.append(float(np.abs(plan.u - self.oracle.solve(meas, ref).u).max()))
+        return plan
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in builtin_scenarios() if not c_controller_refusal(load_scenario(n))])
+def test_the_c_controllers_duties_are_the_oracles_on_every_built_in_scenario(name):
+    """The issue's bar: the applied duties within 1e-6 of Clarabel's, step by step on the same measurements
+    (measured: at most 1.6e-9, the circle); the C's active set solves each QP exactly."""
+    sc = load_scenario(name, {"controller": "ltv-mpc-c"})
+    ctl = _Shadowed(sc)
+    simulate(sc, controller=ctl)
+    assert len(ctl.du) == sc.n_steps and max(ctl.du) < 1e-6
 
 
 def test_the_controllers_defaults_are_mpcconfigs_and_circle_feasibles():

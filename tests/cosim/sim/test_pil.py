@@ -47,8 +47,13 @@ def test_the_loop_on_the_target_equals_the_host_c_controller(target, name, overr
     if target == "cortex-m7":  # counted on the target: a step is some 10^5 to 10^6 instructions
         assert 1e4 < report["instructions_median"] <= report["instructions_p95"] <= report["instructions_max"] < 1e8
         assert 1e3 < report["stack_high_water_bytes"] < 64 * 1024  # within the linker script's 64 KB stack
+        assert report["step_seconds_median"] is None  # no clock on the bare target
     else:
         assert report["instructions_median"] is None
+    if target == "host":  # its clock: the step, and its QP alone (timed again on a copy)
+        assert 0 < report["step_seconds_median"] <= report["step_seconds_p95"] < 0.05
+        assert 0 < report["qp_seconds_median"] < 0.05
+    assert report["interior_point_handovers"] == 0  # the active set answered every QP of these loops
 
 
 def test_the_cortex_m7_counts_instructions_exactly():
@@ -161,4 +166,6 @@ def test_the_single_precision_build_closes_the_loop_near_the_double_one(target, 
     duties = ["u_L", "u_R"]
     np.testing.assert_allclose(single.timeseries[duties].to_numpy(), double.timeseries[duties].to_numpy(), atol=3e-3)
     assert np.abs(single.timeseries[duties].to_numpy() - double.timeseries[duties].to_numpy()).max() > 1e-6  # float
-    assert single.meta["pil"]["workspace_bytes"] < 0.6 * 89_504  # its workspace in floats
+    _need("host")
+    host = run_scenario(name, {"controller": "ltv-mpc-c", "pil.target": "host", "duration": 0.3})
+    assert single.meta["pil"]["workspace_bytes"] < 0.6 * host.meta["pil"]["workspace_bytes"]  # its workspace in floats
