@@ -98,12 +98,12 @@ static void normal_times(const IPMWork *w, int r, mpc_real *d, int n) {
         const mpc_real f = -w->a_d[r], *row = J + w->row_d[r] * n;
         for (j = 0; j < n; j++) d[j] += f * row[j];
     }
-    if (w->row_g[r] >= 0) {
+    if (w->row_g[r] >= 0) { /* J's R rows are 0 in the bound columns while every slack is on its bound (as_lo) */
         const mpc_real *a = w->a_g + w->row_g[r] * w->n_r, sg = -w->row_s[r];
         for (i = 0; i < w->n_r; i++) {
             const mpc_real f = sg * a[i], *row = J + (w->n_d + i) * n;
             if (f != 0.0)
-                for (j = 0; j < n; j++) d[j] += f * row[j];
+                for (j = w->as_lo; j < n; j++) d[j] += f * row[j];
         }
     }
 }
@@ -255,9 +255,9 @@ int qpas_solve(IPMWork *w) {
             for (j = 0; j < q; j++) dn += d[j] * d[j];
             for (j = q; j < n; j++) zn += d[j] * d[j];
             dn += zn;
-            for (k = q - 1; k >= 0; k--) { /* R rv = d[0..q) */
+            for (k = q - 1; k >= 0; k--) { /* R rv = d[0..q); R's bound block is diagonal while as_lo */
                 mpc_real v = d[k];
-                for (j = k + 1; j < q; j++) v -= w->as_R[k * n + j] * rv[j];
+                for (j = k < w->as_lo ? w->as_lo : k + 1; j < q; j++) v -= w->as_R[k * n + j] * rv[j];
                 rv[k] = v / w->as_R[k * n + k];
             }
             for (k = 0; k < q; k++) /* the dual step's limit: an active row's multiplier reaching 0 */
