@@ -1,5 +1,7 @@
 """The C controller on its processors: each target's sizes, and each step's cost on the Cortex-M7 in
-instructions (counted by qemu-system-arm under -icount), over every built-in scenario the C controller runs.
+instructions (counted by qemu-system-arm under -icount), over every built-in scenario the C controller runs,
+with the loop's largest departure from the host C controller's (SprayerMPC.fmu in the same master: the
+Cortex-M7 in double, the Cortex-M4F in single precision).
 
     python benchmarks/pil.py
 
@@ -34,25 +36,29 @@ def main() -> None:
             continue
         s = sizes(name, target_program(load_scenario("circle-feasible").mpc, name))
         print(f"| {name} | {s['text']} | {s['data'] + s['bss']} | {s['largest_frame']} |")
+    host: dict = {}  # each scenario's loop with the host C controller
     for target, (clock, hz) in CLOCKS.items():
         if TARGETS[target].missing():
             continue
         print(f"\n{target}, instructions per control step:\n")
         print("| scenario | median | p95 | worst | per iteration (median) | most iterations | failed solves | "
-              f"stack high-water | worst, % of Ts at {clock} |")  # fmt: skip
-        print("| --- " * 9 + "|")
+              f"stack high-water | worst, % of Ts at {clock} | positions vs the host C [m] |")  # fmt: skip
+        print("| --- " * 10 + "|")
         worst = []
         for name in builtin_scenarios():
             if c_controller_refusal(load_scenario(name)):  # what the C controller does not run (path following)
                 continue
             run = simulate(load_scenario(name, {"controller": "ltv-mpc-c", "pil.target": target}))
+            if name not in host:
+                host[name] = simulate(load_scenario(name, {"controller": "ltv-mpc-c"})).timeseries[["x", "y"]]
+            apart = float(np.abs(run.timeseries[["x", "y"]].to_numpy() - host[name].to_numpy()).max())
             r = run.meta["pil"]
             worst.append(r["instructions_max"])
             print(
                 f"| {name} | {r['instructions_median']:.0f} | {r['instructions_p95']:.0f} | "
                 f"{r['instructions_max']:.0f} | {r['instructions_per_iteration_median']:.0f} | {r['iterations_max']} | "
                 f"{run.meta['solver_failures']} | {r['stack_high_water_bytes']:.0f} | "
-                f"{100 * r['instructions_max'] / hz / run.scenario.mpc.Ts:.2f} % |"
+                f"{100 * r['instructions_max'] / hz / run.scenario.mpc.Ts:.2f} % | {apart:.1e} |"
             )
         print(f"\nworst step: {max(worst):.0f} instructions (median of the scenarios' worsts {np.median(worst):.0f})")
 

@@ -145,18 +145,21 @@ def test_the_solver_stays_under_its_cap_over_a_sampled_region():
     _need("host")
     sc = load_scenario("circle-feasible")
     got = certify(sc, 500, seed=3)
-    assert got["cap"] == iteration_cap() == 60
+    assert got["cap"] == iteration_cap() == 60 and got["active_set_cap"] == iteration_cap("AS_MAX_ITER", "qpas.c") == 50
     assert got["at_cap"] == 0 and got["solved"] == 500 and 5 <= got["iterations_median"] <= got["iterations_max"] < 30
+    assert got["handed_over"] == 0 and got["active_set_iterations_max"] == got["iterations_max"]
     region = sample_region(sc, 200, seed=3)  # the region is what it says: off the reference, beyond the bounds
     assert max(abs(m["v"]) for m in region) > 1.2 and max(m["m_h"] for m in region) <= sc.parameters.m_h0
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("target", ["host-float", "cortex-m4f"])
-@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
+@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step", "eight"])
 def test_the_single_precision_build_closes_the_loop_near_the_double_one(target, name):
-    """What single precision costs (docs/embedded.md): measured, positions within 7.8e-6 m (circle-feasible) and
-    2.5e-5 m (velocity-step) of the double controller's loop, duties within 5.2e-4 and 1.2e-3, no failed solve."""
+    """What single precision costs (docs/embedded.md): measured on host-float, positions within 3.3e-6 m
+    (circle-feasible), 1.3e-5 m (velocity-step) and 2.5e-6 m (the eight, whose duties ride their bounds: it
+    failed 7 of 100 solves with the interior point) of the double controller's loop, duties within 1.1e-5,
+    2.3e-5 and 5.3e-5, no failed solve."""
     _need(target)
     single = run_scenario(name, {"controller": "ltv-mpc-c", "pil.target": target})
     double = run_scenario(name, {"controller": "ltv-mpc-c"})
@@ -164,7 +167,7 @@ def test_the_single_precision_build_closes_the_loop_near_the_double_one(target, 
     pos = ["x", "y"]
     np.testing.assert_allclose(single.timeseries[pos].to_numpy(), double.timeseries[pos].to_numpy(), atol=1e-4)
     duties = ["u_L", "u_R"]
-    np.testing.assert_allclose(single.timeseries[duties].to_numpy(), double.timeseries[duties].to_numpy(), atol=3e-3)
+    np.testing.assert_allclose(single.timeseries[duties].to_numpy(), double.timeseries[duties].to_numpy(), atol=5e-4)
     assert np.abs(single.timeseries[duties].to_numpy() - double.timeseries[duties].to_numpy()).max() > 1e-6  # float
     _need("host")
     host = run_scenario(name, {"controller": "ltv-mpc-c", "pil.target": "host", "duration": 0.3})
