@@ -192,8 +192,15 @@ def pil_sentence(meta: dict) -> str:
     if not pil:
         return ""
     out = f" Its controller ran on the {pil['target']} target (processor-in-the-loop)"
+    handed = pil.get("interior_point_handovers")
+    handed = f"; {handed} of its QPs went from the active set to the interior point" if handed else ""
     if pil.get("instructions_max") is None:
-        return out + "."
+        if pil.get("step_seconds_median") is not None:  # a target with a clock: its own time for a step
+            out += (
+                f": a step took {1e6 * pil['step_seconds_median']:.0f} us by its clock (median; p95 "
+                f"{1e6 * pil['step_seconds_p95']:.0f} us)"
+            )
+        return out + handed + "."
     out += (
         f": a step took {pil['instructions_median'] / 1e6:.2f} million instructions (median), "
         f"{pil['instructions_max'] / 1e6:.2f} million at worst, the stack reaching {pil['stack_high_water_bytes']:.0f} "
@@ -206,7 +213,7 @@ def pil_sentence(meta: dict) -> str:
             "instruction a cycle (an estimate: the processor may issue two a cycle, and memory waits cost cycles "
             "the emulator does not count)"
         )
-    return out + "."
+    return out + handed + "."
 
 
 def supply_sentence(meta: dict) -> str:

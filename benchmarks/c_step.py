@@ -1,5 +1,6 @@
-"""The C controller's step near the floor: its dual active set against its interior point, and the same QPs
-solved by DAQP and by OSQP (cvxpygen's generated C), in one run on this machine.
+"""The C controller's step: its dual active set against its interior point, and DAQP and OSQP on its QPs.
+
+In one run on this machine (OSQP through cvxpygen's generated C).
 
     python benchmarks/c_step.py [--repeats 5] [--no-osqp] [--json FILE]
 

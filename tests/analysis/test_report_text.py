@@ -333,3 +333,8 @@ def test_a_run_on_a_processor_says_what_its_steps_cost_there():
     assert "5.6 % of Ts on an STM32F7 at 216 MHz" in said and "an estimate" in said
     assert pil_sentence({"pil": {"target": "aarch64", "instructions_max": None}}).endswith("(processor-in-the-loop).")
     assert pil_sentence({}) == ""
+    host = {"target": "host", "instructions_max": None, "step_seconds_median": 31.2e-6, "step_seconds_p95": 5.4e-5}
+    said = pil_sentence({"pil": {**host, "interior_point_handovers": 0}})
+    assert said.endswith("a step took 31 us by its clock (median; p95 54 us).") and "interior point" not in said
+    said = pil_sentence({"pil": {**pil, "interior_point_handovers": 2}})
+    assert said.endswith("; 2 of its QPs went from the active set to the interior point.")
