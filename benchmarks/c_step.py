@@ -43,25 +43,16 @@ from sprayer_cosim.cosim.config.scenario import load_scenario  # noqa: E402
 from sprayer_cosim.cosim.control.mpc import LTVMPC  # noqa: E402
 from sprayer_cosim.cosim.control.mpc.problem import shared_problem, structure_key  # noqa: E402
 from sprayer_cosim.cosim.control.protocol import ControllerBase  # noqa: E402
+from sprayer_cosim.cosim.control.qp import ORACLE_SETTINGS  # noqa: E402
 from sprayer_cosim.cosim.errors import ScenarioError  # noqa: E402
 from sprayer_cosim.cosim.sim.parts import make_controller  # noqa: E402
 from sprayer_cosim.cosim.sim.runner import simulate  # noqa: E402
-
-#: the oracle's Clarabel: tolerances of 1e-12, iterative refinement on
-TIGHT = {
-    "tol_gap_abs": 1e-12,
-    "tol_gap_rel": 1e-12,
-    "tol_feas": 1e-12,
-    "tol_ktratio": 1e-10,
-    "max_iter": 200,
-    "iterative_refinement_enable": True,
-}
 
 
 def oracle(sc) -> LTVMPC:
     """The Python MPC of ``sc`` with Clarabel at tolerances of 1e-12."""
     mpc = LTVMPC(sc.mpc, sc.model, sc.mode)
-    mpc.solver = mpc._new_solver().with_settings(**TIGHT)
+    mpc.solver = mpc._new_solver().with_settings(**ORACLE_SETTINGS)
     return mpc
 
 
@@ -115,6 +106,7 @@ class Shadowed(ControllerBase):
         self.c = make_controller(sc)
         self.name = self.c.name
         self.exact, self.default = oracle(sc), LTVMPC(sc.mpc, sc.model, sc.mode)
+        self.H: np.ndarray | None = None  # the QP's Hessian, constant
         self.du_exact, self.du_default, self.daqp_solve, self.daqp_total, self.osqp = [], [], [], [], []
 
     def solve(self, meas, ref):
@@ -127,10 +119,10 @@ class Shadowed(ControllerBase):
         solver = self.default.solver
         if solver is not None:
             q, A, b = solver.data(self.default.parameter_values)
-            P = solver._P.toarray()
-            H = P + np.triu(P, 1).T
+            if self.H is None:
+                self.H = solver.hessian()
             m = A.shape[0]
-            _, _, flag, info = daqp.solve(H, q, A.toarray(), b, np.full(m, -1e30), np.zeros(m, dtype=np.intc))
+            _, _, flag, info = daqp.solve(self.H, q, A.toarray(), b, np.full(m, -1e30), np.zeros(m, dtype=np.intc))
             if flag >= 1:
                 self.daqp_solve.append(info["solve_time"])
                 self.daqp_total.append(info["solve_time"] + info["setup_time"])

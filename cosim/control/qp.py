@@ -58,6 +58,26 @@ STATUS = {
 #:   batch already runs one controller per core.
 SETTINGS = {"iterative_refinement_enable": False, "max_threads": 1}
 
+#: Clarabel as an oracle for other solvers (the C controller's, in tests and benchmarks/c_step.py): tolerances of
+#: 1e-12 and its iterative refinement on, on top of :data:`SETTINGS`
+ORACLE_SETTINGS = {
+    "tol_gap_abs": 1e-12,
+    "tol_gap_rel": 1e-12,
+    "tol_feas": 1e-12,
+    "tol_ktratio": 1e-10,
+    "max_iter": 200,
+    "iterative_refinement_enable": True,
+}
+
+
+def clarabel_settings(**overrides) -> clarabel.DefaultSettings:
+    """Clarabel's settings of every solve here (:data:`SETTINGS`, quiet), with ``overrides`` on top."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in {**SETTINGS, **overrides}.items():
+        setattr(settings, key, value)
+    return settings
+
 
 @dataclasses.dataclass(frozen=True)
 class CanonicalMap:
@@ -128,10 +148,7 @@ class CompiledQP:
         self._columns = {v.id: (col, size, shape) for v, col, size, shape in self._vars}
         self._x: np.ndarray | None = None
         self._vec = np.zeros(self._n_param + 1)
-        self._settings = clarabel.DefaultSettings()
-        self._settings.verbose = False
-        for key, value in SETTINGS.items():
-            setattr(self._settings, key, value)
+        self._settings = clarabel_settings()
         self.backend = "clarabel"
         self._checked = False
         self._verified = [False]  # shared by forks: the compiled data matched cvxpy's once (the map is the same)
@@ -169,8 +186,7 @@ class CompiledQP:
                 import daqp  # noqa: F401
             except ImportError:
                 raise ImportError("mpc.solver = 'daqp' needs the daqp package: pip install daqp") from None
-            P = self._P.toarray()
-            twin._H = np.ascontiguousarray(P + np.triu(P, 1).T)  # the full Hessian from its upper triangle
+            twin._H = self.hessian()
             zero = sum(k.dim for k in self._cones if type(k).__name__ == "ZeroConeT")
             twin._sense = np.zeros(self._m, dtype=np.intc)
             twin._sense[:zero] = 5  # equalities: active and immutable
@@ -181,14 +197,16 @@ class CompiledQP:
             twin._lower = np.full(self._m, -1e30)
         return twin
 
+    def hessian(self) -> np.ndarray:
+        """P, dense and whole (the canonical data hold its upper triangle)."""
+        P = self._P.toarray()
+        return np.ascontiguousarray(P + np.triu(P, 1).T)
+
     def with_settings(self, **settings) -> CompiledQP:
         """A fork whose Clarabel solver takes ``settings`` on top of :data:`SETTINGS` (its own settings object:
-        a plain fork shares its parent's), e.g. tolerances of 1e-12 for an oracle."""
+        a plain fork shares its parent's), e.g. :data:`ORACLE_SETTINGS`."""
         twin = self.fork()
-        twin._settings = clarabel.DefaultSettings()
-        twin._settings.verbose = False
-        for key, value in {**SETTINGS, **settings}.items():
-            setattr(twin._settings, key, value)
+        twin._settings = clarabel_settings(**settings)
         return twin
 
     def _solve_daqp(self, q: np.ndarray, A_data: np.ndarray, b: np.ndarray) -> str:

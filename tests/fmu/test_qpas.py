@@ -21,6 +21,7 @@ from scipy.optimize import nnls
 from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.control.mpc import LTVMPC
 from sprayer_cosim.cosim.control.protocol import ControllerBase
+from sprayer_cosim.cosim.control.qp import ORACLE_SETTINGS, clarabel_settings
 from sprayer_cosim.cosim.sim.certificate import sample_region
 from sprayer_cosim.cosim.sim.runner import simulate
 from sprayer_cosim.fmu.spec import C_DIR
@@ -92,10 +93,7 @@ class Recorder(ControllerBase):
 
 
 def exact(P, q, A, b) -> np.ndarray:
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    for key in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
-        setattr(settings, key, 1e-12)
+    settings = clarabel_settings(**ORACLE_SETTINGS)
     sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings).solve()
     assert str(sol.status) == "Solved"
     return np.asarray(sol.x)

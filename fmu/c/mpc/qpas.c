@@ -265,7 +265,6 @@ int qpas_solve(IPMWork *w) {
                     t1 = u[w->as_act[k]] / rv[k];
                     k1 = k;
                 }
-            if (w->row_g[p] >= 0) w->g_dot[w->row_g[p]] = group_dot(w, x, w->row_g[p]);
             sp = w->b[p] - row_value(w, x, p); /* n_p' x - b_p in the >= form: < 0 */
             if (zn > AS_EPS * dn) t2 = -sp / zn;
             t = t2 < t1 ? t2 : t1;
@@ -284,6 +283,7 @@ int qpas_solve(IPMWork *w) {
             r = w->as_act[k1]; /* the partial step: row r's multiplier reached 0, it leaves */
             drop(w, k1, n);
             u[r] = 0.0;
+            if (w->row_g[p] >= 0) w->g_dot[w->row_g[p]] = group_dot(w, x, w->row_g[p]); /* x moved: p's value */
         }
     }
     w->iterations = it;

@@ -20,6 +20,7 @@ from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.control.mpc import LTVMPC
 from sprayer_cosim.cosim.control.protocol import ControllerBase
+from sprayer_cosim.cosim.control.qp import ORACLE_SETTINGS
 from sprayer_cosim.cosim.errors import FMUError, ScenarioError
 from sprayer_cosim.cosim.sim.mpc_c import CompiledMPC, FMUController, controller_parameters
 from sprayer_cosim.cosim.sim.runner import run_scenario, simulate
@@ -67,10 +68,6 @@ def test_the_c_controller_runs_the_closed_loop_of_the_python_one(name, overrides
     assert set(ts["solver_status"].dropna()) <= {"optimal", ""}
 
 
-#: Clarabel as the oracle: tolerances of 1e-12 (its defaults stop within 1e-8, duties up to 4.6e-6 off)
-TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10, "max_iter": 200}
-
-
 class _Shadowed(ControllerBase):
     """The C controller in the loop, and the Python MPC with the oracle's Clarabel on each of its measurements."""
 
@@ -79,7 +76,8 @@ class _Shadowed(ControllerBase):
     def __init__(self, sc):
         self.c = CompiledMPC(sc.mpc, sc.model, sc.mode, sc.reference, sc.sim.fmi_version)
         self.oracle = LTVMPC(sc.mpc, sc.model, sc.mode)
-        self.oracle.solver = self.oracle._new_solver().with_settings(iterative_refinement_enable=True, **TIGHT)
+        # Clarabel at 1e-12 (its defaults stop within 1e-8, duties up to 4.6e-6 off)
+        self.oracle.solver = self.oracle._new_solver().with_settings(**ORACLE_SETTINGS)
         self.du: list[float] = []
 
     def solve(self, meas, ref):
