@@ -352,13 +352,18 @@ static void load(IPMWork *w, const mpc_real *param) {
         for (k = mpc_qp_q_ptr[i]; k < mpc_qp_q_ptr[i + 1]; k++) v += mpc_qp_q_val[k] * param[mpc_qp_q_col[k]];
         w->q[i] = v;
     }
-    /* entry by entry (most values are one parameter's): the map's rows are in map_row */
-    for (i = 0; i < MPC_QP_A_NNZ + MPC_QP_B_NNZ; i++) w->map_out[i] = 0.0;
-    for (k = 0; k < mpc_qp_map_ptr[MPC_QP_A_NNZ + MPC_QP_B_NNZ]; k++)
-        w->map_out[w->map_row[k]] += mpc_qp_map_val[k] * param[mpc_qp_map_col[k]];
-    for (i = 0; i < MPC_QP_A_NNZ; i++) w->A_val[i] = -w->map_out[i];
+    /* entry by entry (most values are one parameter's), each into its row of the map (map_row): A's values
+     * (the map gives -A), then b's */
+    memset(w->A_val, 0, sizeof w->A_val);
     memset(w->b, 0, sizeof w->b);
-    for (i = 0; i < MPC_QP_B_NNZ; i++) w->b[mpc_qp_b_row[i]] = w->map_out[MPC_QP_A_NNZ + i];
+    for (k = 0; k < mpc_qp_map_ptr[MPC_QP_A_NNZ + MPC_QP_B_NNZ]; k++) {
+        const int r = w->map_row[k];
+        const mpc_real v = mpc_qp_map_val[k] * param[mpc_qp_map_col[k]];
+        if (r < MPC_QP_A_NNZ)
+            w->A_val[r] -= v;
+        else
+            w->b[mpc_qp_b_row[r - MPC_QP_A_NNZ]] += v;
+    }
     for (j = 0; j < N; j++)
         if (w->is_d[j])
             for (k = mpc_qp_A_ptr[j]; k < mpc_qp_A_ptr[j + 1]; k++) w->a_d[mpc_qp_A_row[k]] = w->A_val[k];

@@ -101,7 +101,6 @@ typedef struct {
     int g_idx[MPC_QP_ROWS * MPC_QP_N]; /* a group's R entries: their places in A's CSC values, or -1 */
     int d_group[MPC_QP_N];      /* the one group a D column's rows touch, or -1 (then K_rd holds its coupling) */
     mpc_real A_val[MPC_QP_A_NNZ]; /* A on its fixed pattern (CSC) */
-    mpc_real map_out[MPC_QP_A_NNZ + MPC_QP_B_NNZ]; /* A's values, then b's, as the map gives them */
     int map_row[MPC_QP_MAP_NNZ];   /* each map entry's row: the value it adds to */
     mpc_real a_g[MPC_QP_ROWS * MPC_QP_N], a_d[MPC_QP_ROWS], g_w[MPC_QP_ROWS], c_d[MPC_QP_N], g_dot[MPC_QP_ROWS];
     mpc_real K[MPC_QP_N * MPC_QP_N], K_rd[MPC_QP_N * MPC_QP_N], d[MPC_QP_N], y_r[MPC_QP_N];
