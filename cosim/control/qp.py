@@ -11,9 +11,12 @@ and does only the arithmetic per call:
    canonical data as a linear map of the parameter vector (cvxpy's
    ``ReducedMat``: values = ``reduced_mat @ [params; 1]`` on a fixed CSC
    pattern);
-2. per call: the parameter vector from the ``cp.Parameter`` values, two
-   sparse mat-vecs for ``q`` and ``(A, b)``, ``clarabel.DefaultSolver.update``
-   (same sparsity, no re-allocation) and ``solve``;
+2. per call: the parameter vector from the ``cp.Parameter`` values (or
+   written straight into it, :meth:`CompiledQP.parameter_views`), one
+   gather-and-sum for ``q``, ``A``'s values and ``b``
+   (:class:`~cosim.control.qp_daqp.Scatter`), ``clarabel.DefaultSolver.update``
+   (same sparsity, no re-allocation) and ``solve``; or, with
+   ``mpc.solver = "daqp"``, DAQP on the same data (:mod:`cosim.control.qp_daqp`);
 3. the variables' values read from the solution by their columns.
 
 This uses cvxpy's canonical program objects, which are not a documented
@@ -33,6 +36,8 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+from sprayer_cosim.cosim.control.qp_daqp import DAQPSolver, Scatter
 
 log = logging.getLogger(__name__)
 
@@ -85,11 +90,13 @@ class CanonicalMap:
 
     With ``theta`` the parameter vector (each parameter's values, column-major, at ``parameters[name][0]``, and 1
     at ``const_col``): q = ``q_map`` theta; A's values on its fixed CSC pattern (``A_indptr``, ``A_indices``),
-    then b's on rows ``b_rows``, are ``A_map`` theta. ``variables`` gives each variable's first column of x.
+    then b's on rows ``b_rows``, are ``A_map`` theta. ``variables`` gives each variable's first column of x. The
+    first ``zero_rows`` rows are equalities (s = 0), the others s >= 0.
     """
 
     n: int
     rows: int
+    zero_rows: int
     n_param: int
     const_col: int
     A_nnz: int
@@ -148,6 +155,16 @@ class CompiledQP:
         self._columns = {v.id: (col, size, shape) for v, col, size, shape in self._vars}
         self._x: np.ndarray | None = None
         self._vec = np.zeros(self._n_param + 1)
+        self._views: dict[cp.Parameter, np.ndarray] | None = None
+        self._zero_rows = sum(k.dim for k in self._cones if type(k).__name__ == "ZeroConeT")
+        # Clarabel's data as one map of the parameter vector: [q | A's values on its pattern | b]
+        parts = [
+            (self._q_tensor[:n], np.arange(n), np.ones(n)),
+            (self._A_tensor[:end], n + np.arange(end), -np.ones(end)),  # Clarabel's A is cvxpy's negated
+            (self._A_tensor[end:], n + end + self._b_rows, np.ones(len(self._b_rows))),
+        ]
+        self._map = Scatter.of(parts, n + end + self._m)
+        self._daqp: DAQPSolver | None = None
         self._settings = clarabel_settings()
         self.backend = "clarabel"
         self._checked = False
@@ -159,6 +176,7 @@ class CompiledQP:
         return CanonicalMap(
             n=n,
             rows=self._m,
+            zero_rows=self._zero_rows,
             n_param=self._n_param,
             const_col=self._const_col,
             A_nnz=self._A_end,
@@ -175,26 +193,17 @@ class CompiledQP:
 
     def with_backend(self, backend: str) -> CompiledQP:
         """A fork that solves with ``backend``: ``"clarabel"`` (the default), or ``"daqp"``, DAQP's dual active-set
-        method on the same canonical data (dense: 30 variables, 80 rows), its singular Hessian (the slacks carry
-        no quadratic cost) regularised by its own proximal iterations."""
+        method on the same canonical data (:class:`~cosim.control.qp_daqp.DAQPSolver`: dense, the slacks' rows
+        as bounds, warm-started from the fork's previous solve)."""
         if backend not in ("clarabel", "daqp"):
             raise ValueError(f"unknown QP backend {backend!r}")
         twin = self.fork()
         twin.backend = backend
         if backend == "daqp":
             try:
-                import daqp  # noqa: F401
+                twin._daqp = DAQPSolver(self.canonical(), self.hessian())
             except ImportError:
                 raise ImportError("mpc.solver = 'daqp' needs the daqp package: pip install daqp") from None
-            twin._H = self.hessian()
-            zero = sum(k.dim for k in self._cones if type(k).__name__ == "ZeroConeT")
-            twin._sense = np.zeros(self._m, dtype=np.intc)
-            twin._sense[:zero] = 5  # equalities: active and immutable
-            twin._zero_rows = zero
-            cols = np.repeat(np.arange(self._n), np.diff(self._A_indptr))
-            twin._A_flat = np.asarray(self._A_indices) * self._n + cols  # each nonzero's place in the dense A
-            twin._A_dense = np.zeros(self._m * self._n)
-            twin._lower = np.full(self._m, -1e30)
         return twin
 
     def hessian(self) -> np.ndarray:
@@ -209,20 +218,6 @@ class CompiledQP:
         twin._settings = clarabel_settings(**settings)
         return twin
 
-    def _solve_daqp(self, q: np.ndarray, A_data: np.ndarray, b: np.ndarray) -> str:
-        import daqp
-
-        self._A_dense[self._A_flat] = A_data
-        A = self._A_dense.reshape(self._m, self._n)
-        lower = self._lower
-        lower[: self._zero_rows] = b[: self._zero_rows]
-        x, _, exitflag, info = daqp.solve(self._H, q, A, b, lower, self._sense, eps_prox=1e-5, primal_tol=1e-8)
-        self.iterations = int(info["iterations"])
-        if exitflag < 1:
-            return f"solver_error (DAQP exit flag {exitflag})"
-        self._x = np.asarray(x)
-        return cp.OPTIMAL
-
     def fork(self) -> CompiledQP:
         """A solver of its own over the same compiled data (cheap: the canonicalisation is shared).
 
@@ -233,8 +228,10 @@ class CompiledQP:
         """
         twin = copy.copy(self)
         twin._solver = None
+        twin._daqp = None if self._daqp is None else self._daqp.fork()
         twin._x = None
         twin._vec = np.zeros_like(self._vec)
+        twin._views = None
         return twin
 
     def _constant(self, tensor) -> bool:
@@ -242,23 +239,33 @@ class CompiledQP:
         t = sp.csc_array(tensor)
         return t[:, [c for c in range(t.shape[1]) if c != self._const_col]].nnz == 0
 
+    def parameter_views(self) -> dict[cp.Parameter, np.ndarray]:
+        """Each parameter's columns of the parameter vector, shaped as the parameter (column-major views).
+
+        Write a solve's values into them and pass this dict to :meth:`solve`: nothing is copied then.
+        """
+        if self._views is None:
+            vec = self._vec
+            self._views = {p: vec[col : col + size].reshape(p.shape, order="F") for p, col, size in self._params}
+            vec[self._const_col] = 1.0
+        return self._views
+
     def _param_vec(self, values: Mapping[cp.Parameter, np.ndarray] | None) -> np.ndarray:
-        vec = self._vec
-        for p, col, size in self._params:
-            value = p.value if values is None or p not in values else values[p]
-            vec[col : col + size] = np.ravel(value, order="F")
-        vec[self._const_col] = 1.0
-        return vec
+        """The parameter vector theta: each parameter's values column-major at its columns, 1 at the constant's."""
+        views = self.parameter_views()
+        if values is not views:
+            for p, view in views.items():
+                view[...] = p.value if values is None or p not in values else values[p]
+        return self._vec
 
     def _raw(self, values) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, the values of A on its fixed pattern, and b: what ``clarabel.DefaultSolver.update`` takes."""
-        vec = self._param_vec(values)
-        q = self._q_tensor @ vec
-        flat = self._A_tensor @ vec
-        A_data = np.negative(flat[: self._A_end])
-        b = np.zeros(self._m)
-        b[self._b_rows] = flat[self._A_end :]
-        return q[: self._n], A_data, b
+        return self._split(self._map(self._param_vec(values)))
+
+    def _split(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, A's values, b) of Clarabel's layout."""
+        n, end = self._n, self._A_end
+        return flat[:n], flat[n : n + end], flat[n + end :]
 
     def data(self, values=None) -> tuple[np.ndarray, sp.csc_array, np.ndarray]:
         """(q, A, b) of Clarabel's ``min x'Px/2 + q'x  s.t.  A x + s = b, s in cones``.
@@ -298,22 +305,25 @@ class CompiledQP:
         if not self.fast:
             self.problem.solve(solver=cp.CLARABEL, **SETTINGS)
             return str(self.problem.status)
-        q, A_data, b = self._raw(values)
-        if not (np.isfinite(q).all() and np.isfinite(A_data).all() and np.isfinite(b).all()):
+        vec = self._param_vec(values)
+        if not np.isfinite(vec).all():
             raise ValueError("non-finite parameter value in the QP data")
         if not self._checked:
             self._checked = True
             if not self._verified[0]:
+                q, A_data, b = self._split(self._map(vec))
                 self.fast = self._check(q, self._matrix(A_data), b)
                 if not self.fast:
                     return self.solve(values, assign)
                 self._verified[0] = True
-        if self.backend == "daqp":
-            status = self._solve_daqp(q, A_data, b)
-            if assign and self._x is not None:
-                for v, col, size, shape in self._vars:
-                    v.value = self._x[col : col + size].reshape(shape, order="F")
-            return status
+        if self._daqp is not None:
+            self._x, failed = self._daqp.solve(vec)
+            self.iterations = self._daqp.iterations
+            if failed:
+                return f"solver_error ({failed})"
+            self._assign(assign)
+            return cp.OPTIMAL
+        q, A_data, b = self._split(self._map(vec))
         if self._solver is None or not self._solver.is_data_update_allowed():
             self._solver = clarabel.DefaultSolver(self._P, q, self._matrix(A_data), b, self._cones, self._settings)
         else:
@@ -323,14 +333,19 @@ class CompiledQP:
         self.iterations = sol.iterations
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             self._x = np.asarray(sol.x)
-            if assign:
-                for v, col, size, shape in self._vars:
-                    v.value = self._x[col : col + size].reshape(shape, order="F")
+            self._assign(assign)
         return status
+
+    def _assign(self, assign: bool) -> None:
+        """Set the variables' ``.value`` from the solution (as ``problem.solve`` would), if ``assign``."""
+        if assign:
+            for v, col, size, shape in self._vars:
+                v.value = self._x[col : col + size].reshape(shape, order="F")
 
     def value(self, var: cp.Variable) -> np.ndarray | None:
         """``var``'s value in the last solution (its ``.value`` when the last solve went through cvxpy)."""
         if self._x is None:
             return var.value
         col, size, shape = self._columns[var.id]
-        return self._x[col : col + size].reshape(shape, order="F")
+        x = self._x[col : col + size]
+        return x if len(shape) == 1 else x.reshape(shape, order="F")

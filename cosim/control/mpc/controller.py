@@ -91,18 +91,24 @@ class LTVMPC(ControllerBase):
         self.problem = self.qp.problem
 
     def _set_model(self, dyn: DiscreteDynamics) -> None:
-        self.condenser.set_dynamics(dyn)
+        self.condenser.set_dynamics(dyn, self._ss)
 
     def _pose(self, stages: Stages, ref: ReferencePoint) -> None:
-        """Set the problem's parameter values for ``stages`` along ``ref``."""
-        self._values = self.condenser.values(stages, ref, self._last_u, self.terminal, self.qp)
+        """Set the problem's parameter values for ``stages`` along ``ref`` (on the fast path, straight into the
+        solver's parameter vector)."""
+        out = None
+        if self.fast_path:
+            if self.solver is None:
+                self.solver = self._new_solver()
+            out = self.solver.parameter_views()
+        self._values = self.condenser.values(stages, ref, self._last_u, self.terminal, self.qp, out)
 
     def _moves(self) -> np.ndarray:
         """The solved moves u~ (2, m)."""
-        return (self.condenser.Rinv @ self._value(self.qp.w)).reshape(2, self.config.m, order="F")
+        return self.condenser.Rinv.dot(self._value(self.qp.w)).reshape(self.config.m, 2).T
 
     def _slack(self) -> float:
-        return float(np.max(self._value(self.qp.S)))
+        return float(self._value(self.qp.S).max())
 
     def _new_solver(self) -> CompiledQP:
         return self.qp.solver().with_backend(self.config.solver)
@@ -122,12 +128,8 @@ class LTVMPC(ControllerBase):
             return
         self._model_mass = m_h
         self.dyn: DiscreteDynamics = discrete_dynamics(self.params, self.config.Ts, m_h)
+        self._ss = steady_state_maps(self.params, m_h)  # the equilibrium, linear in (v_r, omega_r) and (F_d, T_d)
         self._set_model(self.dyn)
-        ss = steady_state_maps(self.params, m_h)  # the equilibrium, linear in (v_r, omega_r) and (F_d, T_d)
-        self._ss = ss
-        Ad, Bd = self.dyn.Ad, self.dyn.Bd
-        self._drift_of_ref = Ad @ ss.x_of_ref + Bd @ ss.u_of_ref  # x_ref(i+1) is subtracted per stage
-        self._drift_of_d = Ad @ ss.x_of_d + Bd @ ss.u_of_d + self.dyn.Ed - ss.x_of_d
         self.terminal.set_dynamics(self.dyn)
 
     # -- references ------------------------------------------------------------
@@ -150,53 +152,43 @@ class LTVMPC(ControllerBase):
 
     def error_state(self, meas: dict[str, float], ref0: ReferencePoint, x_ref0: np.ndarray) -> np.ndarray:
         """Z(0) from the measured outputs and the reference at the current time."""
-        x_D = np.array([meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]])
-        if self.mode == "velocity":
-            return x_D - x_ref0
-        z = np.empty(9)
-        z[:4] = x_D - x_ref0
-        z[4:] = (
-            meas["v"] - float(ref0.v),
-            meas["omega"] - float(ref0.omega),
-            meas["x"] - float(ref0.x),
-            meas["y"] - float(ref0.y),
-            wrap_scalar(meas["alpha"] - float(ref0.alpha)),
-        )
-        return z
+        x0 = x_ref0.tolist()
+        z = [meas["i_L"] - x0[0], meas["i_R"] - x0[1], meas["omega_L"] - x0[2], meas["omega_R"] - x0[3]]
+        if self.mode == "tracking":
+            z += (
+                meas["v"] - float(ref0.v),
+                meas["omega"] - float(ref0.omega),
+                meas["x"] - float(ref0.x),
+                meas["y"] - float(ref0.y),
+                wrap_scalar(meas["alpha"] - float(ref0.alpha)),
+            )
+        return np.array(z)
 
     def stages(self, ref: ReferencePoint, meas: dict[str, float] | None = None, z0: np.ndarray | None = None):
-        """The per-stage data of a solve along ``ref`` (i = 0..P), and the steady-state duties (2, P + 1).
+        """The per-stage data of a solve along ``ref`` (i = 0..P), and the steady-state duties (2, P).
 
         The error state is from the measured outputs ``meas`` (and an
         estimator's disturbance ``d_F``, ``d_T`` in them), or ``z0`` as given.
         """
-        c = self.config
-        P, Ts = c.P, c.Ts
+        stages = self._stages(ref, meas, z0)
+        return stages, stages.u_ref
+
+    def _stages(self, ref: ReferencePoint, meas: dict[str, float] | None, z0: np.ndarray | None) -> Stages:
         meas = meas or {}
-        d = np.array([meas.get("d_F", 0.0), meas.get("d_T", 0.0)])  # an estimator's disturbance, if any
-        r = np.empty((2, P + 1))  # (v_r, omega_r) over the horizon
-        r[0], r[1] = ref.v, ref.omega
-        x_ref, u_ref = self._steady(r, d)  # (4, P+1), (2, P+1)
-        # the drift of the moving steady state, A_D x_ref(i) + B_D u_ref(i) + E_D d - x_ref(i+1), as maps of r
-        dD = self._drift_of_ref @ r[:, :P] - self._ss.x_of_ref @ r[:, 1:]
-        if d.any():
-            dD += (self._drift_of_d @ d)[:, None]
-        alpha = np.asarray(ref.alpha, float)[:P]
-        ca, sa = np.cos(alpha), np.sin(alpha)
-        vTs = r[0, :P] * Ts
-        if z0 is None:
-            z0 = self.error_state(meas, ReferencePoint(ref.x[0], ref.y[0], ref.alpha[0], r[0, 0], r[1, 0]), x_ref[:, 0])
-        stages = Stages(
-            z0=z0,
-            dD=dD,
-            dV=r[:, :P] - r[:, 1:],
-            ak=np.stack([-vTs * sa, vTs * ca]),
-            bk=np.stack([ca * Ts, sa * Ts]),
-            u_ref=u_ref[:, :P],
-            v_ref=r[:, 1:],
-            i_ref=x_ref[0:2, 1:],
-        )
-        return stages, u_ref
+        d = (meas.get("d_F", 0.0), meas.get("d_T", 0.0))  # an estimator's disturbance, if any
+        if z0 is None:  # the measured state: the currents and shaft speeds (and v, omega, the pose errors)
+            y = [meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]]
+            if self.mode == "tracking":
+                y += (
+                    meas["v"],
+                    meas["omega"],
+                    meas["x"] - float(ref.x[0]),
+                    meas["y"] - float(ref.y[0]),
+                    wrap_scalar(meas["alpha"] - float(ref.alpha[0])),
+                )
+        else:
+            y = self.condenser.measured(z0, float(ref.v[0]), float(ref.omega[0]), d)
+        return self.condenser.stages(ref.v, ref.omega, ref.alpha, y, d)
 
     def condense(self, stages: Stages, ref: ReferencePoint) -> tuple[np.ndarray, np.ndarray]:
         """The moves' cost ||R u||^2 + q'u of the QP for ``stages`` along ``ref``: (R, q)."""
@@ -216,12 +208,10 @@ class LTVMPC(ControllerBase):
         """
         t0 = time.perf_counter()
         c = self.config
-        P = c.P
         if self.stopped:
             return self._stop_plan(t0, "safe stop (held)", held=True)
         self.set_mass(meas.get("m_h", self.params.m_h0))
-        stages, u_ref = self.stages(ref, meas)
-        self.last_stages = stages
+        stages = self.last_stages = self._stages(ref, meas, None)
         self._pose(stages, ref)
         status = self._solve_qp()
         ok = status in OK_STATUSES
@@ -230,14 +220,14 @@ class LTVMPC(ControllerBase):
             self.stopped = True
             return self._stop_plan(t0, f"{status}: safe stop after {self._failures_in_row} failed solves in a row")
         if ok:
-            seq = self._moves() @ self.hold + u_ref[:, :P]
+            seq = self.condenser.moves_to_duties(self._moves(), stages)
             self._previous = seq
             slack = self._slack()
         else:
-            seq = self._fallback(u_ref[:, :P])
+            seq = self._fallback(stages.u_ref)
             status = f"{status}: applied previous plan shifted"
             slack = float("nan")
-        u = np.clip(seq[:, 0], -1.0, 1.0)
+        u = np.minimum(np.maximum(seq[:, 0], -1.0), 1.0)
         self._last_u = u
         return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
 

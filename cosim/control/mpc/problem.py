@@ -64,6 +64,10 @@ class CondensedProblem:
     h_i: cp.Parameter | None = None
     compiled: CompiledQP | None = None
 
+    def parameters(self) -> list[cp.Parameter]:
+        """The problem's parameters (those of its options included)."""
+        return [v for f in dataclasses.fields(self) if isinstance(v := getattr(self, f.name), cp.Parameter)]
+
     def solver(self) -> CompiledQP:
         """A Clarabel solver of its own over the problem's compiled form (compiled once, on the first call)."""
         if self.compiled is None:

@@ -89,12 +89,14 @@ class SparseMPC(LTVMPC):
         super().__init__(config, params, mode, fast_path)
 
     def _build(self) -> None:
-        from sprayer_cosim.cosim.control.mpc.condensing import hold_matrix
+        from sprayer_cosim.cosim.control.mpc.condensing import Condenser
 
-        self.hold = hold_matrix(self.config.m, self.config.P)
+        self.condenser = Condenser(self.config, self.mode, self._Cd)  # the stage data only (LTVMPC.stages)
+        self.hold = self.condenser.hold
         build(self)
 
     def _set_model(self, dyn) -> None:
+        super()._set_model(dyn)
         self._values[self.p_Ad] = dyn.Ad
         self._values[self.p_Bd] = dyn.Bd
 

@@ -53,3 +53,53 @@ def test_compiled_qp_refuses_a_variable_it_cannot_map():
     a = cp.Parameter(2, value=np.ones(2))
     with pytest.raises(ValueError, match="declare bounds as constraints"):
         CompiledQP(cp.Problem(cp.Minimize(cp.sum_squares(x - a))))
+
+
+def _small_qp():
+    """A DPP QP with each kind of row DAQPSolver lays out: an equality, one-variable rows with a constant
+    coefficient (bounds, one with a parameter on its right, a second upper bound on one variable) and rows
+    of several variables."""
+    import cvxpy as cp
+
+    x, s = cp.Variable(4, name="x"), cp.Variable(2, name="s")
+    a, B, c, t = cp.Parameter(4, name="a"), cp.Parameter((2, 4), name="B"), cp.Parameter(2, name="c"), cp.Parameter()
+    cons = [cp.sum(x) == t, s >= 0, x <= 1.5, -2 * x[0] <= 0.3, 3 * x[1] <= t, B @ x <= c + s]
+    cost = cp.sum_squares(x - a) + 10 * cp.sum_squares(s) + cp.sum(s)
+    return cp.Problem(cp.Minimize(cost), cons), (a, B, c, t), x
+
+
+def test_daqp_on_the_canonical_data_solves_as_the_oracle_with_bounds_equalities_and_rows():
+    """DAQPSolver (one-variable rows as bounds, the equality, the other rows) against Clarabel at 1e-12 on the same
+    canonical data, at random parameter values (each bound active in some of them), from one warm-started solver."""
+    pytest.importorskip("daqp")
+    from sprayer_cosim.cosim.control.qp import ORACLE_SETTINGS
+
+    problem, (a, B, c, t), x = _small_qp()
+    compiled = CompiledQP(problem)
+    daqp, oracle = compiled.with_backend("daqp"), compiled.with_settings(**ORACLE_SETTINGS)
+    cm = compiled.canonical()
+    assert cm.zero_rows >= 1 and daqp._daqp.mg < cm.rows  # the equalities stay rows, the bounds left A
+    rng = np.random.default_rng(5)
+    at_bound = set()
+    for _ in range(60):
+        values = {a: rng.normal(0, 1.5, 4), B: rng.normal(0, 1, (2, 4)), c: rng.normal(0, 0.5, 2)}
+        values[t] = rng.uniform(-1, 3)
+        assert oracle.solve(values, assign=False) == "optimal"
+        assert daqp.solve(values, assign=False) == "optimal"
+        want, got = oracle.value(x), daqp.value(x)
+        np.testing.assert_allclose(got, want, atol=1e-7)
+        at_bound |= {k for k, hit in enumerate([got.max() > 1.5 - 1e-9, got[0] < -0.15 + 1e-9]) if hit}
+    assert at_bound == {0, 1}
+
+
+def test_values_written_into_the_parameter_views_solve_as_the_same_values_passed():
+    problem, (a, B, c, t), x = _small_qp()
+    compiled = CompiledQP(problem)
+    values = {a: np.array([0.5, -1.0, 2.0, 0.1]), B: np.arange(8.0).reshape(2, 4) / 7, c: np.array([0.2, -0.3]), t: 1.2}
+    passed, written = compiled.fork(), compiled.fork()
+    views = written.parameter_views()
+    for p, v in values.items():
+        views[p][...] = v
+    assert passed.solve(values) == written.solve(views) == "optimal"
+    assert np.array_equal(passed.value(x), written.value(x))
+    assert np.array_equal(written.data(views)[0], passed.data(values)[0])
