@@ -1,7 +1,7 @@
 """A/B of the MPC step and the closed loop: another checkout of this project (an older commit) against this one.
 
     git worktree add /tmp/old 97507d9      # any commit since the one import namespace
-    python benchmarks/closed_loop_ab.py /tmp/old [--rounds 5] [scenario ...]
+    python benchmarks/closed_loop_ab.py /tmp/old [--rounds 5] [--solver daqp] [scenario ...]
 
 The machines are shared and noisy (figures up to 2x apart from one minute to
 the next), so the two are measured in one run, interleaved: each round runs,
@@ -9,6 +9,8 @@ in a fresh process per checkout, every scenario once for its wall time and
 then replays the run's controller calls in a tight loop for the step time
 (the same inputs for both checkouts' controllers: the calls of this
 checkout's run). Prints per scenario the medians of both and their ratio.
+``--solver daqp`` runs both with ``mpc.solver = "daqp"`` (the older checkout
+must have it).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import tempfile
 from pathlib import Path
 
 CODE = """
-import json, pickle, sys, time
+import dataclasses, json, pickle, sys, time
 import numpy as np
 {path}
 from sprayer_cosim.cosim.config.catalog import builtin_scenarios
@@ -33,9 +35,9 @@ calls = pickle.load(open({calls!r}, "rb"))
 run_scenario("circle-feasible", duration=0.5)  # warm-up: imports, FMU, the first canonicalisation
 out = {{}}
 for name, seq in calls.items():
-    wall = run_scenario(name).meta["wall_time_s"]
+    wall = run_scenario(name, {{"mpc.solver": {solver!r}}}).meta["wall_time_s"]
     sc = load_scenario(name)
-    ctl = LTVMPC(sc.mpc, sc.parameters, sc.mode)
+    ctl = LTVMPC(dataclasses.replace(sc.mpc, solver={solver!r}), sc.parameters, sc.mode)
     steps = []
     for meas, ref in seq:
         t = time.perf_counter()
@@ -69,6 +71,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("old", type=Path, help="the other checkout (a git worktree of an older commit)")
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--solver", default="clarabel", choices=("clarabel", "daqp"), help="mpc.solver of both")
     ap.add_argument("scenarios", nargs="*")
     args = ap.parse_args()
     from sprayer_cosim.cosim.config.catalog import builtin_scenarios
@@ -88,7 +91,7 @@ def main() -> None:
         res: dict[str, list[dict]] = {k: [] for k in variants}
         for _ in range(args.rounds):  # interleaved: machine drift hits both alike
             for name, path in variants.items():
-                code = CODE.format(path=path, calls=calls)
+                code = CODE.format(path=path, calls=calls, solver=args.solver)
                 out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
                 res[name].append(json.loads(out.stdout.strip().splitlines()[-1]))
     print(

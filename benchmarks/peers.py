@@ -37,6 +37,7 @@ def _ours_daqp(config, params, mode):
 
 CONTROLLERS = {"ours": LTVMPC, "ours (DAQP)": _ours_daqp, "do-mpc": DoMPC, "python-control": PythonControlMPC}
 TARGETS = {"median_ms": 0.3, "p95_ms": 0.5, "wall_10s_s": 0.06, "speedup_vs_do_mpc": 40.0, "iae_margin": 0.10}
+DAQP_MEDIAN_MS = 0.15  # issue 30: the Python step with mpc.solver = "daqp"
 
 
 def measure(controller: str, scenario: str, duration: float | None = None) -> dict:
@@ -64,45 +65,40 @@ def measure(controller: str, scenario: str, duration: float | None = None) -> di
 
 
 def targets(rows: list[dict]) -> list[tuple[str, bool, str]]:
+    """Issue 17's targets for ours (and, where measured, ours with DAQP), and issue 30's for ours with DAQP."""
     by = {(r["controller"], r["scenario"]): r for r in rows}
     out = []
     for sc in sorted({r["scenario"] for r in rows}):
-        ours, dm = by.get(("ours", sc)), by.get(("do-mpc", sc))
-        if ours is None:
-            continue
-        wall10 = ours["wall_s"] * 10.0 / ours["duration_s"]
-        out.append(
-            (
-                f"{sc}: median <= {TARGETS['median_ms']:g} ms",
-                ours["median_ms"] <= TARGETS["median_ms"],
-                f"{ours['median_ms']:.2f} ms",
-            )
-        )
-        out.append(
-            (f"{sc}: p95 <= {TARGETS['p95_ms']:g} ms", ours["p95_ms"] <= TARGETS["p95_ms"], f"{ours['p95_ms']:.2f} ms")
-        )
-        out.append(
-            (
-                f"{sc}: 10 s closed loop <= {TARGETS['wall_10s_s']:g} s",
-                wall10 <= TARGETS["wall_10s_s"],
-                f"{wall10:.3f} s",
-            )
-        )
-        if dm is not None:
-            ratio = dm["median_ms"] / ours["median_ms"]
-            out.append(
-                (
-                    f"{sc}: >= {TARGETS['speedup_vs_do_mpc']:g}x faster than do-mpc",
-                    ratio >= TARGETS["speedup_vs_do_mpc"],
-                    f"{ratio:.1f}x",
-                )
-            )
-            if sc != "circle":  # the paper's circle is infeasible: no quality target there
-                for k in ("iae_position", "iae_v") if sc != "velocity-step" else ("iae_v", "iae_omega"):
-                    rel = ours[k] / dm[k] - 1.0
-                    out.append(
-                        (f"{sc}: {k} within +10 % of do-mpc", rel <= TARGETS["iae_margin"], f"{100 * rel:+.1f} %")
+        dm = by.get(("do-mpc", sc))
+        for name in ("ours", "ours (DAQP)"):
+            ours = by.get((name, sc))
+            if ours is None:
+                continue
+            who = f"{sc}, {name}"
+            wall10 = ours["wall_s"] * 10.0 / ours["duration_s"]
+            med, p95 = ours["median_ms"], ours["p95_ms"]
+            out.append((f"{who}: median <= {TARGETS['median_ms']:g} ms", med <= TARGETS["median_ms"], f"{med:.3f} ms"))
+            out.append((f"{who}: p95 <= {TARGETS['p95_ms']:g} ms", p95 <= TARGETS["p95_ms"], f"{p95:.3f} ms"))
+            wall_target = TARGETS["wall_10s_s"]
+            out.append((f"{who}: 10 s closed loop <= {wall_target:g} s", wall10 <= wall_target, f"{wall10:.3f} s"))
+            if name == "ours (DAQP)":
+                ok = med <= DAQP_MEDIAN_MS
+                out.append((f"{who}: median <= {DAQP_MEDIAN_MS:g} ms (issue 30)", ok, f"{med:.3f} ms"))
+            if dm is not None:
+                ratio = dm["median_ms"] / med
+                out.append(
+                    (
+                        f"{who}: >= {TARGETS['speedup_vs_do_mpc']:g}x faster than do-mpc",
+                        ratio >= TARGETS["speedup_vs_do_mpc"],
+                        f"{ratio:.1f}x",
                     )
+                )
+                if sc != "circle":  # the paper's circle is infeasible: no quality target there
+                    for k in ("iae_position", "iae_v") if sc != "velocity-step" else ("iae_v", "iae_omega"):
+                        rel = ours[k] / dm[k] - 1.0
+                        out.append(
+                            (f"{who}: {k} within +10 % of do-mpc", rel <= TARGETS["iae_margin"], f"{100 * rel:+.1f} %")
+                        )
     return out
 
 
@@ -142,12 +138,12 @@ def main(argv: list[str] | None = None) -> int:
         r["time_ratio_vs_ours"] = r["median_ms"] / o["median_ms"] if o else None
         ratio = f"{r['time_ratio_vs_ours']:.1f}" if o else "-"
         print(
-            f"{r['scenario']:<16} {r['controller']:<15} {r['duration_s']:>7.1f} {r['median_ms']:>11.2f} "
-            f"{r['p95_ms']:>9.2f} {ratio:>7} {r['wall_s']:>8.2f} {r['iae_position']:>8.3f} {r['iae_v']:>7.3f} "
+            f"{r['scenario']:<16} {r['controller']:<15} {r['duration_s']:>7.1f} {r['median_ms']:>11.3f} "
+            f"{r['p95_ms']:>9.3f} {ratio:>7} {r['wall_s']:>8.2f} {r['iae_position']:>8.3f} {r['iae_v']:>7.3f} "
             f"{r['iae_omega']:>7.3f} {r['v_excess']:>6.3f} {r['omega_excess']:>6.3f} {r['failures']:>4}"
         )
     checks = targets(rows)
-    print("\ntargets (issue 17; the IAE margins from issue 7):")
+    print("\ntargets (issue 17, issue 30's for DAQP; the IAE margins from issue 7):")
     for what, ok, value in checks:
         print(f"  {'PASS' if ok else 'FAIL'}  {what}: {value}")
     if args.json:

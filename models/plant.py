@@ -223,16 +223,18 @@ class SteadyStateMaps:
 
 
 def steady_state_maps(p: Parameters, m_h: float | None = None) -> SteadyStateMaps:
-    """:func:`steady_state` as linear maps, for tank mass ``m_h``."""
-    unit = ((1.0, 0.0), (0.0, 1.0))
-    ref = [steady_state(p, *e, m_h) for e in unit]
-    dist = [steady_state(p, 0.0, 0.0, m_h, *e) for e in unit]
-    return SteadyStateMaps(
-        np.column_stack([c[0] for c in ref]),
-        np.column_stack([c[1] for c in ref]),
-        np.column_stack([c[0] for c in dist]),
-        np.column_stack([c[1] for c in dist]),
-    )
+    """:func:`steady_state` as linear maps, for tank mass ``m_h``: its equations solved once for the four unit
+    inputs (v_r, omega_r, F_d, T_d), the model built once."""
+    A, B, _ = linear_matrices(p, m_h)
+    E = disturbance_matrix(p, m_h)
+    # the columns: (v_r, omega_r) = (1, 0), (0, 1), then (F_d, T_d) = (1, 0), (0, 1) at rest
+    w = np.zeros((2, 4))
+    w[:, 0], w[:, 1] = wheel_speeds(p, 1.0, 0.0), wheel_speeds(p, 0.0, 1.0)
+    d = np.zeros((2, 4))
+    d[:, 2:] = np.eye(2)
+    x = np.vstack([-np.linalg.solve(A[2:4, 0:2], A[2:4, 2:4] @ w + E[2:4] @ d), w])
+    u = -np.linalg.solve(B[0:2, :], A[0:2, :] @ x)
+    return SteadyStateMaps(x[:, :2], u[:, :2], x[:, 2:], u[:, 2:])
 
 
 def body_velocity(p: Parameters, omega_L, omega_R):

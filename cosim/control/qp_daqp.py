@@ -84,12 +84,12 @@ class DAQPSolver:
         value = -A_map[:end][:, [cm.const_col]].toarray().ravel()  # A's constant part, in Clarabel's sign
         # the bounds: rows past the equalities with one nonzero, constant; one upper and one lower per variable
         per_row = np.bincount(rows, minlength=m)
-        bound = {}  # row -> (variable, coefficient, upper)
+        bound, bounded = {}, set()  # row -> (variable, coefficient, upper); the (variable, upper) taken
         for e in range(end):
             i, j, a = int(rows[e]), int(cols[e]), float(value[e])
-            if i >= zero and per_row[i] == 1 and from_params[e] == 0 and a != 0.0:
-                if (j, a > 0) not in {(jj, up) for jj, _, up in bound.values()}:
-                    bound[i] = (j, a, a > 0)
+            if i >= zero and per_row[i] == 1 and from_params[e] == 0 and a != 0.0 and (j, a > 0) not in bounded:
+                bound[i] = (j, a, a > 0)
+                bounded.add((j, a > 0))
         general = np.array([i for i in range(m) if i not in bound], dtype=np.intp)
         g_of = np.full(m, -1, dtype=np.intp)
         g_of[general] = np.arange(len(general))
@@ -107,7 +107,6 @@ class DAQPSolver:
                              for i in b_rows], dtype=np.intp)  # fmt: skip
         b_scale = np.array([1.0 / bound[i][1] if i in bound else 1.0 for i in b_rows])
         eq_target = np.where(b_rows < zero, oL + n + g_of[b_rows], -1)
-        bounded = {(j, upper) for j, _, upper in bound.values()}
         extra = [(cm.const_col, INF, oU + j) for j in range(n) if (j, True) not in bounded]
         extra += [(cm.const_col, -INF, oL + j) for j in range(n) if (j, False) not in bounded]
         extra += [(cm.const_col, -INF, oL + n + g_of[i]) for i in general if i >= zero]
@@ -154,5 +153,6 @@ class DAQPSolver:
         x, _, exitflag, info = self._model.solve()
         self.iterations = int(info["iterations"])
         if exitflag < 1:
+            self._model = None  # the next solve starts afresh, not from this one's active set
             return None, f"DAQP exit flag {exitflag}"
         return x, ""

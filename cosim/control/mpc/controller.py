@@ -152,17 +152,19 @@ class LTVMPC(ControllerBase):
 
     def error_state(self, meas: dict[str, float], ref0: ReferencePoint, x_ref0: np.ndarray) -> np.ndarray:
         """Z(0) from the measured outputs and the reference at the current time."""
-        x0 = x_ref0.tolist()
-        z = [meas["i_L"] - x0[0], meas["i_R"] - x0[1], meas["omega_L"] - x0[2], meas["omega_R"] - x0[3]]
+        z = np.array(self._measured(meas, float(ref0.x), float(ref0.y), float(ref0.alpha)))
+        z[:4] -= x_ref0
         if self.mode == "tracking":
-            z += (
-                meas["v"] - float(ref0.v),
-                meas["omega"] - float(ref0.omega),
-                meas["x"] - float(ref0.x),
-                meas["y"] - float(ref0.y),
-                wrap_scalar(meas["alpha"] - float(ref0.alpha)),
-            )
-        return np.array(z)
+            z[4:6] -= (float(ref0.v), float(ref0.omega))
+        return z
+
+    def _measured(self, meas: dict[str, float], x0: float, y0: float, alpha0: float) -> list[float]:
+        """The measured state of :meth:`.horizon.Horizon.stages`: the currents and shaft speeds (and v, omega and
+        the pose errors from the reference's pose now, x0, y0, alpha0)."""
+        y = [meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]]
+        if self.mode == "tracking":
+            y += (meas["v"], meas["omega"], meas["x"] - x0, meas["y"] - y0, wrap_scalar(meas["alpha"] - alpha0))
+        return y
 
     def stages(self, ref: ReferencePoint, meas: dict[str, float] | None = None, z0: np.ndarray | None = None):
         """The per-stage data of a solve along ``ref`` (i = 0..P), and the steady-state duties (2, P).
@@ -176,16 +178,8 @@ class LTVMPC(ControllerBase):
     def _stages(self, ref: ReferencePoint, meas: dict[str, float] | None, z0: np.ndarray | None) -> Stages:
         meas = meas or {}
         d = (meas.get("d_F", 0.0), meas.get("d_T", 0.0))  # an estimator's disturbance, if any
-        if z0 is None:  # the measured state: the currents and shaft speeds (and v, omega, the pose errors)
-            y = [meas["i_L"], meas["i_R"], meas["omega_L"], meas["omega_R"]]
-            if self.mode == "tracking":
-                y += (
-                    meas["v"],
-                    meas["omega"],
-                    meas["x"] - float(ref.x[0]),
-                    meas["y"] - float(ref.y[0]),
-                    wrap_scalar(meas["alpha"] - float(ref.alpha[0])),
-                )
+        if z0 is None:
+            y = self._measured(meas, float(ref.x[0]), float(ref.y[0]), float(ref.alpha[0]))
         else:
             y = self.condenser.measured(z0, float(ref.v[0]), float(ref.omega[0]), d)
         return self.condenser.stages(ref.v, ref.omega, ref.alpha, y, d)

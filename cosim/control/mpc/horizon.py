@@ -12,6 +12,8 @@ step takes one matrix-vector product for all of them (:class:`Stages`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sprayer_cosim.cosim.config.settings import Mode
@@ -57,7 +59,8 @@ class Horizon:
         lag = np.arange(P + 1)[:, None] - 1 - np.arange(P)[None, :]  # i - 1 - j
         T = np.where((lag >= 0)[:, :, None, None], Apow[np.maximum(lag, 0)], 0.0)
         Mstage = np.einsum("ijab,bc->ijac", T, Bd)  # (P+1, P, 4, 2): d x_D(i) / d u~(j)
-        self._Apow, self._T = Apow, T
+        self._Apow_flat = Apow.reshape(4 * (P + 1), 4)
+        self._T_flat = T.transpose(0, 2, 1, 3).reshape(4 * (P + 1), 4 * P)  # acting on d_D stacked by stage
         #: (P + 1, 4, 2m): d x_D(i) / d u, per move (not per stage)
         self.Mx = Mstage.transpose(0, 2, 1, 3).reshape(P + 1, 4, 2 * P) @ Hflat
         self.Gi = self.Mx[1:, 0:2].reshape(2 * P, -1)  # the currents at stages 1..P (for mpc.i_max)
@@ -105,27 +108,25 @@ class Horizon:
         y = S[2 * (P + 1) : 2 * (P + 1) + self.n_z]
         d = S[2 * (P + 1) + self.n_z : -1]
         one = S[-1]
-        x_ref = np.einsum("ab,bkB->akB", ss.x_of_ref, r) + (ss.x_of_d @ d)[:, None]
-        u_ref = np.einsum("ab,bkB->akB", ss.u_of_ref, r) + (ss.u_of_d @ d)[:, None]
+        x_ref = ss.x_of_ref @ r.transpose(1, 0, 2) + ss.x_of_d @ d  # (P+1, 4, B)
+        u_ref = ss.u_of_ref @ r.transpose(1, 0, 2) + ss.u_of_d @ d  # (P+1, 2, B)
         z0 = y.copy()
-        z0[0:4] -= x_ref[:, 0]
+        z0[0:4] -= x_ref[0]
         if self.mode == "tracking":
             z0[4:6] -= r[:, 0]
         # the drift of the moving steady state, A_D x_ref(i) + B_D u_ref(i) + E_D d - x_ref(i+1)
-        dD = (
-            np.einsum("ab,bkB->akB", self._drift_of_ref, r[:, :P])
-            - np.einsum("ab,bkB->akB", ss.x_of_ref, r[:, 1:])
-            + (self._drift_of_d @ d)[:, None]
-        )
+        rs = r.transpose(1, 0, 2)  # (P+1, 2, B): stage-major
+        dD = self._drift_of_ref @ rs[:P] - x_ref[1:] + self._drift_of_d @ d  # (P, 4, B)
         # x_D(i) - x_ref(i) = A^i z(0) + sum_{j<i} A^(i-1-j) d_D(j), stages 0..P
-        xa = np.einsum("iab,bB->iaB", self._Apow, z0[0:4]) + np.einsum("ijab,bjB->iaB", self._T, dD)
+        xa = (self._Apow_flat @ z0[0:4] + self._T_flat @ dD.reshape(4 * P, B)).reshape(P + 1, 4, B)
         v_ref = r[:, 1:]
-        u_stages = u_ref[:, :P].transpose(1, 0, 2)
+        u_stages = u_ref[:P]
         out = {"z0": z0, "u_ref": u_stages, "hi": c.u_max * one - u_stages, "lo": -c.u_max * one - u_stages}
-        out.update(v_ref=v_ref, i_ref=x_ref[0:2, 1:], dD=dD, dV=r[:, :P] - r[:, 1:], xa=xa)
-        out["h_i"] = x_ref[0:2, 1:].transpose(1, 0, 2) + xa[1:, 0:2]  # the currents at stages 1..P, at u = 0
+        out.update(v_ref=v_ref, i_ref=x_ref[1:, 0:2].transpose(1, 0, 2), dD=dD.transpose(1, 0, 2))
+        out.update(dV=r[:, :P] - r[:, 1:], xa=xa)
+        out["h_i"] = x_ref[1:, 0:2] + xa[1:, 0:2]  # the currents at stages 1..P, at u = 0
         if self.mode == "velocity":
-            vb = np.einsum("ab,ibB->iaB", self.Cd, xa[1:])  # (P, 2): C_D (x_D - x_ref) at stages 1..P
+            vb = self.Cd @ xa[1:]  # (P, 2): C_D (x_D - x_ref) at stages 1..P
             out["g"] = self.Gv.T @ (self._w_y[:, None] ** 2 * vb.reshape(2 * P, B))
             out["zP"] = xa[P]
         else:
@@ -133,10 +134,10 @@ class Horizon:
             if c.velocity_model == "lagged":
                 va = np.empty((P + 1, 2, B))
                 va[0] = z0[4:6]
-                va[1:] = np.einsum("ab,ibB->iaB", self.Cd, xa[:P]) + out["dV"].transpose(1, 0, 2)
+                va[1:] = self.Cd @ xa[:P] + (rs[:P] - rs[1:])
                 vuse = va[:P]
             else:  # the velocity at the stage itself: C_D (x_D - x_D,ref) (the steady state holds the reference's)
-                va = np.einsum("ab,ibB->iaB", self.Cd, xa)
+                va = self.Cd @ xa
                 vuse = va[:P] if c.velocity_model == "current" else 0.5 * (va[:P] + va[1:])
             vb = va[1:]
             # heading error: alpha(i) = alpha(0) + Ts sum_{k<i} vel_omega(k)
@@ -261,7 +262,7 @@ def _linear_map(outputs, n_in: int, names) -> tuple[dict, np.ndarray, dict, np.n
             if (name in names) != keep:
                 continue
             shape = value.shape[:-1]
-            size = int(np.prod(shape))
+            size = math.prod(shape)
             layout[name] = (slice(row, row + size), shape)
             blocks.append(value.reshape(size, n_in))
             row += size

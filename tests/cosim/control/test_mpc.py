@@ -7,6 +7,7 @@ import pytest
 from mpc_sparse import SparseMPC
 
 from sprayer_cosim.cosim.cli import main
+from sprayer_cosim.cosim.config.catalog import builtin_scenarios
 from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.control.mpc import LTVMPC
@@ -698,17 +699,30 @@ def test_a_soft_corridor_on_the_lateral_error_keeps_the_robot_nearer_its_row():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step", "eight"])
-def test_daqp_solves_the_same_problem_as_clarabel(name):
-    """mpc.solver = "daqp": DAQP's dual active set on the same canonical data; Clarabel is the oracle. Measured
-    (duties over whole closed loops): 6.4e-7 circle-feasible, 2.8e-7 velocity-step, 1.0e-6 eight."""
+@pytest.mark.parametrize("name", [n for n in builtin_scenarios() if load_scenario(n).controller == "ltv-mpc"])
+def test_daqps_duties_are_the_oracles_on_every_built_in_scenario(name):
+    """mpc.solver = "daqp" in the loop (its warm-started dual active set on the same canonical data), and Clarabel
+    at 1e-12 on each of its measurements: the applied duties within 1e-7 (measured: at most 9.5e-9,
+    field-waypoints; Clarabel at its defaults is up to 6.3e-5 off, its own tolerance)."""
     pytest.importorskip("daqp")
-    from sprayer_cosim.cosim.sim.runner import run_scenario
+    import dataclasses
 
-    clarabel = run_scenario(name).timeseries[["u_L", "u_R"]].to_numpy()
-    daqp = run_scenario(name, {"mpc.solver": "daqp"})
-    assert daqp.meta["solver_failures"] == 0
-    np.testing.assert_allclose(daqp.timeseries[["u_L", "u_R"]].to_numpy(), clarabel, rtol=0, atol=1e-5)
+    from sprayer_cosim.cosim.control.qp import ORACLE_SETTINGS
+
+    sc = load_scenario(name)
+    daqp = LTVMPC(dataclasses.replace(sc.mpc, solver="daqp"), sc.model, sc.mode)
+    oracle = LTVMPC(sc.mpc, sc.model, sc.mode)
+    oracle.solver = oracle._new_solver().with_settings(**ORACLE_SETTINGS)
+    du = []
+
+    class Shadowed(LTVMPC):
+        def solve(self, meas, ref):
+            plan = daqp.solve(meas, ref)
+            du.append(float(np.abs(plan.u - oracle.solve(meas, ref).u).max()))
+            return plan
+
+    r = simulate(sc, controller=Shadowed(sc.mpc, sc.model, sc.mode))
+    assert r.meta["solver_failures"] == 0 and len(du) == r.timeseries["solve_time"].notna().sum() and max(du) < 1e-7
 
 
 def test_the_c_controller_refuses_another_python_solver():

@@ -103,3 +103,15 @@ def test_values_written_into_the_parameter_views_solve_as_the_same_values_passed
     assert passed.solve(values) == written.solve(views) == "optimal"
     assert np.array_equal(passed.value(x), written.value(x))
     assert np.array_equal(written.data(views)[0], passed.data(values)[0])
+
+
+def test_daqp_says_an_infeasible_qp_failed_and_solves_the_next_one_afresh():
+    pytest.importorskip("daqp")
+    problem, (a, B, c, t), x = _small_qp()
+    daqp = CompiledQP(problem).with_backend("daqp")
+    values = {a: np.zeros(4), B: np.zeros((2, 4)), c: np.ones(2), t: 1.0}
+    assert daqp.solve(values) == "optimal"
+    assert daqp.solve({**values, t: 100.0}).startswith("solver_error (DAQP exit flag")  # sum(x) = 100, x <= 1.5
+    assert daqp._x is None and daqp._daqp._model is None
+    assert daqp.solve(values) == "optimal"
+    np.testing.assert_allclose(daqp.value(x), [0.25, 0.25, 0.25, 0.25], atol=1e-9)  # min |x|^2 with sum(x) = 1
