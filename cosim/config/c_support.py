@@ -26,7 +26,8 @@ def c_unsupported(config: MPCConfig, mode: str = "tracking") -> str | None:
         )
     if config.solver != "clarabel":
         solver = config.solver
-        return f"mpc.solver = {solver!r} (the C controller has its own interior-point solver); leave it 'clarabel'"
+        own = "the C controller has its own QP solver, a dual active set with an interior point behind it"
+        return f"mpc.solver = {solver!r} ({own}); leave it 'clarabel'"
     if config.corridor > 0:
         return "mpc.corridor (not in C yet); leave it 0"
     if config.velocity_model != "lagged":

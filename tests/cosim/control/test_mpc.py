@@ -726,5 +726,5 @@ def test_daqps_duties_are_the_oracles_on_every_built_in_scenario(name):
 
 
 def test_the_c_controller_refuses_another_python_solver():
-    with pytest.raises(ScenarioError, match="mpc.solver = 'daqp' .the C controller has its own interior-point solver"):
+    with pytest.raises(ScenarioError, match="mpc.solver = .daqp. .the C controller has its own QP solver, a dual"):
         load_scenario("circle-feasible", {"controller": "ltv-mpc-c", "mpc.solver": "daqp"})
