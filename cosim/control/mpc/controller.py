@@ -35,7 +35,8 @@ import numpy as np
 
 from sprayer_cosim.cosim.config.settings import Mode
 from sprayer_cosim.cosim.config.tables import MPCConfig
-from sprayer_cosim.cosim.control.mpc.condensing import Condenser, Stages
+from sprayer_cosim.cosim.control.mpc.condensing import Condenser
+from sprayer_cosim.cosim.control.mpc.horizon import Stages
 from sprayer_cosim.cosim.control.mpc.problem import OK_STATUSES, output_weights, shared_problem
 from sprayer_cosim.cosim.control.mpc.terminal import TerminalCost
 from sprayer_cosim.cosim.control.protocol import ControllerBase, Plan
