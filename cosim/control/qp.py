@@ -165,8 +165,8 @@ class CompiledQP:
         ]
         self._map = Scatter.of(parts, n + end + self._m)
         self._daqp: DAQPSolver | None = None
+        self._daqp_layout: list[DAQPSolver | None] = [None]  # shared by forks: DAQP's layout, built once
         self._settings = clarabel_settings()
-        self.backend = "clarabel"
         self._checked = False
         self._verified = [False]  # shared by forks: the compiled data matched cvxpy's once (the map is the same)
 
@@ -198,13 +198,20 @@ class CompiledQP:
         if backend not in ("clarabel", "daqp"):
             raise ValueError(f"unknown QP backend {backend!r}")
         twin = self.fork()
-        twin.backend = backend
+        twin._daqp = None
         if backend == "daqp":
-            try:
-                twin._daqp = DAQPSolver(self.canonical(), self.hessian())
-            except ImportError:
-                raise ImportError("mpc.solver = 'daqp' needs the daqp package: pip install daqp") from None
+            if self._daqp_layout[0] is None:
+                try:
+                    self._daqp_layout[0] = DAQPSolver(self.canonical(), self.hessian())
+                except ImportError:
+                    raise ImportError("mpc.solver = 'daqp' needs the daqp package: pip install daqp") from None
+            twin._daqp = self._daqp_layout[0].fork()
         return twin
+
+    @property
+    def backend(self) -> str:
+        """The QP solver of this fork: ``"clarabel"`` or ``"daqp"`` (:meth:`with_backend`)."""
+        return "clarabel" if self._daqp is None else "daqp"
 
     def hessian(self) -> np.ndarray:
         """P, dense and whole (the canonical data hold its upper triangle)."""

@@ -46,7 +46,6 @@ class Condenser:
         self.hold = hold_matrix(config.m, config.P)
         c = config
         P, m = c.P, c.m
-        self.n_z = 9 if mode == "tracking" else 4
         self._Hflat = np.kron(self.hold.T, np.eye(2))  # (2P, 2m): u~(i) = u~(min(i, m-1))
         # square roots of the stage weights, stacked over the horizon (constant: built once)
         self._w_y = np.sqrt(np.tile(output_weights(c, mode), P))

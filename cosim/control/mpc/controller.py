@@ -37,7 +37,7 @@ from sprayer_cosim.cosim.config.settings import Mode
 from sprayer_cosim.cosim.config.tables import MPCConfig
 from sprayer_cosim.cosim.control.mpc.condensing import Condenser
 from sprayer_cosim.cosim.control.mpc.horizon import Stages
-from sprayer_cosim.cosim.control.mpc.problem import OK_STATUSES, output_weights, shared_problem
+from sprayer_cosim.cosim.control.mpc.problem import OK_STATUSES, error_size, output_weights, shared_problem
 from sprayer_cosim.cosim.control.mpc.terminal import TerminalCost
 from sprayer_cosim.cosim.control.protocol import ControllerBase, Plan
 from sprayer_cosim.cosim.control.qp import SETTINGS, CompiledQP
@@ -77,7 +77,7 @@ class LTVMPC(ControllerBase):
         self._failures_in_row = 0
         self.stopped = False  # latched by a safe stop: the robot stays stopped for the rest of the run
         self.last_stages: Stages | None = None  # the stages of the last solve
-        self.n_z = 9 if mode == "tracking" else 4
+        self.n_z = error_size(mode)
         self._Cd = velocity_output_matrix(params)
         self.terminal = TerminalCost(config, mode, self._Cd)
         self._build()

@@ -18,7 +18,7 @@ import numpy as np
 
 from sprayer_cosim.cosim.config.settings import Mode
 from sprayer_cosim.cosim.config.tables import MPCConfig
-from sprayer_cosim.cosim.control.mpc.problem import output_weights
+from sprayer_cosim.cosim.control.mpc.problem import error_size, output_weights
 from sprayer_cosim.models.error_model import DiscreteDynamics
 from sprayer_cosim.models.plant import SteadyStateMaps
 
@@ -47,7 +47,7 @@ class Horizon:
         self.config, self.mode, self.Cd, self.ss = config, mode, Cd, ss
         c = config
         P = c.P
-        self.n_z = 9 if mode == "tracking" else 4
+        self.n_z = error_size(mode)
         Ad, Bd = dyn.Ad, dyn.Bd
         self._drift_of_ref = Ad @ ss.x_of_ref + Bd @ ss.u_of_ref  # x_ref(i+1) is subtracted per stage
         self._drift_of_d = Ad @ ss.x_of_d + Bd @ ss.u_of_d + dyn.Ed - ss.x_of_d
@@ -75,7 +75,6 @@ class Horizon:
         #: the speeds the bounds see at stages 1..P, per move (the outputs themselves in velocity mode)
         lagged = mode == "tracking" and c.velocity_model == "lagged"
         self.Gv = (Vs[1:] if lagged else Vx[1:]).reshape(2 * P, -1)
-        self._w_y = np.sqrt(np.tile(output_weights(c, mode), P))
         n_s = 2 * (P + 1) + self.n_z + 3
         names = [k for k in STEP_OUTPUTS if k != "h_i" or c.i_max > 0]
         self.layout, self.L, self.layout_more, self.L_more = _linear_map(self.outputs, n_s, names)
@@ -127,7 +126,8 @@ class Horizon:
         out["h_i"] = x_ref[1:, 0:2] + xa[1:, 0:2]  # the currents at stages 1..P, at u = 0
         if self.mode == "velocity":
             vb = self.Cd @ xa[1:]  # (P, 2): C_D (x_D - x_ref) at stages 1..P
-            out["g"] = self.Gv.T @ (self._w_y[:, None] ** 2 * vb.reshape(2 * P, B))
+            W = np.tile(output_weights(c, self.mode), P)  # the speeds' weights, stage by stage
+            out["g"] = self.Gv.T @ (W[:, None] * vb.reshape(2 * P, B))
             out["zP"] = xa[P]
         else:
             # velocity errors at stages 0..P: vel(0) = measured, vel(i) = C_D x_D(i-1) + d_V(i-1) (eq. 21)
@@ -146,7 +146,7 @@ class Horizon:
             aa[1:] = z0[8] + Ts * np.cumsum(vuse[:, 1], axis=0)
             out["k"] = np.concatenate([vuse[:, 0], aa[:P], z0[6:8]])
             out["ha"] = aa[1:]
-            out["fa"] = self._w_y[2] * aa[1:]
+            out["fa"] = np.sqrt(output_weights(c, self.mode)[2]) * aa[1:]
             zP = np.zeros((9, B))
             zP[0:4], zP[4:6], zP[8] = xa[P], va[P], aa[P]
             out["zP"] = zP

@@ -147,6 +147,11 @@ def shared_problem(c: MPCConfig, mode: Mode) -> CondensedProblem:
     return _CACHE.problems[key]
 
 
+def error_size(mode: Mode) -> int:
+    """n_z, the error state's size: x_D, v, omega and the pose errors in tracking mode (9), x_D alone (4) else."""
+    return 9 if mode == "tracking" else 4
+
+
 def output_weights(config: MPCConfig, mode: Mode) -> np.ndarray:
     """The diagonal of W for the weighted outputs: (e_x, e_y, e_alpha) in tracking mode, (e_v, e_omega) else."""
     W = config.W  # validated: 3 weights in tracking mode; 2 or 3 (the first two used) in velocity mode

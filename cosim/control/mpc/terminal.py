@@ -15,7 +15,7 @@ import numpy as np
 
 from sprayer_cosim.cosim.config.settings import Mode
 from sprayer_cosim.cosim.config.tables import MPCConfig
-from sprayer_cosim.cosim.control.mpc.problem import output_weights
+from sprayer_cosim.cosim.control.mpc.problem import error_size, output_weights
 from sprayer_cosim.models.error_model import DiscreteDynamics, augmented
 
 
@@ -32,7 +32,7 @@ class TerminalCost:
 
     def __init__(self, config: MPCConfig, mode: Mode, Cd: np.ndarray):
         self.config, self.mode, self._Cd = config, mode, Cd
-        self.n_z = 9 if mode == "tracking" else 4
+        self.n_z = error_size(mode)
         self._cache: dict[tuple, np.ndarray | None] = {}
         self.dyn: DiscreteDynamics | None = None
 
