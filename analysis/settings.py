@@ -38,6 +38,16 @@ def _weight(meta: dict, key: str) -> str:
     return text if f"mpc.{key}" in _set_keys(meta) else f"{text} (assumed)"
 
 
+def _qp_solver(meta: dict) -> str:
+    """The QP solver the run's MPC used: the Python MPC's ``mpc.solver``, the C controller's own, or none."""
+    controller = meta.get("controller", "?")
+    if controller == "LTVMPC":
+        return meta.get("scenario", {}).get("mpc", {}).get("solver", "clarabel")
+    if controller == "LTVMPC-C":
+        return "C: dual active set"
+    return "not used" if controller == BASELINE else "its own"
+
+
 def settings_table(metas: dict[str, dict]) -> pd.DataFrame:
     """One row per run: controller, reference, horizons, weights, bounds, and the parameters the run set."""
     rows = []
@@ -63,6 +73,7 @@ def settings_table(metas: dict[str, dict]) -> pd.DataFrame:
                     [mpc.get(k, float("nan")) for k in ("v_max", "omega_max", "u_max")]
                 ),
                 "terminal": mpc.get("terminal", "") if _is_mpc(meta) else "not used",
+                "QP solver": _qp_solver(meta),
                 "parameters the run set": ", ".join(f"{k} = {params.get(k):g}" for k in own) or "none",
                 "controller's model": ", ".join(f"{k} = {v:g}" for k, v in sc.get("model", {}).items())
                 or "the plant's parameters",

@@ -41,6 +41,7 @@ def test_a_runs_settings_row_with_its_weights_marked_assumed_only_where_unset():
     assert b["W (x, y, alpha)"] == "10, 10, 10 (assumed)"
     assert a["bounds |v|, |omega|, |u|"] == "1.2, 1.2, 1"
     assert a["terminal"] == "lqr" and pi["terminal"] == "not used"
+    assert a["QP solver"] == "clarabel" and pi["QP solver"] == "not used"
     assert pi["W (x, y, alpha)"] == pi["L (u_L, u_R)"] == "not used"
     assert a["parameters the run set"] == "m_b = 45" and b["parameters the run set"] == "none"
 
@@ -117,3 +118,11 @@ def test_what_a_record_leaves_out_reads_as_unknown_or_empty():
     }
     row = assumptions_table(mixed).iloc[0]
     assert row.note == "" and row.source == "assumed in run a; set by the scenario in run b"
+
+
+def test_the_qp_solver_is_the_python_mpcs_setting_or_the_c_controllers_own():
+    mpc = {"P": 10, "m": 5, "solver": "daqp"}
+    t = settings_table(
+        {"p": meta(mpc=mpc), "c": meta("LTVMPC-C", mpc={**mpc, "solver": "clarabel"}), "d": meta("do-mpc")}
+    )
+    assert list(t["QP solver"]) == ["daqp", "C: dual active set", "its own"]
