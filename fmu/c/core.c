@@ -145,7 +145,6 @@ void core_reset(CoreInstance *inst) {
     inst->stop_time = 0.0;
 #ifdef MODEL_DISCRETE
     inst->outputs_stale = 1;
-    inst->outputs_read = 0;
     inst->ready = 0;
 #endif
 }
@@ -230,9 +229,6 @@ CoreStatus core_get_real(CoreInstance *inst, const char *function, const unsigne
             return core_fail(inst);
         }
         value[k] = inst->snap.values[idx];
-#ifdef MODEL_DISCRETE
-        if (inst->ready && model_variables[idx].causality == CAUSALITY_OUTPUT) inst->outputs_read = 1;
-#endif
     }
     return CORE_OK;
 }
@@ -279,7 +275,6 @@ CoreStatus core_exit_initialization(CoreInstance *inst) {
     if (model_setup(inst) != CORE_OK) return core_fail(inst);
     inst->ready = 1;
     inst->outputs_stale = 1;
-    inst->outputs_read = 0;
     inst->snap.mode = MODE_STEP_COMPLETE;
     core_log(inst, CORE_OK, "exitInitializationMode: initialized at t = %g", inst->snap.time);
     return CORE_OK;
@@ -347,15 +342,14 @@ static CoreStatus check_step(CoreInstance *inst, double current_time, double ste
 #ifdef MODEL_DISCRETE
 CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_size) {
     if (check_step(inst, current_time, step_size) != CORE_OK) return CORE_ERROR;
-    /* The step commits what the outputs read at this point left: those are the duties the importer applied,
-     * even where it set new inputs since (an engine that exchanges in Jacobi order reads, then sets). Outputs
-     * never read here are computed from the inputs now. */
-    if (inst->outputs_stale && !inst->outputs_read) model_update(inst);
+    /* The step commits the memory that the inputs in force now leave (FMI: getting a variable changes no
+     * state). Outputs read since the inputs were last set are those already; else they are computed here. So
+     * however often, and whether at all, an importer reads the outputs, the run is the same. */
+    if (inst->outputs_stale) model_update(inst);
     inst->outputs_stale = 0;
     if (model_step(inst, current_time, step_size) != CORE_OK) return core_fail(inst);
     inst->snap.time = current_time + step_size;
     inst->outputs_stale = 1;
-    inst->outputs_read = 0;
     return CORE_OK;
 }
 #else
@@ -460,7 +454,6 @@ CoreStatus core_set_state(CoreInstance *inst, const char *function, const Snapsh
 #ifdef MODEL_DISCRETE
     /* the workspace follows the restored parameters (a state may come from an instance set otherwise) */
     inst->outputs_stale = 1;
-    inst->outputs_read = 0;
     inst->ready = 0;
     if (!(inst->snap.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION))) {
         if (model_setup(inst) != CORE_OK) {

@@ -109,7 +109,6 @@ typedef struct {
     double stop_time;
 #ifdef MODEL_DISCRETE
     int outputs_stale; /* the inputs, the memory or the time changed since the outputs were computed */
-    int outputs_read;  /* outputs were read at this communication point: the step commits what they left */
     int ready;         /* model_setup succeeded: the outputs can be computed */
     MODEL_WORKSPACE_TYPE work; /* the model's own workspace: caches derived from the values and the states */
 #endif
@@ -127,7 +126,8 @@ void model_outputs(double *values, const double *states);
 /* A sampled model (a controller) instead of derivatives: its outputs are a function of its inputs, its
  * memory (the states) and the time, computed when they are read (so an importer that sets the inputs and
  * then reads the outputs at one communication point gets them without delay); doStep commits the memory
- * that the outputs last read at that point left (or, never read there, the outputs of the inputs then). */
+ * that the inputs in force at doStep leave. A read changes nothing: the run is the same however often the
+ * importer reads the outputs. */
 #define model_setup CORE_SYMBOL(model_setup)
 #define model_update CORE_SYMBOL(model_update)
 #define model_step CORE_SYMBOL(model_step)
@@ -135,7 +135,7 @@ void model_outputs(double *values, const double *states);
 CoreStatus model_setup(CoreInstance *inst);
 /* The outputs at the current time from the inputs and the committed memory (the memory is not changed). */
 void model_update(CoreInstance *inst);
-/* doStep from t by h, the outputs at t computed: commit the memory they leave. */
+/* doStep from t by h, the outputs at t computed from the inputs in force: commit the memory they leave. */
 CoreStatus model_step(CoreInstance *inst, double t, double h);
 #endif
 

@@ -226,6 +226,20 @@ class LTVMPC(ControllerBase):
         self._last_u = u
         return Plan(u, seq, status, time.perf_counter() - t0, slack, ok)
 
+    def solve_late(self, meas: dict[str, float], now: dict[str, float], ref: ReferencePoint) -> Plan:
+        """:meth:`solve` under a one-step-late exchange, as SprayerMPC.fmu (whose reads change no state): the duties
+        from ``meas``, the memory it keeps (last duty, model mass, fallback plan, failures) from ``now``."""
+        if now is meas:
+            return self.solve(meas, ref)
+        kept = (self._model_mass, self._previous, self._last_u, self._failures_in_row, self.stopped)
+        plan = self.solve(meas, ref)
+        mass, self._previous, self._last_u, self._failures_in_row, self.stopped = kept
+        if mass != self._model_mass:
+            self._model_mass = None  # relinearise at the remembered mass
+            self.set_mass(mass)
+        self.solve(now, ref)
+        return plan
+
     def terminal_weight(self, v_r: float, alpha_r: float, omega_r: float = 0.0) -> np.ndarray | None:
         """The LQR cost-to-go beyond the horizon (:meth:`.terminal.TerminalCost.weight`)."""
         return self.terminal.weight(v_r, alpha_r, omega_r)

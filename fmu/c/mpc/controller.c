@@ -2,7 +2,8 @@
  * controller.c -- SprayerMPC.fmu's model for the FMI core: the MPC of mpc.c as
  * a sampled model (core.h, MODEL_DISCRETE). Its states are the controller's
  * memory (MPCMemory); its outputs, the duties and diagnostics at the current
- * communication point, are computed from the inputs when they are read.
+ * communication point, are computed from the inputs when they are read (or,
+ * never read, at doStep), and a read changes no state.
  */
 #include <math.h>
 #include <stdio.h>
@@ -71,7 +72,7 @@ CoreStatus model_step(CoreInstance *inst, double t, double h) {
                  Ts, h);
         return CORE_ERROR;
     }
-    if (inst->work.set.delay_comp) { /* the next step's plan, from the inputs now and the duties read */
+    if (inst->work.set.delay_comp) { /* the next step's plan, from the inputs now and these duties */
         const double *v = inst->snap.values;
         const mpc_real u_now[2] = {(mpc_real)v[IDX_u_L], (mpc_real)v[IDX_u_R]};
         mpc_real y[10];

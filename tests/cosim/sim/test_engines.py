@@ -204,7 +204,7 @@ def test_export_ssp_notes_an_input_signal_that_an_engine_runs_otherwise(tmp_path
 
     assert main(["export-ssp", "circle-disturbed", "--out", str(tmp_path)]) == 0  # its step is on the grid
     assert capsys.readouterr().err == ""
-    ramp = ["--set", "inputs.F_d.type=ramp", "--set", "inputs.F_d.slope=0.5"]
+    ramp = ["--set", "inputs.F_d.type=ramp", "--set", "inputs.F_d.time=1.0", "--set", "inputs.F_d.slope=0.5"]
     assert main(["export-ssp", "circle-disturbed", *ramp, "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("note: inputs.F_d (ramp) changes within a control step")
@@ -288,9 +288,9 @@ def _master_run(name: str, overrides: dict, exchange: str, compensation: bool, c
     return _RUNS[key]
 
 
-def _master(name: str, exchange: str, controller: str = "ltv-mpc-c") -> tuple[np.ndarray, int]:
+def _master(name: str, exchange: str, controller: str = "ltv-mpc-c", overrides=None) -> tuple[np.ndarray, int]:
     """The uncompensated master's rows at t_1..t_N, and N."""
-    rows, _ = _master_run(name, {}, exchange, False, controller)
+    rows, _ = _master_run(name, overrides or {}, exchange, False, controller)
     return rows, len(rows)
 
 
@@ -331,18 +331,29 @@ def test_every_engine_runs_the_exported_loop_as_the_master_and_tracks_as_the_zer
         assert _master_run(name, overrides, ORDER[engine], False)[1] > 10 * ideal
 
 
+DU_WEIGHT = {"mpc.du_weight": [0.5, 0.5]}  # the controller remembers the duty it applied last
+
+
 @ENGINES
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["circle-feasible", "velocity-step"])
+@pytest.mark.parametrize(
+    "name, overrides",
+    [("circle-feasible", {}), ("velocity-step", {}), ("circle-feasible", DU_WEIGHT)],
+    ids=["circle-feasible", "velocity-step", "circle-feasible-du-weight"],
+)
 def test_every_engine_runs_the_uncompensated_loop_as_the_master_in_its_exchange_order(
-    tmp_path, engine, module, version, name
+    tmp_path, engine, module, version, name, overrides
 ):
+    """Ecos reads the controller's outputs again after setting its inputs, libcosim does not: with du_weight (a
+    memory of the last duty) both equal the master since a read changes no state (before: Ecos up to 16 cm off
+    along the run)."""
+    from sprayer_cosim.cosim.config.scenario import load_scenario
     from sprayer_cosim.cosim.sim.exchange import export_ssp
 
     _need(module)
-    ssp, notes = export_ssp(name, tmp_path, fmi_version=version, delay_compensation=False)
+    ssp, notes = export_ssp(load_scenario(name, overrides), tmp_path, fmi_version=version, delay_compensation=False)
     assert notes == []
-    want, n = _master(name, ORDER[engine])
+    want, n = _master(name, ORDER[engine], overrides=overrides)
     got = _engine_loop(engine, ssp, n, name)
     assert got.shape == want.shape
     # measured: 2e-12 m (libcosim, Ecos) and 0 (FMPy, its zero start emulated exactly)
@@ -351,7 +362,7 @@ def test_every_engine_runs_the_uncompensated_loop_as_the_master_in_its_exchange_
     if name == "velocity-step":
         assert abs(got[-1, 2] - 1.0) < 0.02 and abs(got[-1, 3] - 1.0) < 0.02
     # against the other orders the same engine differs by far more than the tolerance: the order matters
-    assert np.abs(_master(name, "zero-delay")[0] - got).max() > 1e-3
+    assert np.abs(_master(name, "zero-delay", overrides=overrides)[0] - got).max() > 1e-3
 
 
 @pytest.mark.slow
@@ -390,17 +401,18 @@ def test_the_python_mpc_and_the_c_mpc_close_the_same_loop_in_every_exchange_orde
     np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=atol)  # x, y [m] and v [m/s]
 
 
-def test_with_du_weight_the_c_mpc_remembers_the_duties_it_was_read_for_as_python_does():
-    """In a late order an engine reads the controller, then sets its new inputs, then steps it: the step commits
-    the duties that were read (those applied), which the Python MPC remembers too (before: 2.5e-3 m apart)."""
+def test_with_du_weight_the_python_mpc_remembers_what_the_c_mpc_commits_in_a_late_order():
+    """In a late order an engine reads the controller, then sets its new inputs, then steps it: the FMU's step
+    commits the memory of the inputs it steps with (a read changes no state), and the Python MPC's solve_late
+    keeps the same memory (without it: 2.5e-3 m apart)."""
     settings = {"mpc.du_weight": [1.0, 1.0]}
     c, _ = _master_run("circle-feasible", settings, "one-step-late", False)
     py, _ = _master_run("circle-feasible", settings, "one-step-late", False, controller="ltv-mpc")
     np.testing.assert_allclose(c[:, :3], py[:, :3], rtol=0, atol=1e-6)  # measured 3.7e-8
 
 
-#: the container in parallel mode (compensated, as libcosim) on every case; in sequential mode (uncompensated, as
-#: the master's zero-delay order) on two with the signal source
+#: the container in parallel mode (compensated, as libcosim) on every case; in sequential mode (uncompensated) on
+#: two with the signal source
 CONTAINER = [(False, True, "one-step-late", *c) for c in CASES] + [
     (True, False, "zero-delay", *c)
     for c, i in zip(CASES, CASE_IDS, strict=True)
@@ -419,8 +431,9 @@ def test_an_fmu_container_of_the_ssps_own_fmus_runs_the_closed_loop(
 ):
     """fmu-manipulation-toolbox's container of the FMUs the SSP holds, with no start value of its own: each FMU
     starts as the scenario on its own. In parallel mode it exchanges as libcosim does; in sequential mode (the
-    plant first) the controller steps with the plant's outputs at the end of the step, so its duties come with
-    no delay, as the Python master's: that order wants the SSP without delay compensation (docs/fmu.md)."""
+    plant first) the controller steps with the plant's outputs at the end of the step and its duties are read
+    after that step: no master order is that (the step commits the memory of inputs a step ahead of the duties it
+    then outputs), so that mode is held to our own FMPy loop of the same calls (docs/fmu.md)."""
     import zipfile
 
     from fmpy import simulate_fmu
@@ -462,4 +475,51 @@ def test_an_fmu_container_of_the_ssps_own_fmus_runs_the_closed_loop(
     res = simulate_fmu(str(tmp_path / "Loop.fmu"), stop_time=sc.duration, step_size=0.1, output_interval=0.1)
     got = np.array([[r[n] for n in LOOP_OUT] for r in res])[1:]
     want, _ = _master_run(name, overrides, order, compensation)
-    np.testing.assert_allclose(got[: len(want)], want, rtol=0, atol=1e-9)
+    if sequential:  # the controller commits the memory of inputs a step ahead of its duties: no master order
+        np.testing.assert_allclose(got[: len(want)], _sequential_loop(tmp_path, spec, len(want)), rtol=0, atol=1e-12)
+        assert np.abs(got[: len(want)] - want).max() > 1e-6  # measured 7.4e-5 (eight-disturbed), 3.7e-2 (own-robot)
+    else:
+        np.testing.assert_allclose(got[: len(want)], want, rtol=0, atol=1e-9)
+
+
+def _sequential_loop(folder: Path, spec: dict, n: int) -> np.ndarray:
+    """The container's sequential mode, in our own FMPy loop of the same FMUs: one transfer of every link after
+    initialisation, then at each step, in the spec's order, each FMU's inputs set from the outputs linked to them
+    as they are now, then its step; LOOP_OUT after each."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    fmus, vrs = {}, {}
+    for name in spec["fmu"]:
+        md = read_model_description(str(folder / name))
+        vrs[name] = {v.name: v.valueReference for v in md.modelVariables}
+        fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=extract(str(folder / name)),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmus[name] = fmu
+
+    def transfer(name):
+        for src, out, dst, inp in spec["link"]:
+            if dst == name:
+                fmus[dst].setReal([vrs[dst][inp]], fmus[src].getReal([vrs[src][out]]))
+
+    for name in reversed(spec["fmu"]):  # the container's initial transfer: the controller sees the plant's start
+        transfer(name)
+    rows = []
+    for k in range(n):
+        for name in spec["fmu"]:
+            transfer(name)
+            fmus[name].doStep(currentCommunicationPoint=0.1 * k, communicationStepSize=0.1)
+        robot = spec["fmu"][0]
+        rows.append(fmus[robot].getReal([vrs[robot][c] for c in LOOP_OUT]))
+    for fmu in fmus.values():
+        fmu.terminate()
+        fmu.freeInstance()
+    return np.array(rows)

@@ -215,20 +215,70 @@ def _at(k: int) -> dict:
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_a_step_commits_the_duties_that_were_read_not_those_of_inputs_set_after(version):
-    """An engine in Jacobi order reads the controller, sets its new inputs, steps it: the duties it applied are
-    those it read, and the controller's memory (the last duty, which du_weight weighs) must be theirs."""
+def test_a_step_commits_what_the_inputs_it_steps_with_leave_and_a_read_changes_nothing(version):
+    """FMI: getting a variable does not change the FMU's state. The step commits the memory (the last duty, which
+    du_weight weighs) of the inputs in force at doStep, whether the outputs were read before, after other inputs,
+    or not at all."""
     sc = load_scenario("circle-feasible", {"mpc.du_weight": [2.0, 2.0]})
     params = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
     with FMUController(fmu_path(version, controller=True), "mpc", version) as ctl:
         ctl.initialize(params)
         late = _duties(ctl, [(_at(0), _at(1)), (_at(1), _at(2)), (_at(2), None)])  # read, then set the next
         ctl.initialize(params)
-        read_only = _duties(ctl, [(_at(0), None), (_at(1), None), (_at(2), None)])
+        unread = _duties(ctl, [(None, _at(1)), (None, _at(2)), (_at(2), None)])  # the same inputs at doStep
         ctl.initialize(params)
-        unread = _duties(ctl, [(None, _at(1)), (_at(1), None), (_at(2), None)])  # stepped on inputs never read
-    np.testing.assert_array_equal(late, read_only)  # what was set after the read changed nothing
-    assert np.abs(unread[1:] - read_only[1:]).max() > 1e-4  # a step with no read commits the inputs it holds
+        read_only = _duties(ctl, [(_at(0), None), (_at(1), None), (_at(2), None)])
+    assert late[-1] == pytest.approx(unread[-1], abs=0)  # what was read before the last inputs changed nothing
+    assert np.abs(late[-1] - read_only[-1]).max() > 1e-4  # and the inputs the steps held did
+
+
+def _loop(version: int, sc, reads: int, order: str, steps: int = 40) -> np.ndarray:
+    """SprayerRobot.fmu and SprayerMPC.fmu in a loop of our own through FMPy, the controller's outputs read
+    ``reads`` times more at every point (a logger, a GUI, a second engine), in ``order``: ``zero-delay`` (set the
+    controller's inputs, read its duties) or ``jacobi`` (read the duties, then set the inputs, as libcosim and
+    Ecos do); the plant's outputs at each point."""
+    from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
+
+    params = controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    rows = []
+    with (
+        FMUController(fmu_path(version, controller=True), "mpc", version) as ctl,
+        FMUPlant(fmi_version=version) as plant,
+    ):
+        ctl.initialize(params)
+        plant.initialize(sc.fmu_parameters())
+        meas = dict(zip(plant.output_names, plant.outputs(), strict=True))
+        ctl.set_inputs(_meas(meas))
+        for k in range(steps):
+            for _ in range(reads):
+                ctl.outputs()
+            if order == "zero-delay":
+                ctl.set_inputs(_meas(meas))
+            u = ctl.outputs()[:2].copy()
+            for _ in range(reads):
+                ctl.outputs()
+            plant.set_inputs([u[0], u[1], 0.0, 0.0, 0.0])
+            plant.do_step(0.1 * k, 0.1)
+            meas = dict(zip(plant.output_names, plant.outputs(), strict=True))
+            if order == "jacobi":
+                ctl.set_inputs(_meas(meas))
+                for _ in range(reads):
+                    ctl.outputs()  # Ecos reads the controller again after setting its inputs
+            ctl.do_step(0.1 * k, 0.1)
+            rows.append(plant.outputs().copy())
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("order", ["zero-delay", "jacobi"])
+def test_reading_the_controllers_outputs_more_often_does_not_change_the_run(version, order):
+    """The closed loop with du_weight (the controller remembers its last duty), its outputs read 0, 1 and 3 times
+    more at every communication point: bit for bit the same run (before, Ecos's second read moved it 2.7-6.0 cm)."""
+    sc = load_scenario("circle-feasible", {"mpc.du_weight": [0.5, 0.5]})
+    runs = [_loop(version, sc, reads, order) for reads in (0, 1, 3)]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
+    assert np.abs(runs[0][-1, :2]).max() > 0.1  # the robot moved: the loop is closed
 
 
 @pytest.mark.parametrize("version", [2, 3])
