@@ -34,6 +34,7 @@ from sprayer_cosim.analysis.sections import (
     derived_run,
     field_finding,
     field_tables,
+    mission_items,
     mpc_settings,
     paper_items,
     path_finding,
@@ -181,7 +182,7 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
         comparison_blocks.append(("img", stem, figure_path(fig_dir, stem), f"{scenario}: the MPC and the baseline"))
 
     present = [n for n in PAPER_SCENARIOS if n in runs]
-    items = paper_items(tables, runs, facts) if present else []
+    items = mission_items(metas) + (paper_items(tables, runs, facts) if present else [])
     if len(baseline):
         verdicts = findings.controller_findings(baseline)
         wins = sum("the MPC is better on" in v for v in verdicts)

@@ -148,6 +148,15 @@ def paper_items(tables: dict, runs: dict, facts: dict) -> list[str]:
     return items
 
 
+def mission_items(metas: dict) -> list[str]:
+    """The summary's first lines: every run that failed its mission, and what failed (cosim/sim/outcome.py)."""
+    return [
+        f"**{name}: mission failed**: {'; '.join(meta['mission']['failed'])}."
+        for name, meta in metas.items()
+        if meta.get("mission") and not meta["mission"]["ok"]
+    ]
+
+
 def run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
     items = []
     for _, r in summary.iterrows():
@@ -252,7 +261,7 @@ def field_tables(field: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     area = field["target_m2"]
 
     def verdict(ok: bool) -> str:
-        return "met" if ok else "**missed**"
+        return "met" if ok else "MISSED"  # a table cell is plain text
 
     f = field
     share = 100 * f["off_target_kg"] / max(f["released_kg"], 1e-12)

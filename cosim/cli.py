@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from sprayer_cosim.cosim.errors import INPUT_ERRORS, CosimError, did_you_mean
+from sprayer_cosim.cosim.errors import INPUT_ERRORS, CosimError, did_you_mean, numerical_warnings
 from sprayer_cosim.fmu.build import BuildError
 
 EXAMPLES = {
@@ -26,6 +26,10 @@ EXAMPLES = {
 }
 
 
+SCENARIO_HELP = (
+    "a built-in scenario's name (`cosim scenarios`), or a TOML file's path: one that holds a / or ends in .toml "
+    "(./circle is a local file)"
+)
 FORCE_HELP = "replace a result folder that holds a different run (without it, such a folder is refused)"
 
 
@@ -116,6 +120,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from sprayer_cosim.fmu import instantiation_token
 
     check_target(Path(args.out), scenario.name, run_identity(scenario.as_dict(), instantiation_token()), args.force)
+    from sprayer_cosim.cosim.sim.review import plausibility_warnings
+
+    for line in plausibility_warnings(scenario):  # it runs, as asked; but say what is likely a mistake
+        print(f"cosim run: warning: {line}", file=sys.stderr)
     # a bar of simulated time on a terminal only (a log gets the one result line below)
     bar = Progress(scenario.n_steps, scenario.name, terminal_only=True)
     ts = scenario.mpc.Ts
@@ -126,24 +134,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     out = write_run(result, Path(args.out), force=args.force)
-    m = result.metrics
-    print(
-        f"{scenario.name}: {len(result.timeseries)} samples, wall {result.meta['wall_time_s']:.2f} s, "
-        f"controller median {1e3 * result.meta['solve_time_median_s']:.2f} ms/step, "
-        f"IAE(e_x, e_y) = {m['e_x']['IAE']:.4g}, {m['e_y']['IAE']:.4g} -> {out}"
-    )
-    lost = result.meta.get("lost")
-    if lost:
-        print(
-            f"cosim run: warning: {scenario.name} lost its robot: {lost['error_end_m']:.3g} m off its reference at "
-            f"the end, beyond sim.lost_m = {lost['bound_m']:g} m since t = {lost['since_s']:g} s (cosim review "
-            f"checks a design before it runs)",
-            file=sys.stderr,
-        )
-    stop = result.meta["safe_stop_time_s"]
-    if stop is not None:
-        n = scenario.mpc.safe_stop_after
-        print(f"{scenario.name}: safe stop at t = {stop:g} s after {n} failed solves in a row", file=sys.stderr)
+    from sprayer_cosim.cosim.sim.outcome import failure_line, summary_line
+
+    print(f"{summary_line(result)} -> {out}")
+    outcome = result.meta["mission"]
+    if not outcome["ok"]:  # the run ended, its results are written, but its job was not done
+        print(f"cosim run: {failure_line(scenario.name, outcome)}", file=sys.stderr)
         return 1
     return 0
 
@@ -190,11 +186,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if res.failed:
         for _, row in res.table[res.table.status != "ok"].head(5).iterrows():
             print(f"  run {row['index']} failed: {row['error']}", file=sys.stderr)
-    stops = res.table["safe_stop_time_s"].notna() if "safe_stop_time_s" in res.table else []
-    if any(stops):
-        first = ", ".join(str(i) for i in res.table.loc[stops, "index"].head(5))
-        print(f"  {int(sum(stops))} run(s) ended in a safe stop (runs {first}...)", file=sys.stderr)
-    return 1 if res.failed or any(stops) else 0
+    missed = res.missed_missions
+    if len(missed):
+        first = missed.iloc[0]
+        print(
+            f"  {len(missed)} run(s) failed their mission (runs {', '.join(str(i) for i in missed['index'].head(5))}"
+            f"{'...' if len(missed) > 5 else ''}); run {first['index']}: {first['mission']}",
+            file=sys.stderr,
+        )
+    return 1 if res.failed or len(missed) else 0
 
 
 def _cmd_review(args: argparse.Namespace) -> int:
@@ -256,6 +256,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from sprayer_cosim.analysis.report import ReportError, build_report
 
     directory = Path(args.directory)
+    if directory.exists() and not directory.is_dir():
+        raise CLIError(f"{directory} is a file; cosim report takes the folder that cosim run, reproduce or batch wrote")
     if not directory.is_dir():
         raise CLIError(f"results directory {directory} does not exist")
     try:
@@ -308,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     p = add("run", "run one scenario (built-in name or TOML file) and write its results", _cmd_run)
-    p.add_argument("scenario", help="built-in scenario name (see `cosim scenarios`) or a TOML file")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument(
         "--set",
@@ -329,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add(
         "show", "print a scenario, resolved, as a TOML file to copy and edit (docs/scenarios.md: every key)", _cmd_show
     )
-    p.add_argument("scenario", help="built-in scenario name or a TOML file")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
 
     p = add("verify", "python-control checks: ranks, minimal realisation, poles, DC gain", _cmd_verify)
@@ -349,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("directory", help="a directory written by `cosim reproduce` or `cosim batch`")
 
     p = add("review", "check a controller design before running it (pass / warn / fail per check)", _cmd_review)
-    p.add_argument("scenario", help="built-in scenario name or a TOML file")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
@@ -359,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
         "as the scenario does, with its parameter set) in SSP 1.0",
         _cmd_export_ssp,
     )
-    p.add_argument("scenario", help="built-in scenario name or a TOML file")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--out", default=".", help="output directory (default: .)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMUs inside (default 2)")
     p.add_argument("--plant-only", action="store_true", help="the plant alone, its outputs as the system's")
@@ -414,7 +416,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.handler(args)
+        if getattr(args, "out", None) is not None and not str(args.out).strip():  # it would write into the cwd
+            raise CLIError(f"--out must name a folder, got {args.out!r} (for the current folder, write .)")
+        with numerical_warnings(f"cosim {args.command}"):
+            return args.handler(args)
     except (CLIError, *INPUT_ERRORS) as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -1,5 +1,11 @@
 """The exceptions of the cosim package."""
 
+import contextlib
+import sys
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
 from sprayer_cosim.models.parameters import ParameterError
 from sprayer_cosim.models.trajectories import TrajectoryError
 
@@ -46,3 +52,26 @@ def did_you_mean(word: str, choices, n: int = 1, show=repr) -> str:
 
 #: Errors that mean the user's input or output target is bad: the CLI prints one line and exits 2.
 INPUT_ERRORS = (ScenarioError, ParameterError, TrajectoryError, OutputExistsError, OutputTargetError)
+
+
+@contextlib.contextmanager
+def numerical_warnings(who: str) -> Iterator[None]:
+    """NumPy's and SciPy's RuntimeWarnings (an overflow, a division by zero) said as one line at the end, not as
+    a screen of their own lines: some value of the work left the range its computation holds. Other warnings pass
+    as they are."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        try:
+            yield
+        finally:
+            numerical = [w for w in caught if issubclass(w.category, RuntimeWarning)]
+            for w in caught:
+                if w not in numerical:
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+            if numerical:
+                first = numerical[0]
+                print(
+                    f"{who}: warning: {len(numerical)} numerical warning(s), the first: {first.message} "
+                    f"(in {Path(first.filename).name}): some figure of this run is out of range (inf or nan)",
+                    file=sys.stderr,
+                )

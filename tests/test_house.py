@@ -23,6 +23,7 @@ LAYERS = [
     ("cosim.sim",),
     ("cosim.batch",),
     ("cosim.cli",),
+    ("cosim.api",),
 ]
 MAX_MODULE_LINES = 450
 MAX_CLASS_LINES = 250

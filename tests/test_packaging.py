@@ -29,8 +29,9 @@ def test_wheel_installs_under_one_namespace_beside_a_users_own_models_py(tmp_pat
     assert top == {"sprayer_cosim"}, top  # nothing else lands on the user's path
     assert "sprayer_cosim/fmu/SprayerRobot.fmu" in names and "sprayer_cosim/fmu/fmi3/SprayerRobot.fmu" in names
     packages = {str(f.parent.relative_to(ROOT)) for top in TOP_FOLDERS for f in (ROOT / top).rglob("__init__.py")}
-    for package in packages:  # every package of the source tree (pyproject lists them by hand) is in the wheel
+    for package in packages - {"cosim/api"}:  # every package of the source tree (pyproject lists them) is in it
         assert f"sprayer_cosim/{package}/__init__.py" in names, f"pyproject.toml's packages lack {package}"
+    assert "sprayer_cosim/__init__.py" in names and "sprayer_cosim/cosim/api/__init__.py" not in names  # the face
     sources = {str(f.relative_to(ROOT)) for f in (ROOT / "fmu" / "c").rglob("*") if f.suffix in (".c", ".h", ".ld")}
     for source in sources:  # every C source an FMU builds from (a scenario's controller or signal source)
         assert f"sprayer_cosim/{source}" in names, f"pyproject.toml's package-data lacks {source}"
@@ -45,9 +46,9 @@ def test_wheel_installs_under_one_namespace_beside_a_users_own_models_py(tmp_pat
     for name in TOP_FOLDERS:  # a user's own modules under the folder names of this repository
         (user / f"{name}.py").write_text(f"raise ImportError('the user module {name}.py was imported')\n")
     script = (
-        "import sprayer_cosim.cosim.sim.runner as r, sprayer_cosim.fmu as f\n"
+        "import sprayer_cosim as sc, sprayer_cosim.fmu as f\n"
         "import models, sys\n"  # the user's module still wins for the bare name
-        "res = r.run_scenario('velocity-step', duration=0.5)\n"
+        "res = sc.run('velocity-step', duration=0.5)\n"
         "print(f.PACKAGED_FMU, len(res.timeseries))\n"
     )
     (user / "models.py").write_text("USER = True\n")

@@ -37,6 +37,14 @@ class BatchOutcome:
     out: Path
     kept_failed: int = 0  # failed rows of an earlier run kept on resume (not retried)
 
+    @property
+    def missed_missions(self) -> pd.DataFrame:
+        """The rows that ran to their end but failed their mission (a safe stop, a lost robot, rows undone...)."""
+        t = self.table
+        if not len(t) or "mission" not in t:
+            return t.iloc[0:0]
+        return t[(t["status"] == "ok") & (t["mission"].fillna("ok") != "ok")]
+
 
 def connect(address: str, timeout: float = 10.0):
     """A Dask client for ``address``; an unreachable scheduler is a :class:`SweepError` after ``timeout``."""
@@ -155,7 +163,8 @@ def run_batch(
                 store.write_row(out, row, len(rows))
                 rows[row["index"]] = row
                 failed_now += row["status"] != "ok"
-                bar.update(f"run {row['index']}: {row['status']} ({row['wall_time_s']:.2f} s)", f"{failed_now} failed")
+                said = "mission failed" if row["status"] == "ok" and row.get("mission", "ok") != "ok" else row["status"]
+                bar.update(f"run {row['index']}: {said} ({row['wall_time_s']:.2f} s)", f"{failed_now} failed")
 
             if client is not None:
                 execute = executors.dask(client, task_key)

@@ -94,7 +94,7 @@ def results_table(rows: Iterable[Mapping], sweep: Sweep) -> pd.DataFrame:
     for c in settings:
         if c not in df:
             df[c] = None
-    tail = [c for c in ("status", "error", "wall_time_s", "seed", "worker", "run_key") if c in df]
+    tail = [c for c in ("status", "mission", "error", "wall_time_s", "seed", "worker", "run_key") if c in df]
     return df[["index", *settings, *metrics, *tail]]
 
 

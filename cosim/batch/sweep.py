@@ -51,7 +51,7 @@ from sprayer_cosim.cosim.errors import ScenarioError
 
 SWEEP_KEYS = {"name", "base", "seed", "description", "set", "grid", "montecarlo"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
-ROW_FIXED = ("index", "status", "error", "wall_time_s", "seed", "run_key", "worker")
+ROW_FIXED = ("index", "status", "mission", "error", "wall_time_s", "seed", "run_key", "worker")
 #: Columns that describe the machine, not the simulation: they differ between any two runs of a batch.
 TIMING_COLUMNS = ("wall_time_s", "solve_time_median_s", "solve_time_p95_s", "worker")
 
@@ -186,7 +186,7 @@ def montecarlo_samples(design: Mapping[str, Any], seed: int) -> list[dict[str, A
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and expand a sweep file; every setting is checked before anything runs."""
-    from sprayer_cosim.cosim.config.catalog import builtin_raw, read_toml
+    from sprayer_cosim.cosim.config.catalog import read_toml, scenario_raw
     from sprayer_cosim.cosim.config.scenario import check_setting, load_scenario
     from sprayer_cosim.cosim.config.validate import table_in
 
@@ -198,11 +198,9 @@ def load_sweep(path: str | Path) -> Sweep:
     base = raw.get("base")
     if not isinstance(base, str) or not base:
         raise SweepError(f"sweep {path} needs base = a scenario name or file")
-    if not (base.endswith(".toml") or Path(base).exists()):
-        base_raw = builtin_raw(base)
-    else:
-        base_path = Path(base) if Path(base).is_absolute() else path.parent / base
-        base, base_raw = str(base_path), read_toml(base_path, "scenario file")
+    base_path, base_raw = scenario_raw(base, path.parent, "base scenario")  # a name, or a file from the sweep's
+    if base_path is not None:
+        base = str(base_path.absolute())  # a path by the naming rule wherever it is read again (it holds a '/')
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SweepError(f"seed must be a non-negative integer, got {seed!r}")
@@ -216,17 +214,24 @@ def load_sweep(path: str | Path) -> Sweep:
         design, samples = "grid", grid_samples(table_in(raw, "grid"))
     else:
         design, samples = "montecarlo", montecarlo_samples(table_in(raw, "montecarlo"), seed)
+    both = sorted(set(fixed) & set(samples[0]))
+    if both:
+        raise SweepError(f"sweep {path}: {both[0]} is in [set] and in [{design}]; give it in one of them")
     for key in [*fixed, *samples[0]]:
         check_setting(key, base_raw)
     from sprayer_cosim.cosim.config.identity import scenario_content
 
-    resolved = load_scenario(base, fixed)  # the fixed part must make a valid scenario on its own
-    for i, sample in enumerate(samples):  # and so must every run: a bad grid value is refused before any run
+    runs = []
+    for i, sample in enumerate(samples):  # every run must be a valid scenario: a bad value is refused before any run
         try:
-            load_scenario(base, {**fixed, **sample})
+            runs.append(load_scenario(base, {**fixed, **sample}))
         except ScenarioError as exc:
             values = ", ".join(f"{k} = {v!r}" for k, v in sample.items())
             raise SweepError(f"run {i} ({values}): {exc}") from None
+    try:  # the base with [set], where that is a scenario on its own; else (a noise whose std the design draws) run 0
+        resolved = load_scenario(base, fixed)
+    except ScenarioError:
+        resolved = runs[0]
     name = raw.get("name", path.stem)
     content = scenario_content(resolved.as_dict())
     return Sweep(str(name), base, seed, fixed, samples, str(raw.get("description", "")), design, content)

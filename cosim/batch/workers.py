@@ -109,7 +109,7 @@ def base_row(task: Task) -> dict[str, Any]:
 
 def failed_row(task: Task, error: str) -> dict[str, Any]:
     """The row of a run that could not be run (for example: its worker died every time it ran it)."""
-    return {**base_row(task), "status": "failed", "error": error[:300], "wall_time_s": 0.0}
+    return {**base_row(task), "status": "failed", "mission": "", "error": error[:300], "wall_time_s": 0.0}
 
 
 def run_one(task: Task) -> dict:
@@ -141,9 +141,10 @@ def run_one(task: Task) -> dict:
         if task.timeseries:
             write_run(result, Path(task.out) / "runs", str(task.index))
         row.update(metric_row(result))
-        row.update(status="ok", error="")
+        outcome = result.meta["mission"]  # ran to its end: did it do its job (cosim/sim/outcome.py)
+        row.update(status="ok", mission="ok" if outcome["ok"] else "; ".join(outcome["failed"]), error="")
     except Exception as exc:  # noqa: BLE001 - a failed run is data: record it, the batch goes on
-        row.update(status="failed", error=one_line(exc))
+        row.update(status="failed", mission="", error=one_line(exc))
         if not isinstance(exc, CosimError | ScenarioError):
             row["error"] += " | " + traceback.format_exc(limit=-1).strip().splitlines()[-1][:200]
     row["wall_time_s"] = time.perf_counter() - t0

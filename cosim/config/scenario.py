@@ -48,7 +48,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from sprayer_cosim.cosim.config.catalog import builtin_raw, read_toml
+from sprayer_cosim.cosim.config.catalog import scenario_raw
 from sprayer_cosim.cosim.config.settings import SIGNAL_KEYS, SIGNAL_NAMES, TOP_KEYS, Scenario
 from sprayer_cosim.cosim.config.spraying import FieldConfig, SprayConfig
 from sprayer_cosim.cosim.config.tables import (
@@ -124,7 +124,18 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any]) -> dict:
     for head, value in nested.items():  # a setting into a scalar key of the scenario is refused, not merged
         if isinstance(value, dict) and head in raw and not isinstance(raw[head], dict):
             raise ScenarioError(f"setting {head}.{next(iter(value))!r}: {head!r} is not a table")
-    return _merge(raw, nested)
+    return _merge(_under_field(raw, nested), nested)
+
+
+def _under_field(base: dict, layer: Mapping) -> dict:
+    """A layer that gives a [field] over a base without one: the field's plan replaces the base's reference, start
+    and spray command, which go (a layer that gives them itself beside its field is refused in validation)."""
+    if "field" not in layer or "field" in base:
+        return base
+    out = {k: v for k, v in base.items() if k not in ("reference", "start")}
+    if isinstance(base.get("inputs"), dict):
+        out["inputs"] = {k: v for k, v in base["inputs"].items() if k != "spray"}
+    return out
 
 
 def check_setting(key: str, base: Mapping | None = None) -> None:
@@ -172,23 +183,35 @@ def check_setting(key: str, base: Mapping | None = None) -> None:
         raise ScenarioError(f"setting {key!r} names a table, not a value")
 
 
+def _based(own: dict, path: Path, seen: tuple[Path, ...] = ()) -> dict:
+    """A scenario file's table over its ``base`` (a built-in's name, or a file relative to this one, which may have
+    a base of its own)."""
+    if "base" not in own:
+        return own
+    base = own["base"]
+    if not isinstance(base, str) or not base:
+        raise ScenarioError(f"{path}: base must be a built-in scenario's name or a scenario file, got {base!r}")
+    base_path, base_raw = scenario_raw(base, path.parent, "base scenario")
+    if base_path is not None:
+        here = base_path.resolve()
+        if here in seen or here == path.resolve():
+            raise ScenarioError(f"{path}: base {base!r} leads back to a file that names it (a cycle of bases)")
+        base_raw = _based(base_raw, base_path, (*seen, path.resolve()))
+        base_raw.pop("name", None)  # a file's own name is its own, not its children's
+    layer = {k: v for k, v in own.items() if k != "base"}
+    return _merge(_under_field(base_raw, layer), layer)
+
+
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
-    """Load a built-in scenario by name or a user's TOML file, apply overrides, validate."""
-    text = str(name_or_path)
-    path = Path(text)
-    if text.endswith(".toml") or path.exists():
-        own = read_toml(path, "scenario file")
-        source, raw = str(path), own
-        if "base" in own:
-            base = own["base"]
-            if not isinstance(base, str):
-                raise ScenarioError(f"base must be a scenario name, got {base!r}")
-            raw = _merge(builtin_raw(base), {k: v for k, v in own.items() if k != "base"})
+    """Load a built-in scenario by name or a user's TOML file (:func:`cosim.config.catalog.is_path`'s rule: a
+    path holds a ``/`` or ends in ``.toml``), apply overrides, validate."""
+    path, own = scenario_raw(name_or_path)
+    if path is None:
+        raw, source = own, "built-in"
+    else:
+        source, raw = str(path), _based(own, path)
         if "name" not in own:  # the file's own name, not its base's (whose results folder it would share)
             raw["name"] = path.stem
-    else:
-        raw = builtin_raw(text)
-        source = "built-in"
     if overrides:
         raw = apply_overrides(raw, overrides)
     scenario = validate(raw, source)

@@ -231,6 +231,10 @@ def show(scenario) -> str:
         name: {k: v for k, v in sig.items() if k == "type" or k in SIGNAL_KEYS[sig["type"]]}
         for name, sig in d["inputs"].items()
     }
+    if scenario.field_plan is not None:  # the field's plan sets these: a file that gave them would be refused
+        d.pop("start", None)
+        d["inputs"].pop("spray", None)
+        d["reference"] = {"type": "field"}
     header = (
         f"# {scenario.name}: resolved by `cosim show` (every key; edit and run with `cosim run FILE.toml`).\n"
         f"# '{DEFAULT_MARK}' marks a value that nobody set: while it keeps that value, reports still call it a\n"

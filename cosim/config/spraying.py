@@ -115,6 +115,13 @@ class SprayConfig:
         range="> 0, <= the valve's full-open flow",
     )
     v_min: float = setting(0.1, "m/s", "the valve stays closed below this ground speed (assumed)", rule=at_least(0.0))
+    clipped_share: float = setting(
+        0.05,
+        "",
+        "the mission fails if the nozzle's flow is clipped to its range for more than this share of the run "
+        "(assumed: the dose is no longer the rate asked for)",
+        rule=interval(0.0, 1.0, "[]"),
+    )
 
     def validate(self, spray_rate_l_min: float) -> None:
         check_instance(self, "spray")

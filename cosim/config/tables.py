@@ -144,7 +144,7 @@ class MPCConfig:
         "clarabel",
         "",
         "the Python MPC's QP solver on the same problem: Clarabel (interior point, the default) or DAQP (dual active "
-        "set, dense; `pip install daqp`); the C controller has its own",
+        "set, dense; installed with the project); the C controller has its own",
         rule=one_of("clarabel", "daqp"),
     )
 
@@ -187,9 +187,9 @@ _EXCHANGE_DOC = (
     "plant start at 0 too)"
 )
 _LOST_DOC = (
-    "a tracking run whose position error ends beyond this (at the end and over the tail), and not half as far as it "
-    "started, has lost the robot: run.json's `lost` says since when, `cosim run` warns and `cosim review` fails "
-    "(assumed)"
+    "a tracking run whose position error ends beyond this (at the end and over the tail), not half as far as it "
+    "started and not closing in over the tail, has lost the robot: run.json's `lost` says since when, its mission "
+    "fails (`cosim run` exits 1) and `cosim review` fails (assumed)"
 )
 
 
@@ -208,6 +208,13 @@ class SimConfig:
         "zero-delay", "", _EXCHANGE_DOC, rule=one_of(*EXCHANGES, says=f"one of {', '.join(EXCHANGES)}")
     )
     lost_m: float = setting(0.5, "m", _LOST_DOC, rule=at_least(0.0, "a distance >= 0 m (0: never)", ">= 0 (0: never)"))
+    plausible_current: float = setting(
+        50.0,
+        "A",
+        "`cosim run` warns when a motor's stall current U_0 / (R_a + R_z) is beyond this: a drive of a field robot's "
+        "size (Table 1's motors stall at 5.5 A) draws no more, so the parameters likely hold a typo (assumed)",
+        rule=positive(),
+    )
 
     def validate(self, Ts: float) -> None:
         check_instance(self, "sim")
@@ -302,12 +309,16 @@ class MeasurementConfig:
         return cls(noise_t, delay, tuple(o for o in MEASURABLE if o in outputs))
 
 
+#: a position's range: far beyond any field in metres (a UTM northing is below 1e7 m), short of what overflows
+_COORDINATE = "a coordinate within 1e7 m of the origin (a UTM coordinate fits)"
+
+
 @dataclasses.dataclass(frozen=True)
 class StartConfig:
     """``[start]``: the robot's initial pose (at rest)."""
 
-    x: float = setting(0.0, "m", "initial x of the robot", range="finite")
-    y: float = setting(0.0, "m", "initial y", range="finite")
+    x: float = setting(0.0, "m", "initial x of the robot", rule=interval(-1e7, 1e7, says=_COORDINATE))
+    y: float = setting(0.0, "m", "initial y", rule=interval(-1e7, 1e7, says=_COORDINATE))
     alpha: float = setting(0.0, "rad", "initial heading", range="finite")
 
 

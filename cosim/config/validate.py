@@ -93,6 +93,10 @@ def _top(raw: dict, key: str) -> Any:
     return value
 
 
+#: the keys each kind of input must give (a default would change the run in silence: a step at t = 0, a noise of 0)
+SIGNAL_REQUIRED = {"constant": (), "step": ("time", "value"), "ramp": ("time", "slope"), "noise": ("std",)}
+
+
 def _signal(name: str, table: Any, seed: int = 0) -> Signal:
     if not isinstance(table, dict):
         raise ScenarioError(f"inputs.{name} must be a table, got {table!r}")
@@ -104,6 +108,10 @@ def _signal(name: str, table: Any, seed: int = 0) -> Signal:
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ScenarioError(unknown_key(f"inputs.{name}.{unknown[0]}", unknown[0], sorted(allowed), f" for a {kind}"))
+    missing = [k for k in SIGNAL_REQUIRED[kind] if k not in table]
+    if missing:
+        needs = " and ".join(SIGNAL_REQUIRED[kind])
+        raise ScenarioError(f"inputs.{name}: a {kind} needs {needs}; {missing[0]} is not given")
     values = {k: convert(f"inputs.{name}.{k}", "float", v) for k, v in table.items()}
     if kind == "noise" and (values.get("std", 0.0) < 0 or values.get("period", 0.1) <= 0):
         raise ScenarioError(f"inputs.{name}: a noise needs std >= 0 and period > 0")
@@ -167,6 +175,37 @@ def _read_waypoints(name: str, source: str) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+def _refuse_under_field(raw: dict, ref: dict) -> None:
+    """With a [field], the settings its plan replaces would be ignored: each is refused in one line."""
+    extra = sorted(k for k in ref if not (k == "type" and ref[k] == "field"))
+    if extra:
+        raise ScenarioError(
+            f"reference.{extra[0]} does not apply with a [field]: the field's path is the reference "
+            f"(set the rows in [field], or remove [field] to track a reference)"
+        )
+    if table_in(raw, "start"):
+        key = sorted(table_in(raw, "start"))[0]
+        raise ScenarioError(f"start.{key} does not apply with a [field]: the robot starts where the field's path does")
+    if "spray" in table_in(raw, "inputs"):
+        raise ScenarioError(
+            "inputs.spray does not apply with a [field]: the sprayer's valve logic opens it on the rows ([spray])"
+        )
+
+
+def _spray_command(signal: Signal, duration: float) -> None:
+    """The spray command is a valve opening in [0, 1]: a value the plant would clamp is refused."""
+    if signal.kind == "noise" and signal.std > 0:
+        raise ScenarioError("inputs.spray cannot be noise: the valve's command is an opening in [0, 1]")
+    ends = [signal(0.0), signal(duration)]
+    if signal.kind == "step":
+        ends.append(signal.value)
+    bad = next((v for v in ends if not 0.0 <= v <= 1.0), None)
+    if bad is not None:
+        raise ScenarioError(
+            f"inputs.spray must stay in [0, 1] (the valve's opening: 1 is fully open) over the run, got {bad:g}"
+        )
+
+
 def validate(raw: dict, source: str = "built-in") -> Scenario:
     """Turn a raw scenario table into a :class:`Scenario`, refusing anything malformed."""
     unknown = sorted(set(raw) - TOP_KEYS)
@@ -192,6 +231,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     pose = (start.x, start.y, start.alpha)
     ref = table_in(raw, "reference")
     if table_in(raw, "field"):  # a field is the reference (its path) and sets the start (its path's start)
+        _refuse_under_field(raw, ref)
         ref = {"type": "field"}
     try:
         if not table_in(raw, "field"):
@@ -204,6 +244,7 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
         raise ScenarioError(unknown_key(f"inputs.{bad[0]}", bad[0], SIGNAL_NAMES))
     seed = _top(raw, "seed")
     inputs = {k: _signal(k, inputs_raw.get(k, {"type": "constant", "value": 0.0}), seed) for k in SIGNAL_NAMES}
+    _spray_command(inputs["spray"], duration)
     try:
         params = Parameters.from_mapping(table_in(raw, "parameters"))
     except ParameterError as exc:

@@ -82,15 +82,19 @@ def lost_robot(sc: Scenario, df: pd.DataFrame, position: dict) -> dict | None:
     """Whether a tracking run lost its robot: it ends more than ``sim.lost_m`` from its reference.
 
     Both the last position error and its mean over the run's tail must be
-    beyond the bound (one late swing out is no loss), and the tail's mean must
-    be more than half the error at the start (a robot that is closing in from
-    far is not lost). Then ``since_s`` is when the error last crossed the
-    bound; None for a run that did not lose it (and for velocity mode, which
-    tracks no pose).
+    beyond the bound (one late swing out is no loss), the tail's mean must be
+    more than half the error at the start, and the error must not be closing
+    in over the tail (ending below 99 % of where the tail began): a robot still
+    converging from far, in a run too short to see it arrive, is not lost.
+    Then ``since_s`` is when the error last crossed the bound; None for a run
+    that did not lose it (and for velocity mode, which tracks no pose).
     """
     bound = sc.sim.lost_m
     error = np.hypot(df["e_x"].to_numpy(), df["e_y"].to_numpy())
-    far = position["end"] > bound and position["tail_mean"] > max(bound, error[0] / 2)
+    t = df["time"].to_numpy()
+    tail_start = error[np.searchsorted(t, t[-1] - position["tail_s"])]
+    closing = error[-1] < 0.99 * tail_start
+    far = position["end"] > bound and position["tail_mean"] > max(bound, error[0] / 2) and not closing
     if sc.mode != "tracking" or not bound or not far:
         return None
     within = np.flatnonzero(error <= bound)

@@ -315,3 +315,21 @@ def format_checks(checks: list[Check]) -> str:
 
 def to_json(checks: list[Check]) -> str:
     return json.dumps([c.as_dict() for c in checks], indent=2)
+
+
+def plausibility_warnings(sc: Scenario) -> list[str]:
+    """What runs but is likely a mistake, one line each: a stall current beyond ``sim.plausible_current``, and an
+    estimator that cannot observe its state from the outputs it measures (``cosim review`` fails the same)."""
+    p = sc.parameters
+    stall = p.U_0 / (p.R_a + p.R_z)
+    out = []
+    if stall > sc.sim.plausible_current:
+        out.append(
+            f"a motor's stall current U_0 / (R_a + R_z) = {stall:.3g} A is beyond sim.plausible_current = "
+            f"{sc.sim.plausible_current:g} A (no motor driver of a field robot passes it: are parameters.U_0, R_a "
+            f"and R_z as meant?)"
+        )
+    observable = _observability(sc)
+    if observable.status == FAIL:
+        out.append(f"the estimator is not observable from measurement.outputs: {observable.detail}")
+    return out

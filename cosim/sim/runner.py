@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ from sprayer_cosim.cosim.control.governor import ProgressGovernor, lateral_error
 from sprayer_cosim.cosim.control.protocol import Controller, Plan
 from sprayer_cosim.cosim.control.sprayer import Sprayer
 from sprayer_cosim.cosim.errors import ScenarioError
+from sprayer_cosim.cosim.sim.outcome import mission
 from sprayer_cosim.cosim.sim.parts import (
     DivergenceGuard,
     Sensor,
@@ -74,8 +75,20 @@ class _Counts:
     safe_stop: float | None = None  # when the controller stopped the robot, if it did
 
 
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """One control step of a :class:`ClosedLoop`: step ``k`` ended at ``time`` [s] with the plant's ``outputs``,
+    after the ``duties`` (u_L, u_R) [-] that the controller's ``plan`` gave were applied over it."""
+
+    k: int
+    time: float
+    outputs: dict[str, float]
+    duties: tuple[float, float]
+    plan: Plan
+
+
 class ClosedLoop:
-    """One closed-loop run of scenario ``sc`` (see :func:`simulate`)."""
+    """One closed-loop run of scenario ``sc`` (see :func:`simulate`); :meth:`steps` runs it a step at a time."""
 
     def __init__(self, sc: Scenario, plant: FMUPlant | None, controller: Controller | None):
         self.sc = sc
@@ -186,6 +199,12 @@ class ClosedLoop:
 
     # -- the run --------------------------------------------------------------------------------------------------
     def run(self, on_step: Callable[[int], None] | None = None) -> None:
+        for step in self.steps():
+            if on_step is not None:
+                on_step(step.k)
+
+    def steps(self) -> Iterator[Step]:
+        """The run, one control step at a time: each :class:`Step` after its duties were applied over Ts."""
         sc, rec = self.sc, self.rec
         Ts, P, N, n_sub = sc.mpc.Ts, sc.mpc.P, self.N, self.n_sub
         exchange = sc.sim.exchange
@@ -221,8 +240,7 @@ class ClosedLoop:
                 plan = Plan(np.zeros(2), np.zeros((2, P)), "start values (zero-start exchange)", plan.solve_time, 0.0)
             u_L, u_R, ok = self._plan(k, row, plan, meas)
             y, s_path = self._substeps(row, t_k, y, u_L, u_R, ok, s_path, error)
-            if on_step is not None:
-                on_step(k)
+            yield Step(k, t_k + Ts, dict(zip(OUTPUT_NAMES, (float(v) for v in y), strict=True)), (u_L, u_R), plan)
             if finish is not None and s_path >= finish:  # a field's path driven to its end: the mission is done
                 N = k + 1
                 break
@@ -294,6 +312,7 @@ class ClosedLoop:
         if sc.field_plan is not None:  # the dose that landed, and the field's metrics (analysis/dose.py)
             metrics["field"] = field_metrics(df, sc.field_plan, dataclasses.asdict(sc.spray), sc.parameters.rho)
             metrics["field"]["energy_Wh"] = meta["supply"]["energy_Wh"]
+        meta["mission"] = mission(sc, metrics, meta, len(df))
         return RunResult(sc, df, metrics, meta)
 
 

@@ -442,3 +442,64 @@ def test_a_refusal_loads_no_numerical_library(tmp_path):
     sweep.write_text('base = "circle"\n[set]\nduraton = 3\n[grid]\n"mpc.P" = [8]\n')
     out = subprocess.run([sys.executable, "-c", code, str(sweep)], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", out.stdout
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["run", "circle", "--out", ""], "cosim run: error: --out must name a folder, got '' (for the current folder"),
+        (["export-ssp", "circle", "--out", " "], "--out must name a folder, got ' '"),
+        (["report", "FILE"], "is a file; cosim report takes the folder that cosim run, reproduce or batch wrote"),
+    ],
+    ids=["out-empty", "out-blank", "report-a-file"],
+)
+def test_an_empty_out_or_a_file_to_report_is_one_line_and_writes_nothing(argv, words, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("x")
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
+
+
+def test_numerical_warnings_are_one_line_at_the_end(monkeypatch, capsys):
+    import numpy as np
+
+    import sprayer_cosim.cosim.cli as cli
+
+    def overflowing(args):
+        np.exp(np.array([1e308]))  # an overflow, as an absurd value makes deep in a run
+        np.array([1.0]) / np.array([0.0])
+        print("done")
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_show", overflowing)
+    assert main(["show", "circle"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "done\n"
+    assert captured.err.strip().splitlines() == [
+        "cosim show: warning: 2 numerical warning(s), the first: overflow encountered in exp (in test_cli.py): some "
+        "figure of this run is out of range (inf or nan)"
+    ]
+
+
+@pytest.mark.parametrize(
+    "sets, words",
+    [
+        (["parameters.U_0=1e6"], "stall current U_0 / (R_a + R_z) = 2.27e+05 A is beyond sim.plausible_current = 50 A"),
+        (
+            ["estimator.type=kf", 'measurement.outputs=["x"]'],
+            "the estimator is not observable from measurement.outputs",
+        ),
+    ],
+    ids=["stall-current", "unobservable"],
+)
+def test_a_run_of_implausible_settings_runs_and_warns_in_one_line(sets, words, tmp_path, capsys):
+    argv = ["run", "circle-feasible", "--set", "duration=1", "--out", str(tmp_path)]
+    assert main(argv + [a for s in sets for a in ("--set", s)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cosim run: warning: ") and words in err[0], err
+    raised = ["--set", "sim.plausible_current=1e6"] if "U_0" in sets[0] else []
+    if raised:  # the threshold is a setting
+        assert main(argv + ["--force", "--set", sets[0], *raised]) == 0
+        assert capsys.readouterr().err == ""

@@ -36,6 +36,11 @@ from sprayer_cosim.cosim.cli import main
         ),
         ('base = "circle"\n', "exactly one of [grid] or [montecarlo]"),
         ('base = "nowhere"\n[grid]\nduration = [1.0]\n', "unknown scenario 'nowhere'"),
+        (
+            'base = "circle"\n[set]\nduration = 2.0\n[grid]\nduration = [1.0, 3.0]\n',
+            "duration is in [set] and in [grid]; give it in one of them",
+        ),
+        ('base = "own.toml"\n[grid]\nduration = [1.0]\n', "base scenario file "),
     ],
 )
 def test_bad_sweeps_exit_2_with_one_line_before_any_run(tmp_path, capsys, text, message):
@@ -44,6 +49,18 @@ def test_bad_sweeps_exit_2_with_one_line_before_any_run(tmp_path, capsys, text, 
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_sweeps_base_file_is_found_beside_the_sweep_wherever_it_runs(tmp_path, monkeypatch):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "heavy.toml").write_text('base = "circle"\n[parameters]\nm_b = 30.0\n')
+    (folder / "sweep.toml").write_text('base = "heavy.toml"\n[grid]\nduration = [1.0, 2.0]\n')
+    monkeypatch.chdir(tmp_path)
+    sweep = load_sweep("study/sweep.toml")
+    assert sweep.base_content["parameters"]["m_b"] == 30.0 and len(sweep.samples) == 2
+    res = run_batch(sweep, tmp_path / "out", progress=False, timeseries=False)
+    assert res.failed == 0 and len(res.table) == 2
 
 
 def test_a_sweep_may_vary_the_estimator_and_the_measured_outputs(tmp_path):

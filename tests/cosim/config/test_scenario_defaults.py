@@ -42,7 +42,7 @@ def test_every_field_carries_what_the_scenario_says():
         "estimator": {"type": "ekf", "n_sub": 2.0},
         "path": {"follow": True},
         "measurement": {"delay": 2, "outputs": ["x", "y", "alpha"], "noise": {"x": 0.01}},
-        "inputs": {"F_d": {"type": "noise", "value": 0.5}},
+        "inputs": {"F_d": {"type": "noise", "value": 0.5, "std": 0.0}},
     }
     sc = validate(raw, "/some/where.toml")
     assert sc.description == "a test" and sc.duration == 4.0 and sc.start == (0.5, -0.25, 0.125)

@@ -15,12 +15,24 @@ from pathlib import Path
 import pytest
 
 from sprayer_cosim.cosim.config import catalog, scenario, spec, spraying, tables, validate
-from sprayer_cosim.cosim.config.scenario import apply_overrides, builtin_raw, check_setting, load_scenario
+from sprayer_cosim.cosim.config.catalog import builtin_raw
+from sprayer_cosim.cosim.config.scenario import apply_overrides, check_setting, load_scenario
 from sprayer_cosim.cosim.errors import ScenarioError
 
 #: (id, overrides of circle-feasible, the message's pattern)
 ROWS = {"field.rows": 2, "field.length": 4.0}  # a small field over circle-feasible (its reference and start replaced)
 OVERRIDES = [
+    ("spray-above-1", {"inputs.spray.value": 5}, r"inputs.spray must stay in \[0, 1\] .* over the run, got 5$"),
+    (
+        "spray-ramp-past-1",
+        {"inputs.spray.type": "ramp", "inputs.spray.time": 1.0, "inputs.spray.slope": 1.0},
+        r"inputs.spray must stay in \[0, 1\] .*, got 9",
+    ),
+    ("spray-noise", {"inputs.spray.type": "noise", "inputs.spray.std": 0.1}, r"inputs.spray cannot be noise"),
+    ("step-no-time", {"inputs.F_d.type": "step", "inputs.F_d.value": 1.0}, r"a step needs time and value; time is"),
+    ("step-no-value", {"inputs.F_d.type": "step", "inputs.F_d.time": 1.0}, r"a step needs time and value; value is"),
+    ("ramp-no-slope", {"inputs.T_d.type": "ramp", "inputs.T_d.time": 1.0}, r"inputs.T_d: a ramp needs time and slope"),
+    ("noise-no-std", {"inputs.F_d.type": "noise"}, r"inputs.F_d: a noise needs std; std is not given"),
     (
         "pil-python-mpc",
         {"pil.target": "host"},
@@ -84,8 +96,16 @@ OVERRIDES = [
     ("input-table", {"inputs.F_d": 3}, r"inputs.F_d must be a table"),
     ("input-type", {"inputs.F_d.type": "sine"}, r"inputs.F_d.type must be constant, step, ramp or noise"),
     ("input-key", {"inputs.F_d.slope": 1.0}, r"unknown key 'inputs.F_d.slope' for a constant"),
-    ("input-noise", {"inputs.T_d.type": "noise", "inputs.T_d.period": 0.0}, r"a noise needs std >= 0 and period"),
-    ("input-seed", {"inputs.T_d.type": "noise", "inputs.T_d.seed": 2.5}, r"inputs.T_d.seed must be a non-negative int"),
+    (
+        "input-noise",
+        {"inputs.T_d.type": "noise", "inputs.T_d.std": 1.0, "inputs.T_d.period": 0.0},
+        r"a noise needs std >= 0 and period",
+    ),
+    (
+        "input-seed",
+        {"inputs.T_d.type": "noise", "inputs.T_d.std": 1.0, "inputs.T_d.seed": 2.5},
+        r"inputs.T_d.seed must be a non-negative int",
+    ),
     ("top-key", {"seed": 1, "colour": 2}, r"unknown setting 'colour'"),
     ("name", {"name": "a/b"}, r"name must be a non-empty string without '/'"),
     ("name-type", {"name": 5}, r"name must be a non-empty string without '/', got 5"),
@@ -159,7 +179,12 @@ OVERRIDES = [
 
 #: (id, the file's text, the message's pattern): what only a scenario file can say
 FILES = [
-    ("base", "base = 3\nduration = 2.0\n", r"base must be a scenario name, got 3"),
+    (
+        "base",
+        "base = 3\nduration = 2.0\n",
+        r"mine.toml: base must be a built-in scenario.s name or a scenario file, got 3",
+    ),
+    ("empty", "", r"scenario file .*mine.toml is empty \(`cosim show NAME > mine.toml` writes one to edit\)"),
     ("top-key", 'base = "circle"\ncolour = 2\n', r"unknown key 'colour'"),
     ("invalid-toml", "duration = = 2\n", r"is not valid TOML"),
     ("not-text", b"\xff\xfe\x00bad", r"is not a text file"),
@@ -244,6 +269,18 @@ def test_every_refusal_of_the_scenario_code_has_a_case_here(tmp_path):
         test_a_missing_file_a_folder_and_an_unknown_name_are_refused(tmp_path / "sub")
         test_a_sweeps_settings_are_checked_as_keys()
         test_a_waypoint_file_is_read_beside_its_scenario_and_bad_lines_named(tmp_path)
+        for _, overrides, _ in UNDER_FIELD:
+            with pytest.raises(ScenarioError):
+                load_scenario("field", overrides)
+        for i, test in enumerate(
+            (
+                test_one_naming_rule_whatever_the_current_folder_holds,
+                test_a_base_may_be_a_file_beside_the_scenario_and_have_a_base_of_its_own,
+            )
+        ):
+            (tmp_path / f"names{i}").mkdir()
+            with pytest.MonkeyPatch.context() as mp:
+                test(tmp_path / f"names{i}", mp)
     finally:
         sys.settrace(None)
     missed = {f"{path.name}:{line}" for path, lines in modules.items() for line in lines if line not in hit[path]}
@@ -262,3 +299,62 @@ def test_a_waypoint_file_is_read_beside_its_scenario_and_bad_lines_named(tmp_pat
     (tmp_path / "w.csv").write_text("0,0\n5,0,1\n")
     with pytest.raises(ScenarioError, match=r"w.csv, line 2: not two finite numbers x,y: '5,0,1'"):
         load_scenario(f)
+
+
+#: (id, overrides on the built-in field, the message's pattern): what a field's plan replaces is refused, not ignored
+UNDER_FIELD = [
+    ("reference-type", {"reference.type": "circle"}, r"^reference.type does not apply with a \[field\]: the field's"),
+    ("reference-key", {"reference.radius": 2.0}, r"^reference.radius does not apply with a \[field\]"),
+    ("start", {"start.x": 3.0}, r"^start.x does not apply with a \[field\]: the robot starts where the field's path"),
+    ("spray-input", {"inputs.spray.value": 0.5}, r"^inputs.spray does not apply with a \[field\]: the sprayer's valve"),
+]
+
+
+@pytest.mark.parametrize("overrides, pattern", [c[1:] for c in UNDER_FIELD], ids=[c[0] for c in UNDER_FIELD])
+def test_a_setting_that_a_field_replaces_is_refused_not_ignored(overrides, pattern):
+    with pytest.raises(ScenarioError, match=pattern) as err:
+        load_scenario("field", overrides)
+    assert "\n" not in str(err.value)
+
+
+def test_a_shown_field_loads_back_as_itself(tmp_path):
+    from sprayer_cosim.cosim.config.schema import show
+
+    sc = load_scenario("field", {"field.rows": 2})
+    (tmp_path / "f.toml").write_text(show(sc))
+    again = load_scenario(tmp_path / "f.toml")
+    assert show(again).splitlines()[3:] == show(sc).splitlines()[3:]  # but the header's name line
+    assert again.field_plan.row_spans == sc.field_plan.row_spans and again.start == sc.start
+
+
+def test_one_naming_rule_whatever_the_current_folder_holds(tmp_path, monkeypatch):
+    """A name is a built-in's; a path holds a / or ends in .toml. A folder ``circle`` or a file ``field`` in the
+    current folder changes neither what ``circle`` loads nor what ``field`` is refused as."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "circle").mkdir()
+    (tmp_path / "mine").write_text('base = "circle"\nduration = 2.0\n')
+    assert load_scenario("circle").source == "built-in"
+    with pytest.raises(ScenarioError, match=r"unknown scenario 'mine' .*; for the file mine, write \./mine$"):
+        load_scenario("mine")
+    own = load_scenario("./mine")
+    assert own.duration == 2.0 and own.name == "mine" and own.source == "mine"
+    assert load_scenario(tmp_path / "mine").duration == 2.0  # a Path is always a path
+
+
+def test_a_base_may_be_a_file_beside_the_scenario_and_have_a_base_of_its_own(tmp_path, monkeypatch):
+    folder = tmp_path / "robots"
+    folder.mkdir()
+    (folder / "heavy.toml").write_text('base = "circle"\nname = "heavy"\nduration = 3.0\n[parameters]\nm_b = 30.0\n')
+    (folder / "heavy-slow.toml").write_text('base = "heavy.toml"\nduration = 2.0\n')
+    monkeypatch.chdir(tmp_path)  # not the files' folder: the base is found beside the file that names it
+    sc = load_scenario("robots/heavy-slow.toml")
+    assert sc.parameters.m_b == 30.0 and sc.duration == 2.0
+    assert sc.name == "heavy-slow"  # its own name, not its base's
+    assert sc.reference_spec == load_scenario("circle").reference_spec
+    (folder / "a.toml").write_text('base = "b.toml"\n')
+    (folder / "b.toml").write_text('base = "a.toml"\n')
+    with pytest.raises(ScenarioError, match=r"a cycle of bases"):
+        load_scenario(folder / "a.toml")
+    (folder / "c.toml").write_text('base = "nowhere.toml"\n')
+    with pytest.raises(ScenarioError, match=r"base scenario file .*robots/nowhere.toml does not exist"):
+        load_scenario(folder / "c.toml")

@@ -61,7 +61,10 @@ def test_the_committed_reference_is_the_generated_one():
 
 @pytest.mark.parametrize("name", builtin_scenarios())
 def test_show_prints_a_file_that_loads_as_the_same_scenario(name, tmp_path):
-    for overrides in ({}, {"mpc.W": [20.0, 20.0, 5.0], "parameters.m_b": 45.0, "inputs.F_d.type": "noise"}):
+    for overrides in (
+        {},
+        {"mpc.W": [20.0, 20.0, 5.0], "parameters.m_b": 45.0, "inputs.F_d.type": "noise", "inputs.F_d.std": 0.5},
+    ):
         sc = load_scenario(name, overrides)
         f = tmp_path / f"{name}.toml"
         f.write_text(schema.show(sc))
@@ -90,7 +93,9 @@ EDGES = [
 def test_every_declared_rule_is_enforced_with_its_message(key, spec, outside, inside):
     """Just outside a setting's rule: refused with the rule's own message; just inside: not by the rule (another
     setting's may still refuse it: mpc.P = 1 is below the default mpc.m)."""
-    base = "velocity-step" if key == "mode" else "circle-feasible"
+    base = (
+        "velocity-step" if key == "mode" else "field" if key.split(".")[0] in ("field", "spray") else "circle-feasible"
+    )
     rule, given = spec.rule, list(outside) if isinstance(outside, tuple) else outside
     shown = convert(key, spec.kind, given)  # as the message shows it (a whole number as an integer)
     shown = list(shown) if isinstance(shown, tuple) else shown

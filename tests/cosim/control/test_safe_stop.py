@@ -174,12 +174,17 @@ def test_two_noise_inputs_are_uncorrelated_and_the_seed_changes_both():
     assert np.std(a["F_d"]) == pytest.approx(1.0, rel=0.05)
 
 
-def test_a_run_that_loses_its_robot_says_so(tmp_path, capsys):
+def test_a_run_that_loses_its_robot_fails_its_mission_in_one_line(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["run", "circle", "--set", "reference.radius=0.1", "--out", str(out)]) == 0
+    assert main(["run", "circle", "--set", "reference.radius=0.1", "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("cosim run: warning: circle lost its robot: 0.761 m off")
-    lost = json.loads((out / "circle" / "run.json").read_text())["lost"]
+    assert len(err) == 1 and err[0].startswith(
+        "cosim run: circle: mission failed: the robot was lost: 0.761 m off its reference at the end, beyond "
+        "sim.lost_m = 0.5 m since t = "
+    ), err
+    run = json.loads((out / "circle" / "run.json").read_text())
+    assert run["mission"]["ok"] is False and len(run["mission"]["failed"]) == 1
+    lost = run["lost"]
     assert lost["bound_m"] == 0.5 and lost["error_end_m"] == pytest.approx(0.761, abs=1e-3) and lost["since_s"] > 1
     assert main(["run", "circle-feasible", "--out", str(out)]) == 0  # converging from 1 m off: not lost
     assert capsys.readouterr().err == ""
