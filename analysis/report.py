@@ -79,7 +79,7 @@ NA_NOTE = (
     "that does not overshoot (no peak), a peak at the run's last sample, or one that never settles into its 2 % "
     "band before the end."
 )
-TABLE_COLUMNS = ["signal", "metric", "paper", "ours", "difference", "ratio", "why n/a"]
+TABLE_COLUMNS = ["signal", "metric", "unit", "paper", "ours", "difference", "ratio", "why n/a"]
 TITLE = "Reproduction of Mekonen, Salau et al. (2024): MPC of a pesticide-spraying robot"
 
 

@@ -291,12 +291,15 @@ def field_tables(field: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
         ("steps with the flow outside the nozzle's range", f["clipped_steps"], "0", verdict(f["clipped_steps"] == 0)),
     ]
     targets = pd.DataFrame(t, columns=["metric", "value", "target", "verdict"])
-    rows = pd.DataFrame(field["per_row"]).rename(
+    rows = pd.DataFrame(field["per_row"])
+    if "dose_cv" in rows:
+        rows["dose_cv"] = 100 * rows["dose_cv"]  # one CV unit in the report: %
+    rows = rows.rename(
         columns={
             "lateral_rms_m": "lateral rms [m]",
             "lateral_max_m": "lateral max [m]",
             "dose_mean_l_ha": "dose on its centreline [L/ha]",
-            "dose_cv": "its CV",
+            "dose_cv": "its CV [%]",
         }
     )
     return targets, rows

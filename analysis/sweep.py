@@ -25,18 +25,22 @@ from sprayer_cosim.analysis.figures import figure_path, save  # noqa: E402
 
 #: Metrics a batch report shows: (label, unit). The tail's length is read from the table (see :func:`metric_label`).
 KEY_METRICS = {
+    # a field's first (metrics.json's "field", analysis/dose.py): what a field engineer tunes with
+    "rows_completed.field": ("rows completed", ""),
+    "dose_cv.field": ("dose CV over the rows' bands", "%"),  # a fraction in the table: shown in % (PERCENT)
+    "dose_mean_ratio.field": ("mean dose over its target", "1"),
+    "mission_time_s.field": ("mission time", "s"),
+    "energy_Wh.field": ("energy from the supply", "Wh"),
+    "lateral_rms_m.field": ("lateral error in the rows, rms", "m"),
     "IAE.position": ("IAE of the position error", "m s"),
     "position_error_tail_mean": ("mean position error over the tail", "m"),
     "IAE.e_v": ("IAE of e_v", "m"),
     "IAE.e_omega": ("IAE of e_omega", "rad"),
     "max_abs_v": ("max |v|", "m/s"),
     "solve_time_median_s": ("controller time per step, median", "s"),
-    # a field's (metrics.json's "field", analysis/dose.py): what a field engineer tunes with
-    "dose_cv.field": ("dose CV over the rows' bands", "1"),
-    "dose_mean_ratio.field": ("mean dose over its target", "1"),
-    "mission_time_s.field": ("mission time", "s"),
-    "lateral_rms_m.field": ("lateral error in the rows, rms", "m"),
 }
+#: the metrics the table holds as fractions and the report shows in %
+PERCENT = ("dose_cv.field",)
 #: Metrics set by the machine's timing noise, not by the setting: drawn as points, never joined into a trend.
 TIMING_METRICS = ("solve_time_median_s", "solve_time_p95_s", "wall_time_s")
 TAIL_COLUMN = "position_error_tail_s"
@@ -264,6 +268,19 @@ def load_batch_table(directory: Path, ident: dict) -> tuple[pd.DataFrame, str]:
     return table, note
 
 
+def _wall_text(table: pd.DataFrame) -> str:
+    """The median wall time of a run, each worker's first run left out: it includes the worker's start-up."""
+    if "worker" not in table or table["worker"].isna().all():
+        return f"median wall time per run {table['wall_time_s'].median():.2f} s"
+    later = table.sort_values("index").groupby("worker").cumcount() > 0
+    if not later.any():
+        return f"median wall time per run {table['wall_time_s'].median():.2f} s (each its worker's first)"
+    return (
+        f"median wall time per run {table.loc[later, 'wall_time_s'].median():.2f} s (each worker's first run, which "
+        f"includes its start-up, left out: those took {table.loc[~later, 'wall_time_s'].median():.2f} s)"
+    )
+
+
 def _fixed_text(fixed: dict) -> str:
     return ", ".join(f"{k} = {_text(v)}" for k, v in fixed.items()) or "none"
 
@@ -274,21 +291,27 @@ def build_batch_report(directory: Path) -> dict[str, Path]:
     ident_file = directory / "sweep.json"
     ident = json.loads(ident_file.read_text()) if ident_file.exists() else {}
     table, unfinished = load_batch_table(directory, ident)
+    table = table.assign(**{m: 100 * table[m] for m in PERCENT if m in table})
     units = ident.get("units", {})
     fig_dir = directory / "figures"
     swept = settings_of(table)
     metrics = [m for m in KEY_METRICS if m in table and table[m].notna().any()]
     failed = table[table["status"] != "ok"]
     design = ident.get("design", "grid")
+    missed = table[(table["status"] == "ok") & (table.get("mission", "ok") != "ok")] if "mission" in table else []
     about = [
         f"**base scenario**: {ident.get('base', '?')}; fixed settings: {_fixed_text(ident.get('set', {}))}",
         f"**design**: {design}, {len(table)} runs over the setting(s) "
         f"{', '.join(s[8:] for s in swept)}; sweep seed {ident.get('seed', '?')}",
         f"**finished**: {int((table['status'] == 'ok').sum())} ok, {len(failed)} failed; "
-        f"median wall time per run {table['wall_time_s'].median():.2f} s",
+        + (f"**{len(missed)} failed their mission**; " if len(missed) else "")
+        + _wall_text(table),
     ]
     blocks: list = [("p", unfinished)] if unfinished else []
     sections = [("The batch", 2, [*blocks, ("ul", about)])]
+    if len(missed):
+        rows = plain_settings(missed)[["index", *swept, "mission"]].head(50)
+        sections.append(("Runs that failed their mission", 2, [("table", rows)]))
     if len(failed):
         sections.append(("Failed runs", 2, [("table", plain_settings(failed)[["index", *swept, "error"]].head(50))]))
     ok = table[table["status"] == "ok"]

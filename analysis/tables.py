@@ -14,7 +14,23 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
-from sprayer_cosim.analysis.metrics import integral_indices, position_error, position_summary, step_info
+from sprayer_cosim.analysis.metrics import (
+    ERROR_UNITS,
+    integral_indices,
+    metric_units,
+    position_error,
+    position_summary,
+    step_info,
+)
+
+#: the units of the signals the paper's tables name that are not tracking errors (the time-domain rows' speeds)
+SIGNAL_UNITS = {**ERROR_UNITS, "v": "m/s", "omega": "rad/s"}
+
+
+def unit_of(signal: str, metric: str) -> str:
+    """A table row's unit: its metric's of its signal (IAE of e_v in m/s s = m, a rise time in s)."""
+    return metric_units(SIGNAL_UNITS.get(signal, "")).get(metric, "") if signal in SIGNAL_UNITS else ""
+
 
 TABLE_TITLES = {
     "table2": "Table 2: velocity tracking (velocity-step), integral indices of the velocity errors",
@@ -78,6 +94,7 @@ def comparison(runs: Mapping[str, pd.DataFrame], table: str | None = None) -> pd
                 "scenario": r.scenario,
                 "signal": r.signal,
                 "metric": r.metric,
+                "unit": unit_of(r.signal, r.metric),
                 "paper": r.value,
                 "ours": ours,
                 "difference": ours - r.value,

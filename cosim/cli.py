@@ -88,7 +88,11 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
     for name in builtin_scenarios():
         raw = builtin_raw(name)
-        print(f"{name:<18} {raw.get('duration', 10.0):>5g} s  {raw.get('description', '')}")
+        if "duration" in raw or "field" not in raw:
+            duration = f"{raw.get('duration', 10.0):>7g} s"
+        else:  # a field runs as long as its path takes (planned on loading: `cosim show NAME` gives it)
+            duration = "its path"
+        print(f"{name:<18} {duration}  {raw.get('description', '')}")
     return 0
 
 

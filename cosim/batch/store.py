@@ -62,7 +62,10 @@ def check_out(out: Path, identity: dict) -> None:
                 "version": "the project's version",
                 "fmu": "the FMU",
             }
-            diff = [what.get(k, k) for k in new if held.get(k) != new[k]] or ["its sweep.json"]
+            changed = [k for k in new if held.get(k) != new[k]]
+            if "set" in changed and "base_content" in changed:  # the resolved base holds [set]: it changes with it
+                changed.remove("base_content")
+            diff = [what.get(k, k) for k in changed] or ["its sweep.json"]
             raise SweepError(
                 f"output directory {out} holds the results of another sweep ({', '.join(diff)} changed); "
                 f"choose another --out, or delete it to start again"

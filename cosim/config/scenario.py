@@ -217,7 +217,34 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     scenario = validate(raw, source)
     if source != "built-in":
         scenario = _keep_defaults(scenario, raw, path, set(overrides or ()))
+    refuse_inert(scenario)
     return scenario
+
+
+#: (a table's settings, whether they act in a scenario, why not): a setting given there and away from its default,
+#: where it does not act, is refused rather than ignored
+INERT = [
+    ("estimator", "type", lambda sc: sc.estimator.type != "none", "estimator.type = 'none' runs no estimator"),
+    ("path", "follow", lambda sc: sc.path.follow, "path.follow = false follows the reference in time"),
+]
+
+
+def refuse_inert(sc: Scenario) -> None:
+    """Refuse a setting the scenario gives (away from its default) where nothing reads it, in one line."""
+    from sprayer_cosim.cosim.config.tables import EstimatorConfig, PathConfig
+
+    defaults = {"estimator": EstimatorConfig(), "path": PathConfig()}
+    for table, switch, acts, why in INERT:
+        if acts(sc):
+            continue
+        for key in sorted(k for k in sc.set_keys if k.startswith(f"{table}.") and k != f"{table}.{switch}"):
+            name = key.split(".", 1)[1]
+            if getattr(getattr(sc, table), name, None) != getattr(defaults[table], name, None):
+                raise ScenarioError(f"{key} does not act: {why} (set {table}.{switch} too, or remove {key})")
+    if sc.mpc.corridor == 0 and "mpc.corridor_weight" in sc.set_keys and sc.mpc.corridor_weight != 10.0:
+        raise ScenarioError("mpc.corridor_weight does not act: mpc.corridor = 0 has no corridor (set mpc.corridor)")
+    if sc.controller == "kanayama-pi" and sc.mpc.solver != "clarabel":
+        raise ScenarioError(f"mpc.solver = {sc.mpc.solver!r} does not act: controller = 'kanayama-pi' solves no QP")
 
 
 def _keep_defaults(scenario: Scenario, raw: dict, path: Path, overridden: set[str]) -> Scenario:

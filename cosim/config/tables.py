@@ -44,9 +44,10 @@ PLANT_PARAMETERS = (*Parameters.__dataclass_fields__, "x0", "y0", "alpha0", "h_i
 PLANT_NAMES = (*PLANT_INPUTS, *PLANT_OUTPUTS, *PLANT_PARAMETERS)
 
 _TERMINAL_DOC = (
-    "terminal weight: the LQR cost-to-go, or none (the paper's eq. 27). Every built-in scenario sets none; a file "
-    "without a base gets lqr, whose Riccati solve each step costs several times the time per step: on the eight "
-    "6.2 ms against 0.71 ms median (`cosim run eight --set mpc.terminal=lqr`; in C, 0.14 ms)"
+    "terminal weight: the LQR cost-to-go, or none (the paper's eq. 27). The paper's scenarios and circle-feasible "
+    "set none; the fields, and a file without a base, get lqr, whose Riccati solve each step costs several times the "
+    "time per step: on the eight 6.2 ms against 0.71 ms median (`cosim run eight --set mpc.terminal=lqr`; in C, "
+    "0.14 ms)"
 )
 _I_MAX_DOC = (
     "a soft bound on each motor's |current| at the controller's samples over the horizon (a slack at slack_weight; "
@@ -208,6 +209,13 @@ class SimConfig:
         "zero-delay", "", _EXCHANGE_DOC, rule=one_of(*EXCHANGES, says=f"one of {', '.join(EXCHANGES)}")
     )
     lost_m: float = setting(0.5, "m", _LOST_DOC, rule=at_least(0.0, "a distance >= 0 m (0: never)", ">= 0 (0: never)"))
+    track_tolerance: float = setting(
+        0.05,
+        "m",
+        "`cosim review` warns when the run's mean position error over its tail is beyond this: what the task "
+        "allows (assumed: a row sprayer keeps its band within some centimetres; 0: no such check)",
+        rule=at_least(0.0, "a distance >= 0 m (0: no check)", ">= 0 (0: no check)"),
+    )
     plausible_current: float = setting(
         50.0,
         "A",

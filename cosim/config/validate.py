@@ -265,6 +265,8 @@ def validate(raw: dict, source: str = "built-in") -> Scenario:
     pil = parse_table(PILConfig, table_in(raw, "pil"), "pil")
     field, spray, plan = _field(raw, source, mpc, path, params)
     if plan is not None:  # a field is driven under path following, at its working speed, from its path's start
+        if table_in(raw, "path").get("follow") is False:
+            raise ScenarioError("path.follow = false does not act with a [field]: a field's path is always followed")
         path = dataclasses.replace(path, follow=True, speed=path.speed or field.speed)
         first = plan.path.segments[0]
         pose = (*first.start, first.heading)

@@ -255,7 +255,10 @@ def closed_loop_check(sc: Scenario) -> Check:
         )
     if bound and pos["tail_mean"] > bound:
         return Check(name, WARN, text + f": still more than sim.lost_m = {bound:g} m off at the end")
-    return Check(name, PASS, text)
+    tolerance = sc.sim.track_tolerance
+    if tolerance and pos["tail_mean"] > tolerance:
+        return Check(name, WARN, text + f": beyond what the task allows, sim.track_tolerance = {tolerance:g} m")
+    return Check(name, PASS, text + (f", within sim.track_tolerance = {tolerance:g} m" if tolerance else ""))
 
 
 def integration_step(sc: Scenario) -> Check:

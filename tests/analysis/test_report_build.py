@@ -444,9 +444,9 @@ def test_the_reproductions_report_has_every_section_in_order(paper_dir, drawn):
         f"{k}.csv" for k in ("table2", "table3", "disturbance", "velocity_disturbance", "timedomain", "summary",
                              "settings", "baseline", "estimation", "velocity_lag", "counterfactuals"))  # fmt: skip
     t2 = pd.read_csv(paper_dir / "tables" / "table2.csv")
-    assert list(t2.columns) == ["table", "scenario", "signal", "metric", "paper", "ours", "difference", "ratio",
+    assert list(t2.columns) == ["table", "scenario", "signal", "metric", "unit", "paper", "ours", "difference", "ratio",
                                 "why n/a", "source"]  # fmt: skip
-    assert "| signal | metric | paper | ours | difference | ratio | why n/a |\n" in md  # seven columns
+    assert "| signal | metric | unit | paper | ours | difference | ratio | why n/a |\n" in md  # eight columns
     from sprayer_cosim.analysis.paper_figures import readings
 
     section = md.split("## Which run is which: our reading of the paper\n", 1)[1].split("\n## ", 1)[0]
@@ -500,7 +500,9 @@ def test_each_section_of_the_reproduction_carries_its_text_and_each_table_file_i
         text = (paper_dir / "tables" / f"{key}.md").read_text()
         assert text.startswith(f"## {title}\n\n| "), key
         if key in TABLE_TITLES:  # the paper's tables show the six columns a reader compares
-            assert text.split("\n")[2] == "| signal | metric | paper | ours | difference | ratio | why n/a |", key
+            assert text.split("\n")[2] == "| signal | metric | unit | paper | ours | difference | ratio | why n/a |", (
+                key
+            )
     assert all(job[2].parent == paper_dir / "figures" for job in drawn.jobs)
     job = drawn.job("velocity-step")
     assert job[4] == "the velocity step" and job[1][2] == "the velocity step"

@@ -82,9 +82,12 @@ def test_comparison_has_every_paper_row_with_its_arithmetic():
     runs = {"velocity-step": run(), "circle": run(2.0)}
     c = comparison(runs)
     assert len(c) == len(pv) and list(c.columns) == [
-        "table", "scenario", "signal", "metric", "paper", "ours", "difference", "ratio", "why n/a",
+        "table", "scenario", "signal", "metric", "unit", "paper", "ours", "difference", "ratio", "why n/a",
         "source"]  # fmt: skip
     assert (c["why n/a"] != "").equals(c.ours.isna())  # a reason exactly where ours is undefined
+    units = dict(zip(zip(c.signal, c.metric, strict=True), c.unit, strict=True))
+    assert units[("e_v", "IAE")] == "m/s s" and units[("e_alpha", "ISE")] == "(rad)^2 s"
+    assert units[("v", "rise_time")] == "s" and units[("omega", "settling_time")] == "s"
     np.testing.assert_array_equal(c["paper"], pv["value"])
     assert list(c["source"]) == list(pv["source"])
     present = c.scenario.isin(runs)

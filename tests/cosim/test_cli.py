@@ -56,6 +56,9 @@ def test_scenarios_lists_the_built_ins_in_the_papers_order(capsys):
     for name in order:
         assert name in out
     assert builtin_scenarios()[:7] == order
+    lines = {line.split()[0]: line for line in out.splitlines()}
+    assert " 10 s " in lines["circle"] and " 6 s " in lines["velocity-step"]
+    assert "its path" in lines["field"] and " 10 s " not in lines["field"]  # not the 10 s default: 343 s resolved
 
 
 def test_run_writes_design_outputs(tmp_path, capsys):

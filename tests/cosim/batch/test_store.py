@@ -69,3 +69,14 @@ def test_a_second_command_into_the_same_folder_is_refused(tmp_path, capsys):
         other.kill()
         other.wait()
     assert main(["batch", str(sweep), "--out", str(out), "--no-timeseries"]) == 0  # the lock died with its holder
+
+
+def test_a_changed_set_table_is_named_as_itself_not_as_the_base(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", str(_sweep(tmp_path)), "--out", str(out), "--no-timeseries"]) == 0
+    text = _sweep(tmp_path).read_text()
+    assert "[set]" in text
+    other = _sweep(tmp_path, text.replace("[set]\n", '[set]\n"mpc.du_weight" = [0.1, 0.1]\n'), "other.toml")
+    assert main(["batch", str(other), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds the results of another sweep (its [set] table changed)" in err, err

@@ -22,6 +22,14 @@ from sprayer_cosim.cosim.errors import ScenarioError
 #: (id, overrides of circle-feasible, the message's pattern)
 ROWS = {"field.rows": 2, "field.length": 4.0}  # a small field over circle-feasible (its reference and start replaced)
 OVERRIDES = [
+    ("inert-estimator", {"estimator.q_force": 2.0}, r"^estimator.q_force does not act: estimator.type = 'none' runs"),
+    ("inert-path", {"path.speed": 0.3}, r"^path.speed does not act: path.follow = false follows the reference in time"),
+    ("inert-corridor", {"mpc.corridor_weight": 50.0}, r"^mpc.corridor_weight does not act: mpc.corridor = 0"),
+    (
+        "inert-solver",
+        {"controller": "kanayama-pi", "mpc.solver": "daqp"},
+        r"^mpc.solver = 'daqp' does not act: controller = 'kanayama-pi' solves no QP",
+    ),
     ("spray-above-1", {"inputs.spray.value": 5}, r"inputs.spray must stay in \[0, 1\] .* over the run, got 5$"),
     (
         "spray-ramp-past-1",
@@ -303,6 +311,7 @@ def test_a_waypoint_file_is_read_beside_its_scenario_and_bad_lines_named(tmp_pat
 
 #: (id, overrides on the built-in field, the message's pattern): what a field's plan replaces is refused, not ignored
 UNDER_FIELD = [
+    ("path-follow-off", {"path.follow": False}, r"^path.follow = false does not act with a \[field\]"),
     ("reference-type", {"reference.type": "circle"}, r"^reference.type does not apply with a \[field\]: the field's"),
     ("reference-key", {"reference.radius": 2.0}, r"^reference.radius does not apply with a \[field\]"),
     ("start", {"start.x": 3.0}, r"^start.x does not apply with a \[field\]: the robot starts where the field's path"),
@@ -358,3 +367,9 @@ def test_a_base_may_be_a_file_beside_the_scenario_and_have_a_base_of_its_own(tmp
     (folder / "c.toml").write_text('base = "nowhere.toml"\n')
     with pytest.raises(ScenarioError, match=r"base scenario file .*robots/nowhere.toml does not exist"):
         load_scenario(folder / "c.toml")
+
+
+def test_a_setting_at_its_default_where_it_does_not_act_is_no_refusal(tmp_path):
+    """A file `cosim show` wrote gives every key; those where nothing reads them hold their defaults: it loads."""
+    assert load_scenario("circle-feasible", {"estimator.q_force": 0.5, "path.speed": 0.0}).estimator.type == "none"
+    assert load_scenario("circle-feasible", {"estimator.type": "kf", "estimator.q_force": 2.0}).estimator.q_force == 2.0

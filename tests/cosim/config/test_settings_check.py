@@ -57,7 +57,11 @@ def test_every_value_a_scenario_has_is_a_setting(key):
         ("base", "unknown setting 'base' (top-level keys: "),
         ("mpc.Pp", "'mpc' has no key 'Pp'; did you mean 'mpc.P'? (known: L, P, Ts, W, corridor,"),
         ("duraton", "unknown setting 'duraton'; did you mean 'duration'? (top-level keys: "),
-        ("sim.h", "'sim' has no key 'h' (known: exchange, fmi_version, h_int, lost_m, plausible_current, record_step)"),
+        (
+            "sim.h",
+            "'sim' has no key 'h' (known: exchange, fmi_version, h_int, lost_m, plausible_current, record_step, "
+            "track_tolerance)",
+        ),
         ("parameters.mass", "'parameters' has no key 'mass' (known: A_pipe, C_rr, J_B, J_m,"),
         ("start.z", "'start' has no key 'z' (known: alpha, x, y)"),
         ("inputs.F_x.value", "'inputs' has no key 'F_x'; did you mean 'inputs.F_d'? (known: F_d, T_d, spray)"),

@@ -75,3 +75,23 @@ def test_a_mission_done_exits_0_and_a_batch_counts_the_missions_failed(tmp_path,
     table = pd.read_parquet(tmp_path / "b" / "runs.parquet")
     assert list(table["status"]) == ["ok", "ok"]
     assert list(table["mission"]) == ["ok", "0 of 1 rows completed; the tank ran dry"]
+
+
+def test_a_field_batchs_report_leads_with_the_field_and_names_the_missions_failed(tmp_path, capsys):
+    sweep = tmp_path / "tank.toml"
+    sweep.write_text('base = "field"\n[set]\n"field.rows" = 1\n[grid]\n"parameters.m_h0" = [2.0, 0.02]\n')
+    assert main(["batch", str(sweep), "--out", str(tmp_path / "b"), "--no-timeseries"]) == 1
+    assert main(["report", str(tmp_path / "b")]) == 0
+    md = (tmp_path / "b" / "report.md").read_text()
+    assert "**1 failed their mission**" in md and "## Runs that failed their mission" in md
+    stats = md.split("## Metrics over all finished runs", 1)[1].split("\n## ", 1)[0]
+    rows = [line.split("|")[1].strip() for line in stats.splitlines() if line.startswith("| ")][2:]
+    assert rows[:3] == ["rows_completed.field", "dose_cv.field", "dose_mean_ratio.field"], rows
+    assert "| dose_cv.field | % |" in stats and "energy_Wh.field" in stats
+    import pandas as pd
+
+    cv = pd.read_parquet(tmp_path / "b" / "runs.parquet")["dose_cv.field"]
+    p50 = float(
+        next(line for line in stats.splitlines() if "| dose_cv.field |" in line).split("|")[8]
+    )  # the p50 column
+    assert p50 == pytest.approx(100 * cv.median(), rel=1e-3)  # the table's fraction, shown in %

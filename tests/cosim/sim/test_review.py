@@ -119,3 +119,15 @@ def test_a_safe_stop_in_the_closed_loop_fails(monkeypatch):
         "closed loop from the start"
     ]
     assert check.status == FAIL and check.detail == "the controller stops the robot (a safe stop) at t = 1.5 s"
+
+
+def test_tracking_is_judged_against_the_tasks_tolerance():
+    from sprayer_cosim.cosim.sim.review import PASS, closed_loop_check
+
+    sc = load_scenario("circle-feasible")  # 3.3 mm on average over its last 4 s
+    ok = closed_loop_check(sc)
+    assert ok.status == PASS and "within sim.track_tolerance = 0.05 m" in ok.detail
+    tight = closed_loop_check(load_scenario("circle-feasible", {"sim.track_tolerance": 0.001}))
+    assert tight.status == WARN and "beyond what the task allows, sim.track_tolerance = 0.001 m" in tight.detail
+    off = closed_loop_check(load_scenario("circle-feasible", {"sim.track_tolerance": 0.0}))
+    assert off.status == PASS and "track_tolerance" not in off.detail
