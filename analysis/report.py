@@ -33,6 +33,7 @@ from sprayer_cosim.analysis.sections import (
     counterfactual_demands,
     derived_run,
     field_finding,
+    field_item,
     field_tables,
     mission_items,
     mpc_settings,
@@ -190,7 +191,10 @@ def build_report(directory: str | Path, workers: int | None = None) -> dict[str,
             f"**Against the classical baseline**, the MPC is better on every compared signal in {wins} of "
             f"{len(verdicts)} scenarios (see its section for each signal)."
         )
-    items += run_items(summary, metas, skip={n for n in runs if present and derived_run(n)})
+    fields = {n: f for n in runs if (f := stored_field_metrics(directory, n)) is not None}
+    skip = {n for n in runs if present and derived_run(n)}
+    items += [field_item(n, f) for n, f in fields.items() if n not in skip]  # a field run: its field's figures
+    items += run_items(summary, metas, skip=skip | set(fields))
 
     sections: list[Section] = [("Summary", 2, [("summary", items)])]
     sections.append(

@@ -148,13 +148,26 @@ def paper_items(tables: dict, runs: dict, facts: dict) -> list[str]:
     return items
 
 
+def field_item(name: str, field: dict) -> str:
+    """A field run's line of the summary: rows, dose, CV, mission time and energy (its tracking error, against
+    the governed reference, says little)."""
+    when = f"in {field['mission_time_s']:.0f} s" if field["mission_time_s"] is not None else "without finishing"
+    energy = f", {field['energy_Wh']:.3g} Wh from the supply" if field.get("energy_Wh") is not None else ""
+    return (
+        f"**{name}** (a field): {field['rows_completed']} of {field['rows']} rows {when}; a mean dose of "
+        f"{field['dose_mean_l_ha']:.1f} L/ha against {field['target_l_ha']:g}, a CV of {100 * field['dose_cv']:.1f} % "
+        f"over the rows' bands; lateral error in the rows {100 * field['lateral_rms_m']:.2g} cm rms{energy}."
+    )
+
+
 def mission_items(metas: dict) -> list[str]:
-    """The summary's first lines: every run that failed its mission, and what failed (cosim/sim/outcome.py)."""
-    return [
-        f"**{name}: mission failed**: {'; '.join(meta['mission']['failed'])}."
-        for name, meta in metas.items()
-        if meta.get("mission") and not meta["mission"]["ok"]
-    ]
+    """The summary's first lines: every run that failed its mission, and what failed (cosim/sim/outcome.py); more
+    than two in one line, each with its first failure."""
+    failed = {n: m["mission"]["failed"] for n, m in metas.items() if m.get("mission") and not m["mission"]["ok"]}
+    if len(failed) > 2:
+        each = "; ".join(f"{n} ({why[0]})" for n, why in failed.items())
+        return [f"**{len(failed)} runs failed their mission**: {each}."]
+    return [f"**{name}: mission failed**: {'; '.join(why)}." for name, why in failed.items()]
 
 
 def run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:

@@ -17,8 +17,14 @@ def _set_keys(meta: dict) -> set[str]:
     return set(meta.get("scenario", {}).get("set_keys", []))
 
 
+#: how run.json names the MPCs whose horizons and weights the scenario's [mpc] sets (the Python MPC, the C MPC,
+#: either delay-compensated or on a processor, and the peers'): any other controller is the baseline or one's own
+MPC_NAMES = ("LTVMPC", "do-mpc", "python-control")
+
+
 def _is_mpc(meta: dict) -> bool:
-    return meta.get("controller", "") != BASELINE
+    controller = meta.get("controller")
+    return not controller or str(controller).startswith(MPC_NAMES)  # a record that names none: as it ran, an MPC
 
 
 def _numbers(values) -> str:
@@ -64,8 +70,8 @@ def settings_table(metas: dict[str, dict]) -> pd.DataFrame:
                 "mode": sc.get("mode", "?"),
                 "duration [s]": sc.get("duration", float("nan")),
                 "reference": _reference(sc.get("reference", {})),
-                "P": mpc.get("P", ""),
-                "m": mpc.get("m", ""),
+                "P": mpc.get("P", "") if _is_mpc(meta) else "not used",
+                "m": mpc.get("m", "") if _is_mpc(meta) else "not used",
                 "Ts [s]": mpc.get("Ts", float("nan")),
                 "W (x, y, alpha)": _weight(meta, "W"),
                 "L (u_L, u_R)": _weight(meta, "L"),
@@ -96,7 +102,7 @@ def weights_note(metas: dict[str, dict]) -> str:
     if own:
         verb = "sets its" if len(own) == 1 else "set their"
         parts.append(f"{_names(own).capitalize()} {verb} own weights (below).")
-    if any(not _is_mpc(m) for m in metas.values()):
+    if any(m.get("controller") == BASELINE for m in metas.values()):
         parts.append("The baseline's gains are **assumed** (benchmarks/tune_baseline.py chose them).")
     return " ".join(parts) or "No run uses an MPC."
 

@@ -82,6 +82,9 @@ def test_an_own_controller_closes_the_loop_is_saved_and_reported_as_ours(tmp_pat
     assert main(["report", str(tmp_path / "runs")]) == 0
     page = (tmp_path / "runs" / "report.html").read_text()
     assert "pure-pursuit-pi" in page and "pursuit" in page
+    md = (tmp_path / "runs" / "report.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| pursuit | pure-pursuit-pi | tracking |"))
+    assert row.count("not used") == 5 and "its own" in row  # no MPC horizon, weights or terminal: its own solver
 
 
 def test_a_batch_from_python_is_the_command_lines(tmp_path):

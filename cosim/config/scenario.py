@@ -231,9 +231,10 @@ INERT = [
 
 def refuse_inert(sc: Scenario) -> None:
     """Refuse a setting the scenario gives (away from its default) where nothing reads it, in one line."""
-    from sprayer_cosim.cosim.config.tables import EstimatorConfig, PathConfig
+    from sprayer_cosim.cosim.config.tables import EstimatorConfig, MPCConfig, PathConfig, SimConfig
 
     defaults = {"estimator": EstimatorConfig(), "path": PathConfig()}
+    mpc, sim = MPCConfig(), SimConfig()
     for table, switch, acts, why in INERT:
         if acts(sc):
             continue
@@ -241,8 +242,18 @@ def refuse_inert(sc: Scenario) -> None:
             name = key.split(".", 1)[1]
             if getattr(getattr(sc, table), name, None) != getattr(defaults[table], name, None):
                 raise ScenarioError(f"{key} does not act: {why} (set {table}.{switch} too, or remove {key})")
-    if sc.mpc.corridor == 0 and "mpc.corridor_weight" in sc.set_keys and sc.mpc.corridor_weight != 10.0:
+    if sc.mpc.corridor == 0 and "mpc.corridor_weight" in sc.set_keys and sc.mpc.corridor_weight != mpc.corridor_weight:
         raise ScenarioError("mpc.corridor_weight does not act: mpc.corridor = 0 has no corridor (set mpc.corridor)")
+    if sc.mode == "velocity" and sc.mpc.corridor > 0:
+        raise ScenarioError("mpc.corridor does not act in velocity mode: there is no path, so no lateral error")
+    if sc.mode == "velocity" and "sim.lost_m" in sc.set_keys and sc.sim.lost_m != sim.lost_m:
+        raise ScenarioError("sim.lost_m does not act in velocity mode: it tracks no pose to be lost from")
+    if (
+        not sc.mpc.safe_stop_after
+        and "mpc.safe_stop_current" in sc.set_keys
+        and sc.mpc.safe_stop_current != mpc.safe_stop_current
+    ):
+        raise ScenarioError("mpc.safe_stop_current does not act: mpc.safe_stop_after = 0 never stops the robot")
     if sc.controller == "kanayama-pi" and sc.mpc.solver != "clarabel":
         raise ScenarioError(f"mpc.solver = {sc.mpc.solver!r} does not act: controller = 'kanayama-pi' solves no QP")
 

@@ -22,6 +22,21 @@ from sprayer_cosim.cosim.errors import ScenarioError
 #: (id, overrides of circle-feasible, the message's pattern)
 ROWS = {"field.rows": 2, "field.length": 4.0}  # a small field over circle-feasible (its reference and start replaced)
 OVERRIDES = [
+    (
+        "inert-corridor-velocity",
+        {"mode": "velocity", "reference.type": "velocity", "mpc.W": [1.0, 1.0], "mpc.corridor": 0.05},
+        r"^mpc.corridor does not act in velocity mode",
+    ),
+    (
+        "inert-lost-velocity",
+        {"mode": "velocity", "reference.type": "velocity", "mpc.W": [1.0, 1.0], "sim.lost_m": 0.2},
+        r"^sim.lost_m does not act in velocity mode",
+    ),
+    (
+        "inert-stop-current",
+        {"mpc.safe_stop_after": 0, "mpc.safe_stop_current": 2.0},
+        r"^mpc.safe_stop_current does not act: mpc.safe_stop_after = 0 never stops the robot",
+    ),
     ("inert-estimator", {"estimator.q_force": 2.0}, r"^estimator.q_force does not act: estimator.type = 'none' runs"),
     ("inert-path", {"path.speed": 0.3}, r"^path.speed does not act: path.follow = false follows the reference in time"),
     ("inert-corridor", {"mpc.corridor_weight": 50.0}, r"^mpc.corridor_weight does not act: mpc.corridor = 0"),

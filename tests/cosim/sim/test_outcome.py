@@ -64,6 +64,10 @@ def test_a_failed_mission_exits_1_in_one_line_and_its_report_says_so_first(setti
 def test_a_mission_done_exits_0_and_a_batch_counts_the_missions_failed(tmp_path, capsys):
     assert main(["run", "field", *ONE_ROW, "--out", str(tmp_path / "one")]) == 0
     assert capsys.readouterr().err == ""
+    assert main(["report", str(tmp_path / "one")]) == 0
+    summary = (tmp_path / "one" / "report.md").read_text().split("## Summary", 1)[1].strip().splitlines()
+    assert summary[0].startswith("- **field** (a field): 1 of 1 rows in ") and "position error" not in summary[0]
+    assert " L/ha against 200, a CV of " in summary[0] and " Wh from the supply." in summary[0]
     sweep = tmp_path / "tank.toml"
     sweep.write_text('base = "field"\n[set]\n"field.rows" = 1\n[grid]\n"parameters.m_h0" = [2.0, 0.02]\n')
     assert main(["batch", str(sweep), "--out", str(tmp_path / "b"), "--no-timeseries"]) == 1
@@ -95,3 +99,15 @@ def test_a_field_batchs_report_leads_with_the_field_and_names_the_missions_faile
         next(line for line in stats.splitlines() if "| dose_cv.field |" in line).split("|")[8]
     )  # the p50 column
     assert p50 == pytest.approx(100 * cv.median(), rel=1e-3)  # the table's fraction, shown in %
+
+
+def test_many_failed_missions_are_one_line_of_the_summary():
+    from sprayer_cosim.analysis.sections import mission_items
+
+    def meta(*failed):
+        return {"mission": {"ok": not failed, "failed": list(failed)}}
+
+    two = mission_items({"a": meta("x", "y"), "b": meta(), "c": meta("z")})
+    assert two == ["**a: mission failed**: x; y.", "**c: mission failed**: z."]
+    three = mission_items({"a": meta("x", "y"), "c": meta("z"), "d": meta("w"), "e": {}})
+    assert three == ["**3 runs failed their mission**: a (x); c (z); d (w)."]
