@@ -1,7 +1,8 @@
 """Writing one run's results (docs/design.md section 6) atomically.
 
-``OUT/<scenario>/`` gets ``timeseries.parquet``, ``timeseries.csv``,
-``metrics.json`` and ``run.json``. Everything is written into a temporary
+``OUT/<scenario>/`` gets ``timeseries.parquet``, ``timeseries.csv`` and
+``timeseries.mat`` (for other tools: :mod:`cosim.sim.foreign`), ``metrics.json``
+and ``run.json``. Everything is written into a temporary
 sibling folder first and renamed into place, so an interrupted run leaves no
 partial result folder. A folder that already holds a *different* run (another
 ``run_id`` in its run.json) is never replaced unless ``force`` is given;
@@ -20,7 +21,9 @@ from typing import Any
 
 from sprayer_cosim.analysis.files import atomic_write_text, temporary_sibling, unwritable_reason
 from sprayer_cosim.cosim.errors import OutputExistsError, OutputTargetError
+from sprayer_cosim.cosim.sim.foreign import write_csv, write_mat
 from sprayer_cosim.cosim.sim.runner import RunResult
+from sprayer_cosim.models.parameters import SPECS
 
 
 def json_ready(obj: Any) -> Any:
@@ -95,9 +98,16 @@ def write_run(result: RunResult, out: Path, name: str | None = None, force: bool
     with temporary_sibling(target, folder=True, suffix=".partial") as tmp:  # gone once renamed into place
         df = result.timeseries
         df.to_parquet(tmp / "timeseries.parquet", index=False)
-        df.to_csv(tmp / "timeseries.csv", index=False, float_format="%.10g")
+        codes = write_csv(df, tmp / "timeseries.csv")  # numbers only, full precision (cosim/sim/foreign.py)
+        specs = {s.name: s for s in SPECS}
+        write_mat(
+            df,
+            tmp / "timeseries.mat",
+            result.scenario.parameters.as_dict(),
+            {n: f"{s.description} [{s.unit}]" for n, s in specs.items()},
+        )
         write_json(tmp / "metrics.json", result.metrics)
-        write_json(tmp / "run.json", result.meta)
+        write_json(tmp / "run.json", {**result.meta, "csv_codes": codes})
         _publish(tmp, target, run_id, force)
     return target
 
