@@ -126,7 +126,7 @@ def generate_variables_c(spec: FmuSpec = PLANT) -> str:
         "const VariableInfo model_variables[N_VARIABLES] = {",
     ]
     for v in spec.variables:
-        ranged = v.causality == "input" and v.min is not None
+        ranged = v.causality in ("input", "parameter") and v.min is not None
         bounds = f"1, {_num(v.min)}, {_num(v.max)}" if ranged else "0, 0.0, 0.0"
         lines.append(
             f'    {{"{v.name}", {v.vr}u, {causality[v.causality]}, {rule[v.rule]}, {_num(v.start)}, {bounds}}},'

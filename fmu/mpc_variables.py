@@ -80,6 +80,8 @@ _MODEL = tuple(
         PLANT_BY_NAME[name].start,
         f"prediction model: {PLANT_BY_NAME[name].description}",
         rule=PLANT_BY_NAME[name].rule,
+        min=PLANT_BY_NAME[name].min,
+        max=PLANT_BY_NAME[name].max,
     )
     for k, name in enumerate(MODEL_PARAMETERS)
 )

@@ -85,7 +85,7 @@ OUTPUTS = (
     Variable("omega_R", 18, "output", "rad/s", 0.0, "right motor-shaft speed", display_unit="rpm"),
     Variable("m_h", 19, "output", "kg", 0.0, "herbicide mass in the tank"),
     # beyond the paper: the battery and the wheels' slip (a master need not read them)
-    Variable("SoC", 20, "output", "1", 1.0, "battery state of charge (constant when Q_bat = 0)"),
+    Variable("SoC", 20, "output", "1", 1.0, "battery state of charge (constant when Q_bat = 0)", min=0.0, max=1.0),
     Variable("U_bat", 21, "output", "V", 24.0, "supply voltage at the battery's terminals (U_0 when ideal)"),
     Variable("I_bat", 22, "output", "A", 0.0, "supply current drawn by the two motor drives, u_L i_L + u_R i_R"),
     Variable("slip_L", 23, "output", "1", 0.0, "left wheel's longitudinal slip (0 when mu = 0: rolling)"),
@@ -101,6 +101,8 @@ PARAMETERS = tuple(
         s.value,
         s.description + (" (ASSUMED: " + s.note + ")" if s.assumed else " (paper Table 1)"),
         rule=s.rule,
+        min=0.0 if s.upper is not None else None,  # a fraction: [0, upper], checked at initialisation
+        max=s.upper,
         provenance=s.source,
     )
     for k, s in enumerate(SPECS)

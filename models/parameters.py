@@ -43,6 +43,8 @@ class ParameterSpec:
         What the parameter is.
     note : str
         Why an assumed value was chosen.
+    upper : float or None
+        The largest value allowed (a fraction's 1), where there is one.
     """
 
     name: str
@@ -52,6 +54,7 @@ class ParameterSpec:
     rule: Rule
     description: str
     note: str = ""
+    upper: float | None = None
 
     @property
     def assumed(self) -> bool:
@@ -137,8 +140,9 @@ SPECS: tuple[ParameterSpec, ...] = (
         "nonnegative",
         "open-circuit voltage lost from full to empty, as a fraction of U_0 (the curve in docs/design.md)",
         "a lead-acid or NMC pack loses about 15 % of its voltage over its charge",
+        1.0,
     ),
-    ParameterSpec("SoC0", 1.0, "1", ASSUMED, "nonnegative", "initial state of charge (0..1)", "a full pack"),
+    ParameterSpec("SoC0", 1.0, "1", ASSUMED, "nonnegative", "initial state of charge (0..1)", "a full pack", 1.0),
     # traction (beyond the paper): mu = 0 is rolling without slip, the paper's plant
     ParameterSpec(
         "mu",
@@ -276,8 +280,8 @@ def check_value(name: str, value: float) -> None:
         raise ParameterError(f"parameter {name} must be positive ({spec.description}), got {value!r}")
     if spec.rule == "nonnegative" and value < 0:
         raise ParameterError(f"parameter {name} must be non-negative ({spec.description}), got {value!r}")
-    if name in ("SoC0", "ocv_drop") and value > 1:
-        raise ParameterError(f"parameter {name} must be at most 1 ({spec.description}), got {value!r}")
+    if spec.upper is not None and value > spec.upper:
+        raise ParameterError(f"parameter {name} must be at most {spec.upper:g} ({spec.description}), got {value!r}")
 
 
 def assumed_parameters() -> list[ParameterSpec]:

@@ -185,6 +185,17 @@ def ssp_controller_config(sc: Scenario, delay_compensation: bool | None = None) 
     return dataclasses.replace(sc.mpc, delay_compensation=bool(delay_compensation))
 
 
+def _plant_start(values: dict[str, float], fmi_version: int) -> dict[str, float]:
+    """The plant's outputs that the controller measures, as the plant FMU gives them after its initialisation."""
+    from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
+    from sprayer_cosim.fmu.mpc_variables import MEASURED
+
+    with FMUPlant(fmi_version=fmi_version) as plant:
+        plant.initialize(values)
+        out = dict(zip(plant.output_names, (float(v) for v in plant.outputs()), strict=True))
+    return {name: out[name] for name in MEASURED}
+
+
 def export_ssp(
     scenario: str | Scenario,
     out: str | Path,
@@ -217,7 +228,9 @@ def export_ssp(
     if controller_ssv:  # the packaged controller's QP, or one generated for the scenario's structure
         mpc = ssp_controller_config(sc, delay_compensation)
         mpc_values = controller_parameters(mpc, sc.model, sc.mode, sc.reference)
-        fmus[controller_fmu.MODEL_IDENTIFIER] = controller_fmu_for(mpc, fmi_version, starts=mpc_values)
+        # its inputs start at the plant's first outputs (an engine with no initial transfer reads the scenario's)
+        starts = {**mpc_values, **_plant_start(values, fmi_version)}
+        fmus[controller_fmu.MODEL_IDENTIFIER] = controller_fmu_for(mpc, fmi_version, starts=starts)
     if signal_source.driven(sc):
         fmus[SIGNALS_IDENTIFIER] = signal_source.signal_fmu(sc, fmi_version)
     with atomic_path(target) as tmp:

@@ -187,7 +187,7 @@ CoreStatus core_set_real(CoreInstance *inst, const char *function, const unsigne
                      var->causality == CAUSALITY_INPUT ? "input" : "parameter", var->name, value[k]);
             return core_fail(inst);
         }
-        if (var->has_range) {
+        if (var->has_range && var->causality == CAUSALITY_INPUT) {
             double tol_lo = 1e-9 * (1.0 + fabs(var->min)), tol_hi = 1e-9 * (1.0 + fabs(var->max));
             if (value[k] < var->min - tol_lo || value[k] > var->max + tol_hi) {
                 core_log(inst, CORE_WARNING, "%s: input %s = %g is outside [%g, %g]; the FMU saturates it to %g",
@@ -262,6 +262,11 @@ static CoreStatus check_parameters(CoreInstance *inst) {
         if (var->rule == RULE_NONNEGATIVE && !(value >= 0)) {
             core_log(inst, CORE_ERROR, "exitInitializationMode: parameter %s must be non-negative, got %g",
                      var->name, value);
+            return core_fail(inst);
+        }
+        if (var->has_range && (value < var->min || value > var->max)) {
+            core_log(inst, CORE_ERROR, "exitInitializationMode: parameter %s must be in [%g, %g], got %g", var->name,
+                     var->min, var->max, value);
             return core_fail(inst);
         }
     }

@@ -31,7 +31,7 @@ typedef struct {
     Causality causality;
     Rule rule;
     double start;
-    int has_range; /* inputs: the FMU saturates to [min, max] and says so with a warning */
+    int has_range; /* inputs: saturated to [min, max], with a warning; parameters: refused outside it */
     double min;
     double max;
 } VariableInfo;

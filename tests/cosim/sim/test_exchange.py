@@ -127,6 +127,11 @@ def test_each_fmu_of_the_ssp_starts_as_the_scenario_on_its_own(tmp_path, version
     mpc = _start_values(tmp_path / "ssp" / elements["mpc"].source)
     assert (mpc["mpc_P"], mpc["mpc_m"], mpc["mpc_W_x"], mpc["mpc_du_weight_L"], mpc["m_b"]) == (15, 4, 20, 0.5, 30)
     assert mpc["mpc_delay_compensation"] == 1.0  # the SSP's default
+    # its inputs start at the plant's first outputs, read from the plant FMU alone (m_h 0 before, not 10 kg)
+    first = simulate_fmu(str(tmp_path / "ssp" / elements["robot"].source), stop_time=0.1, step_size=0.1)[0]
+    for name in ("x", "y", "alpha", "v", "omega", "i_L", "m_h"):
+        assert mpc[name] == first[name], name
+    assert (mpc["x"], mpc["alpha"], mpc["m_h"]) == (1.1, 1.6, sc.parameters.m_h0) and mpc["m_h"] > 0
     # the MPC alone, from its start values, plans for the scenario's reference (its duties move the robot)
     res = simulate_fmu(str(tmp_path / "ssp" / elements["mpc"].source), stop_time=0.3, step_size=0.1)
     assert res["status"][0] == 0 and abs(res["u_L"][0]) > 0.01
