@@ -73,12 +73,14 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario or "circle-feasible")  # checked before the controller's code is imported
     from sprayer_cosim.cosim.config.c_support import c_unsupported
+    from sprayer_cosim.cosim.sim.exchange import measured_start
     from sprayer_cosim.cosim.sim.mpc_c import controller_fmu, controller_parameters
 
     why = c_unsupported(sc.mpc, sc.mode)
     if why:
         raise CLIError(f"--controller: SprayerMPC.fmu does not support {why}")
-    starts = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)
+    # a scenario's: its parameters, and its inputs at the plant's first outputs
+    starts = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference) | measured_start(sc, args.fmi)
     print(controller_fmu(sc.mpc, args.fmi, out=args.out, starts=starts if args.scenario else None))
     return 0
 

@@ -185,13 +185,14 @@ def ssp_controller_config(sc: Scenario, delay_compensation: bool | None = None) 
     return dataclasses.replace(sc.mpc, delay_compensation=bool(delay_compensation))
 
 
-def _plant_start(values: dict[str, float], fmi_version: int) -> dict[str, float]:
-    """The plant's outputs that the controller measures, as the plant FMU gives them after its initialisation."""
+def measured_start(sc: Scenario, fmi_version: int = 2) -> dict[str, float]:
+    """The plant's outputs that the controller measures, as the plant FMU gives them after its initialisation with
+    the scenario's values: the start values of SprayerMPC.fmu's inputs."""
     from sprayer_cosim.cosim.sim.plant_fmu import FMUPlant
     from sprayer_cosim.fmu.mpc_variables import MEASURED
 
     with FMUPlant(fmi_version=fmi_version) as plant:
-        plant.initialize(values)
+        plant.initialize(ssp_parameters(sc)[0])
         out = dict(zip(plant.output_names, (float(v) for v in plant.outputs()), strict=True))
     return {name: out[name] for name in MEASURED}
 
@@ -229,7 +230,7 @@ def export_ssp(
         mpc = ssp_controller_config(sc, delay_compensation)
         mpc_values = controller_parameters(mpc, sc.model, sc.mode, sc.reference)
         # its inputs start at the plant's first outputs (an engine with no initial transfer reads the scenario's)
-        starts = {**mpc_values, **_plant_start(values, fmi_version)}
+        starts = {**mpc_values, **measured_start(sc, fmi_version)}
         fmus[controller_fmu.MODEL_IDENTIFIER] = controller_fmu_for(mpc, fmi_version, starts=starts)
     if signal_source.driven(sc):
         fmus[SIGNALS_IDENTIFIER] = signal_source.signal_fmu(sc, fmi_version)

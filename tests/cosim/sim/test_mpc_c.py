@@ -441,6 +441,8 @@ def test_cosim_build_fmu_controller_for_a_scenario_sets_its_start_values(tmp_pat
     sc = load_scenario("velocity-step")
     assert start == pytest.approx(controller_parameters(sc.mpc, sc.parameters, sc.mode, sc.reference), abs=0)
     assert start["mode"] == 1.0 and start["ref_x_rate"] == 0.0
+    inputs = {v.name: float(v.start) for v in md.modelVariables if v.causality == "input"}
+    assert inputs["m_h"] == sc.parameters.m_h0 and inputs["x"] == sc.start[0]  # the plant's first outputs
     # run with no parameter set: the start values alone close velocity-step's loop
     ctl = _over(FMUController(path, "mpc", 2), sc, parameters={})
     from sprayer_cosim.cosim.sim.runner import simulate
