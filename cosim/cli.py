@@ -79,9 +79,9 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
     why = c_unsupported(sc.mpc, sc.mode)
     if why:
         raise CLIError(f"--controller: SprayerMPC.fmu does not support {why}")
-    # a scenario's: its parameters, and its inputs at the plant's first outputs
-    starts = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference) | measured_start(sc, args.fmi)
-    print(controller_fmu(sc.mpc, args.fmi, out=args.out, starts=starts if args.scenario else None))
+    params = controller_parameters(sc.mpc, sc.model, sc.mode, sc.reference)
+    starts = params | measured_start(sc, args.fmi) if args.scenario else None  # its inputs at the plant's start
+    print(controller_fmu(sc.mpc, args.fmi, out=args.out, starts=starts))
     return 0
 
 

@@ -34,11 +34,9 @@ def numeric_frame(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, dict[str, s
     return pd.DataFrame(out), codes
 
 
-def write_csv(df: pd.DataFrame, path: Path) -> dict[str, dict[str, str]]:
-    """The numeric CSV of ``df`` at ``path``; returns the legend of its coded columns (for run.json)."""
-    frame, codes = numeric_frame(df)
+def write_csv(frame: pd.DataFrame, path: Path) -> None:
+    """A :func:`numeric_frame` as the CSV at ``path``."""
     frame.to_csv(path, index=False, float_format="%.17g", na_rep="nan")
-    return codes
 
 
 def _char_matrix(texts: list[str]) -> np.ndarray:
@@ -48,11 +46,10 @@ def _char_matrix(texts: list[str]) -> np.ndarray:
     return np.ascontiguousarray(np.array([list(t.ljust(width)) for t in texts], dtype="U1").T)
 
 
-def write_mat(df: pd.DataFrame, path: Path, constants: dict[str, float], descriptions: dict[str, str]) -> None:
-    """``df`` (a ``time`` column first) as a Modelica result file; ``constants`` go into block 1."""
+def write_mat(frame: pd.DataFrame, path: Path, constants: dict[str, float], descriptions: dict[str, str]) -> None:
+    """A :func:`numeric_frame` (with a ``time`` column) as a Modelica result file; ``constants`` go into block 1."""
     import scipy.io
 
-    frame, _ = numeric_frame(df)
     series = [c for c in frame.columns if c != "time"]
     consts = list(constants)
     names = ["time", *consts, *series]

@@ -21,7 +21,7 @@ from typing import Any
 
 from sprayer_cosim.analysis.files import atomic_write_text, temporary_sibling, unwritable_reason
 from sprayer_cosim.cosim.errors import OutputExistsError, OutputTargetError
-from sprayer_cosim.cosim.sim.foreign import write_csv, write_mat
+from sprayer_cosim.cosim.sim.foreign import numeric_frame, write_csv, write_mat
 from sprayer_cosim.cosim.sim.runner import RunResult
 from sprayer_cosim.models.parameters import SPECS
 
@@ -98,10 +98,11 @@ def write_run(result: RunResult, out: Path, name: str | None = None, force: bool
     with temporary_sibling(target, folder=True, suffix=".partial") as tmp:  # gone once renamed into place
         df = result.timeseries
         df.to_parquet(tmp / "timeseries.parquet", index=False)
-        codes = write_csv(df, tmp / "timeseries.csv")  # numbers only, full precision (cosim/sim/foreign.py)
+        frame, codes = numeric_frame(df)  # numbers only, for the CSV and the MAT file (cosim/sim/foreign.py)
+        write_csv(frame, tmp / "timeseries.csv")
         specs = {s.name: s for s in SPECS}
         write_mat(
-            df,
+            frame,
             tmp / "timeseries.mat",
             result.scenario.parameters.as_dict(),
             {n: f"{s.description} [{s.unit}]" for n, s in specs.items()},
