@@ -53,10 +53,11 @@ def main() -> None:
                 host[name] = simulate(load_scenario(name, {"controller": "ltv-mpc-c"})).timeseries[["x", "y"]]
             apart = float(np.abs(run.timeseries[["x", "y"]].to_numpy() - host[name].to_numpy()).max())
             r = run.meta["pil"]
+            per_iteration = r["instructions_per_iteration_median"] or float("nan")  # None: no step iterated
             worst.append(r["instructions_max"])
             print(
                 f"| {name} | {r['instructions_median']:.0f} | {r['instructions_p95']:.0f} | "
-                f"{r['instructions_max']:.0f} | {r['instructions_per_iteration_median']:.0f} | {r['iterations_max']} | "
+                f"{r['instructions_max']:.0f} | {per_iteration:.0f} | {r['iterations_max']} | "
                 f"{run.meta['solver_failures']} | {r['stack_high_water_bytes']:.0f} | "
                 f"{100 * r['instructions_max'] / hz / run.scenario.mpc.Ts:.2f} % | {apart:.1e} |"
             )

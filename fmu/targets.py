@@ -145,9 +145,13 @@ def build_target(name: str, qp_dir: str | Path | None = None) -> Path:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         (work / "config.h").write_text(generate_config_h(instantiation_token(spec), spec))
-        shutil.copy2(header, work / "mpc_qp.h")
-        files = [*sources, PIL_DIR / "target.c", *(PIL_DIR / p for p in target.port)]
-        cmd = [target.cc, *WARNINGS, *SAME_ROUNDING, *target.flags, f"-I{work}", f"-I{C_DIR / 'mpc'}", f"-I{PIL_DIR}"]
+        # every source in one folder, as the FMU build does: a quoted include looks in its own file's folder
+        # first, so mpc.h next to the committed mpc_qp.h would otherwise find that one before the generated one
+        for source in [*sources, header, *(C_DIR / "mpc").glob("*.h"), *PIL_DIR.glob("*.[ch]")]:
+            if not (work / source.name).exists():
+                shutil.copy2(source, work / source.name)
+        files = [work / s.name for s in [*sources, PIL_DIR / "target.c", *(PIL_DIR / p for p in target.port)]]
+        cmd = [target.cc, *WARNINGS, *SAME_ROUNDING, *target.flags, f"-I{work}"]
         cmd += ["-fstack-usage", *map(str, files), "-o", str(work / "pil.elf")]
         if name.startswith("cortex-m"):
             cmd += [f"-T{PIL_DIR / 'cortexm.ld'}", "-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs"]

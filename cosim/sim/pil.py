@@ -168,9 +168,11 @@ class PILController(ControllerBase):
         keys = ("median", "p95", "max", "per_iteration_median")
         counted: dict = {f"instructions_{k}": None for k in keys} | {"iterations_max": None}
         if self.instructions:
-            ins, its = np.array(self.instructions), np.maximum(np.array(self.iterations), 1)
-            figures = (np.median(ins), np.percentile(ins, 95), ins.max(), np.median(ins / its))
-            counted = {f"instructions_{k}": float(v) for k, v in zip(keys, figures, strict=True)}
+            ins, its = np.array(self.instructions), np.array(self.iterations)
+            iterated = its > 0  # a step whose QP its starting set answered has no cost per iteration
+            per = np.median(ins[iterated] / its[iterated]) if iterated.any() else None
+            figures = (np.median(ins), np.percentile(ins, 95), ins.max(), per)
+            counted = {f"instructions_{k}": None if v is None else float(v) for k, v in zip(keys, figures, strict=True)}
             counted["iterations_max"] = int(its.max())
         board = TARGETS[self.target.name].board
         if board and counted["instructions_max"] is not None:  # the worst step on a board, one instruction a cycle

@@ -15,6 +15,7 @@
 #include "linalg.h"
 
 #include <math.h>
+#include <stdarg.h>
 #include <string.h>
 #if !defined(MPC_NO_CLOCK) && !defined(_WIN32)
 #include <time.h>
@@ -806,9 +807,114 @@ void mpc_plan_next(MPCWork *w, mpc_real t, const mpc_real y[10], const mpc_real 
 }
 
 #ifdef MPC_NO_STDIO
-void mpc_why_plain(char *why, int size, const char *format, ...) { /* the sentence, its values left out */
+/* A bare target's snprintf of a double wants a heap (newlib), so the refusals format their own values: %d, %c,
+ * %s and %g (six significant digits, the exponent form below 1e-4 and from 1e6 on, trailing zeros dropped, as
+ * C's %g). Where why[] is full, the sentence is cut. */
+typedef struct {
+    char *out;
+    int size, n;
+} WhyText;
+
+static void why_put(WhyText *w, char c) {
+    if (w->n < w->size - 1) w->out[w->n++] = c;
+}
+
+static void why_digits(WhyText *w, unsigned long v, int min_digits) {
+    char digits[24];
     int k = 0;
-    for (; k < size - 1 && format[k]; k++) why[k] = format[k];
-    why[k] = '\0';
+    do {
+        digits[k++] = (char)('0' + v % 10);
+        v /= 10;
+    } while (v || k < min_digits);
+    while (k) why_put(w, digits[--k]);
+}
+
+static unsigned long why_six(double x, int e) { /* x's six digits from 10^e, rounded (ties to even, as printf) */
+    int p = e - 5;
+    if (p < -300) return (unsigned long)rint(x * pow(10.0, 300) / pow(10.0, p + 300)); /* 10^p itself underflows */
+    return (unsigned long)rint(x / pow(10.0, p));
+}
+
+static void why_g(WhyText *w, double x) {
+    unsigned long m;
+    int e, point, last, k;
+    char digits[6];
+    if (isnan(x)) {
+        for (k = 0; k < 3; k++) why_put(w, "nan"[k]);
+        return;
+    }
+    if (signbit(x)) why_put(w, '-');
+    x = fabs(x);
+    if (isinf(x)) {
+        for (k = 0; k < 3; k++) why_put(w, "inf"[k]);
+        return;
+    }
+    if (x == 0) {
+        why_put(w, '0');
+        return;
+    }
+    e = (int)floor(log10(x));
+    m = why_six(x, e);
+    if (m >= 1000000UL) m = why_six(x, ++e);
+    if (m < 100000UL) m = why_six(x, --e); /* log10 just under a power */
+    for (k = 5; k >= 0; k--, m /= 10) digits[k] = (char)('0' + m % 10);
+    for (last = 5; last > 0 && digits[last] == '0'; last--) {
+    }
+    if (e < -4 || e >= 6) { /* d.ddddde+XX */
+        why_put(w, digits[0]);
+        if (last > 0) why_put(w, '.');
+        for (k = 1; k <= last; k++) why_put(w, digits[k]);
+        why_put(w, 'e');
+        why_put(w, e < 0 ? '-' : '+');
+        why_digits(w, (unsigned long)(e < 0 ? -e : e), 2);
+        return;
+    }
+    point = e + 1; /* digits before the point; <= 0: leading zeros after "0." */
+    if (point <= 0) {
+        why_put(w, '0');
+        why_put(w, '.');
+        for (k = point; k < 0; k++) why_put(w, '0');
+        for (k = 0; k <= last; k++) why_put(w, digits[k]);
+        return;
+    }
+    for (k = 0; k < point; k++) why_put(w, digits[k]);
+    if (last >= point) why_put(w, '.');
+    for (k = point; k <= last; k++) why_put(w, digits[k]);
+}
+
+void mpc_why_plain(char *why, int size, const char *format, ...) {
+    WhyText w;
+    va_list args;
+    const char *s;
+    int d;
+    if (size <= 0) return;
+    w.out = why, w.size = size, w.n = 0;
+    va_start(args, format);
+    for (; *format; format++) {
+        if (*format != '%' || !format[1]) {
+            why_put(&w, *format);
+            continue;
+        }
+        switch (*++format) {
+        case 'd':
+            d = va_arg(args, int);
+            if (d < 0) why_put(&w, '-');
+            why_digits(&w, d < 0 ? 0UL - (unsigned long)d : (unsigned long)d, 1);
+            break;
+        case 'c':
+            why_put(&w, (char)va_arg(args, int));
+            break;
+        case 's':
+            for (s = va_arg(args, const char *); *s; s++) why_put(&w, *s);
+            break;
+        case 'g':
+            why_g(&w, va_arg(args, double));
+            break;
+        default:
+            why_put(&w, *format);
+        }
+    }
+    va_end(args);
+    why[w.n] = '\0';
 }
 #endif

@@ -26,7 +26,7 @@
 #include "mpc_qp.h"
 
 /* Why a setting is refused, into why[size]: with snprintf where the target has stdio; else (MPC_NO_STDIO, a bare
- * target whose snprintf of doubles would want a heap) the sentence alone, its values left out. */
+ * target whose snprintf of doubles would want a heap) mpc.c's own formatter of %d, %c, %s and %g. */
 #ifdef MPC_NO_STDIO
 void mpc_why_plain(char *why, int size, const char *format, ...);
 #define MPC_WHY(why, size, ...) mpc_why_plain(why, size, __VA_ARGS__)

@@ -11,6 +11,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from sprayer_cosim.cosim.config.scenario import load_scenario
 from sprayer_cosim.cosim.sim.pil import PILController, PILError, Target, frame
@@ -172,3 +174,66 @@ def test_the_single_precision_build_closes_the_loop_near_the_double_one(target, 
     _need("host")
     host = run_scenario(name, {"controller": "ltv-mpc-c", "pil.target": "host", "duration": 0.3})
     assert single.meta["pil"]["workspace_bytes"] < 0.6 * host.meta["pil"]["workspace_bytes"]  # its workspace in floats
+
+
+#: a QP structure the C controller supports: its horizons and bounds (cosim.sim.mpc_c._qp_structure)
+STRUCTURES = st.fixed_dictionaries(
+    {
+        "mpc.P": st.integers(3, 14),
+        "mpc.m": st.integers(1, 6),
+        "mpc.v_max": st.sampled_from([0.4, 0.6, 1.0]),
+        "mpc.omega_max": st.sampled_from([1.0, 2.0]),
+        "mpc.u_max": st.sampled_from([0.8, 1.0]),
+        "mpc.du_max": st.sampled_from([0.0, 0.1]),
+        "mpc.du_bound": st.sampled_from(["soft", "hard"]),
+        "mpc.i_max": st.sampled_from([0.0, 4.0]),
+    }
+).map(lambda s: {**s, "mpc.m": min(s["mpc.m"], s["mpc.P"])})
+
+
+@pytest.mark.slow
+@settings(max_examples=3, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(structure=STRUCTURES)
+def test_pil_runs_any_structure_the_c_controller_supports_and_equals_the_host(structure):
+    """A QP generated for the structure (not the committed P = 10, m = 5) on every target: the same loop as the
+    host's SprayerMPC.fmu built for it. Before the generated header was found first, every target refused."""
+    for target in ("host", "aarch64", "cortex-m7"):
+        _need(target)
+    settings_ = {**structure, "controller": "ltv-mpc-c", "duration": 1.5}
+    host = run_scenario("circle-feasible", settings_)
+    for target in ("host", "aarch64", "cortex-m7"):
+        pil = run_scenario("circle-feasible", {**settings_, "pil.target": target})
+        np.testing.assert_allclose(pil.timeseries[COLUMNS].to_numpy(), host.timeseries[COLUMNS].to_numpy(), atol=1e-9)
+
+
+def test_a_bare_targets_refusal_says_its_values_as_the_hosts_does(monkeypatch):
+    """The Cortex-M has no heap for snprintf of a double: mpc.c formats its values itself, the same text."""
+    from sprayer_cosim.cosim.sim import pil as pil_module
+
+    said = {}
+    for target in ("host", "cortex-m7"):
+        _need(target)
+        monkeypatch.setattr(pil_module, "target_program", lambda config, t: build_target(t))  # the committed QP
+        for name, value in (("mpc.P", 8), ("mpc.v_max", 0.75)):
+            scenario = load_scenario("circle-feasible", {"controller": "ltv-mpc-c", name: value})
+            with pytest.raises(PILError) as refused:
+                PILController(scenario.mpc, scenario.model, scenario.mode, scenario.reference, target)
+            said[target, name] = str(refused.value).split("refused the settings: ")[1]
+    assert said["host", "mpc.P"] == said["cortex-m7", "mpc.P"]
+    assert "generated for P = 10, m = 5, not P = 8, m = 5" in said["cortex-m7", "mpc.P"]
+    assert said["host", "mpc.v_max"] == said["cortex-m7", "mpc.v_max"] and "%" not in said["cortex-m7", "mpc.v_max"]
+
+
+def test_the_cost_per_iteration_leaves_out_steps_that_took_none():
+    """A step its starting set answered (0 iterations) has no cost per iteration; before, it counted as one."""
+    from sprayer_cosim.cosim.config.tables import MPCConfig
+
+    ctl = object.__new__(PILController)
+    ctl.config, ctl.program, ctl.workspace_bytes, ctl.stack, ctl.handovers = MPCConfig(), "p", 0, -1.0, 0
+    ctl.target, ctl.seconds, ctl.qp_seconds = Target("cortex-m7", ["true"], 1), [], []
+    ctl.instructions, ctl.iterations = [100.0, 100.0, 1000.0, 3000.0], [0, 0, 2, 3]
+    report = ctl.report()
+    assert report["instructions_per_iteration_median"] == 750.0 and report["iterations_max"] == 3
+    ctl.iterations = [0, 0, 0, 0]
+    assert ctl.report()["instructions_per_iteration_median"] is None
+    ctl.target.close()
