@@ -20,7 +20,8 @@ EXAMPLES = {
     "report": "cosim report results",
     "batch": "cosim batch sweep.toml --workers 2 --out batch/mass",
     "review": "cosim review circle-feasible --set estimator.type=ekf",
-    "export-ssp": "cosim export-ssp circle-feasible --out exchange\n  cosim export-ssp eight --plant-only --out ex",
+    "export-ssp": "cosim export-ssp circle-feasible --out exchange\n  cosim export-ssp eight --plant-only --out ex\n"
+    "  cosim export-ssp eight --order gauss-seidel --container --out ex",
     "export-crosscheck": "cosim export-crosscheck exchange/cross-check",
     "build-controller": "cosim build-controller --target cortex-m7 --scenario velocity-step --out targets",
 }
@@ -221,9 +222,13 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from sprayer_cosim.cosim.sim.exchange import export_ssp
 
     compensation = False if args.no_delay_compensation else None  # None: on, unless the scenario sets it
-    path, notes = export_ssp(
-        sc, Path(args.out), fmi_version=args.fmi, plant_only=args.plant_only, delay_compensation=compensation
-    )
+    path, notes = export_ssp(sc, Path(args.out), args.fmi, args.plant_only, compensation, order=args.order)
+    if args.container:
+        from sprayer_cosim.cosim.sim.container import export_container
+
+        container, more = export_container(path, Path(args.out))
+        print(container)
+        notes += more
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     print(path)
@@ -304,27 +309,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def add(name: str, help_: str, handler) -> argparse.ArgumentParser:
-        p = sub.add_parser(
-            name,
-            help=help_,
-            description=help_,
-            epilog=f"example:\n  {EXAMPLES[name]}",
-            formatter_class=argparse.RawDescriptionHelpFormatter,
-        )
+    def add(name: str, help_: str, handler, scenario: bool = False, sets: str = "") -> argparse.ArgumentParser:
+        """A command; with ``scenario`` its scenario argument and --set (its help ending in ``sets``)."""
+        p = sub.add_parser(name, help=help_, description=help_, epilog=f"example:\n  {EXAMPLES[name]}")
+        p.formatter_class = argparse.RawDescriptionHelpFormatter
         p.set_defaults(handler=handler)
+        if scenario:
+            p.add_argument("scenario", help=SCENARIO_HELP)
+            p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting" + sets)
         return p
 
-    p = add("run", "run one scenario (built-in name or TOML file) and write its results", _cmd_run)
-    p.add_argument("scenario", help=SCENARIO_HELP)
+    run = "run one scenario (built-in name or TOML file) and write its results"
+    p = add("run", run, _cmd_run, scenario=True, sets=", e.g. duration=5, mpc.P=12, parameters.m_b=35")
     p.add_argument("--out", default="results", help="output directory (default: results)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a setting, e.g. duration=5, mpc.P=12, parameters.m_b=35",
-    )
     p.add_argument("--force", action="store_true", help=FORCE_HELP)
 
     p = add("reproduce", "run every paper scenario plus circle-feasible; write tables and the report", _cmd_reproduce)
@@ -334,11 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     add("scenarios", "list the built-in scenarios", _cmd_scenarios)
 
-    p = add(
-        "show", "print a scenario, resolved, as a TOML file to copy and edit (docs/scenarios.md: every key)", _cmd_show
-    )
-    p.add_argument("scenario", help=SCENARIO_HELP)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    show = "print a scenario, resolved, as a TOML file to copy and edit (docs/scenarios.md: every key)"
+    add("show", show, _cmd_show, scenario=True)
 
     p = add("verify", "python-control checks: ranks, minimal realisation, poles, DC gain", _cmd_verify)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -356,9 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("report", "rebuild the report from saved results without re-running", _cmd_report)
     p.add_argument("directory", help="a directory written by `cosim reproduce` or `cosim batch`")
 
-    p = add("review", "check a controller design before running it (pass / warn / fail per check)", _cmd_review)
-    p.add_argument("scenario", help=SCENARIO_HELP)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    p = add("review", "check a controller design before running it (pass / warn / fail per check)", _cmd_review, True)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
     p = add(
@@ -366,12 +358,19 @@ def build_parser() -> argparse.ArgumentParser:
         "write SCENARIO.ssp: the closed loop (plant, MPC and the scenario's input signals as FMUs, each starting "
         "as the scenario does, with its parameter set) in SSP 1.0",
         _cmd_export_ssp,
+        scenario=True,
     )
-    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--out", default=".", help="output directory (default: .)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMUs inside (default 2)")
     p.add_argument("--plant-only", action="store_true", help="the plant alone, its outputs as the system's")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    p.add_argument(
+        "--order",
+        choices=("jacobi", "gauss-seidel"),
+        default="jacobi",
+        help="the engine's exchange order (default jacobi: libcosim, Ecos, FMPy; gauss-seidel: one FMU after the "
+        "other, the controller first, without delay compensation)",
+    )
+    p.add_argument("--container", action="store_true", help="also the loop as one FMU (fmu-manipulation-toolbox)")
     p.add_argument(
         "--no-delay-compensation",
         action="store_true",

@@ -34,12 +34,14 @@ def fmu_path(fmi_version: int = 2, controller: bool = False) -> Path:
     return cached_fmu(spec, fmi_version)
 
 
-def cached_fmu(spec: FmuSpec, fmi_version: int = 2) -> Path:
+def cached_fmu(spec: FmuSpec, fmi_version: int = 2, cross: bool = False) -> Path:
     """The FMU that ``spec`` makes (another QP, a scenario's start values, a signal table), built into the cache
-    folder under its instantiation token on first use (gcc needed)."""
-    target = _cache_dir() / instantiation_token(spec).strip("{}") / f"fmi{fmi_version}" / f"{spec.identifier}.fmu"
+    folder under its instantiation token on first use (gcc needed); with ``cross``, with a binary for every
+    platform whose cross compiler this machine has, as the installed FMUs (an exported SSP's FMUs)."""
+    folder = f"fmi{fmi_version}-cross" if cross else f"fmi{fmi_version}"
+    target = _cache_dir() / instantiation_token(spec).strip("{}") / folder / f"{spec.identifier}.fmu"
     if not target.exists():
-        build_fmu(target.parent, fmi_version=fmi_version, spec=spec)
+        build_fmu(target.parent, fmi_version=fmi_version, spec=spec, cross=cross)
     return target
 
 

@@ -155,6 +155,18 @@ _SETTINGS = (
         "then the plan made at t - Ts, whatever the engine's exchange order); 0: the duties of t from the inputs at t",
     ),
     Variable(
+        "exchange_order",
+        221,
+        "parameter",
+        "1",
+        0.0,
+        "the engine's order: 0 Jacobi (every FMU steps from the same point; a read after a step gives the next "
+        "point's duties from the inputs in force); 1 Gauss-Seidel with the controller first (a read after a step "
+        "gives the duties that step committed, until the inputs are set again)",
+        min=0.0,
+        max=1.0,
+    ),
+    Variable(
         "mpc_safe_stop_after",
         213,
         "parameter",

@@ -68,7 +68,13 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",  # the step, as libcosim reads it
+    "spr": "urn:sprayer-cosim:ssp",  # our annotation: the exchange order the SSP was exported for
 }
+#: the engines' orders an SSP is exported for: every FMU steps from the same point (libcosim, Ecos, FMPy, the
+#: container's parallel mode), or one after the other with the controller first (the container's sequential mode)
+ORDERS = ("jacobi", "gauss-seidel")
+EXCHANGE_ANNOTATION = "org.sprayer-cosim.exchange"
 COMPONENT = "robot"
 CONTROLLER = "mpc"
 SIGNALS = "signals"
@@ -115,9 +121,36 @@ def _component(name: str, fmu: str, ssv: str | None, connectors: list[tuple[str,
       </ssd:Component>"""
 
 
-def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
+def _experiment(sc: Scenario, order: str | None, compensated: bool) -> str:
+    """DefaultExperiment: start and stop; the step as OSP's FixedStepAlgorithm (SSP 1.0 has no step attribute);
+    for the closed loop, our annotation of the order the SSP was exported for."""
+    step = sc.mpc.Ts
+    ours = (
+        ""
+        if order is None
+        else f"""
+      <ssc:Annotation type="{EXCHANGE_ANNOTATION}">
+        <spr:Exchange order="{order}" stepSize="{step!r}" delayCompensation="{str(compensated).lower()}"/>
+      </ssc:Annotation>"""
+    )
+    return f"""  <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.duration!r}">
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm>
+          <osp:FixedStepAlgorithm baseStepSize="{step!r}"/>
+        </osp:Algorithm>
+      </ssc:Annotation>{ours}
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>"""
+
+
+def ssd_text(
+    sc: Scenario, ssv: str, controller_ssv: str | None = None, order: str = "jacobi", compensated: bool = True
+) -> str:
     """The SSD: the plant alone, or (with ``controller_ssv``) the closed loop of plant and controller; either
-    with the signal source wired to the plant's inputs that the scenario drives by time functions."""
+    with the signal source wired to the plant's inputs that the scenario drives by time functions. For the
+    Gauss-Seidel ``order`` the elements are listed in the order they step: the controller, the plant, the signal
+    source (whose outputs after its step are at the step's end, so it steps after the plant that reads them)."""
     driven = signal_source.driven(sc)
     plant_ins = [(n, "input") for n in driven]
     wires = [(SIGNALS, n, COMPONENT, n) for n in driven]
@@ -136,7 +169,7 @@ def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
             controller_ssv,
             [(n, "input") for n in measured] + [(n, "output") for n in CONTROLLER_OUTPUTS],
         )
-        elements = [plant, mpc]
+        elements = [mpc, plant] if order == "gauss-seidel" else [plant, mpc]
         wires += [(COMPONENT, n, CONTROLLER, n) for n in measured] + [(CONTROLLER, n, COMPONENT, n) for n in duties]
     if driven:
         elements.append(_component(SIGNALS, SIGNALS_IDENTIFIER, None, [(n, "output") for n in driven]))
@@ -154,7 +187,7 @@ def ssd_text(sc: Scenario, ssv: str, controller_ssv: str | None = None) -> str:
 {body}
     </ssd:Elements>{connections}
   </ssd:System>
-  <ssd:DefaultExperiment startTime="0.0" stopTime="{sc.duration!r}"/>
+{_experiment(sc, None if controller_ssv is None else order, compensated)}
 </ssd:SystemStructureDescription>
 """
 
@@ -203,18 +236,30 @@ def export_ssp(
     fmi_version: int = 2,
     plant_only: bool = False,
     delay_compensation: bool | None = None,
+    order: str = "jacobi",
 ) -> tuple[Path, list[str]]:
     """Write ``out/<scenario>.ssp``: the closed loop (or with ``plant_only`` the plant alone) set from the scenario.
 
     Each FMU in it is built with the scenario's values as its start values (the SSV files hold the same), so
-    it runs on its own in any importer. The controller has delay compensation on
-    (:func:`ssp_controller_config`). Returns the SSP's path and the notes of :func:`ssp_parameters`. A
+    it runs on its own in any importer. For a Jacobi ``order`` (every FMU steps from the same point) the
+    controller has delay compensation on (:func:`ssp_controller_config`); for ``"gauss-seidel"`` (one after
+    the other) it steps first, without compensation, and holds the duties of its step for the plant
+    (SprayerMPC.fmu's ``exchange_order`` = 1). Returns the SSP's path and the notes of :func:`ssp_parameters`. A
     scenario whose controller SprayerMPC.fmu cannot be
     (:func:`cosim.config.c_support.closed_loop_ssp_refusal`) is refused unless ``plant_only``.
     """
     from sprayer_cosim.cosim.sim.mpc_c import controller_fmu as controller_fmu_for
     from sprayer_cosim.cosim.sim.mpc_c import controller_parameters
 
+    if order not in ORDERS:
+        raise ScenarioError(f"the exchange order must be one of {', '.join(ORDERS)}, got {order!r}")
+    if order == "gauss-seidel":
+        if delay_compensation:
+            raise ScenarioError(
+                "a Gauss-Seidel SSP steps the controller before the plant: its duties act at once, with no delay "
+                "to compensate; leave delay compensation off"
+            )
+        delay_compensation = False
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     why = None if plant_only else closed_loop_ssp_refusal(sc)
     if why:
@@ -225,18 +270,22 @@ def export_ssp(
     controller_ssv = None if plant_only else f"{CONTROLLER}.ssv"
     target = out / f"{sc.name}.ssp"
     values, notes = ssp_parameters(sc)
-    fmus = {MODEL_IDENTIFIER: cached_fmu(with_starts(PLANT, values), fmi_version)}
+    if order == "gauss-seidel" and sc.mpc.delay_compensation and not plant_only:
+        notes.append("mpc.delay_compensation is off in a Gauss-Seidel SSP: its controller steps before the plant")
+    # every FMU with every platform's binary that this machine builds, as the installed FMUs carry
+    fmus = {MODEL_IDENTIFIER: cached_fmu(with_starts(PLANT, values), fmi_version, cross=True)}
     if controller_ssv:  # the packaged controller's QP, or one generated for the scenario's structure
         mpc = ssp_controller_config(sc, delay_compensation)
-        mpc_values = controller_parameters(mpc, sc.model, sc.mode, sc.reference)
+        mpc_values = controller_parameters(mpc, sc.model, sc.mode, sc.reference, order)
         # its inputs start at the plant's first outputs (an engine with no initial transfer reads the scenario's)
         starts = {**mpc_values, **measured_start(sc, fmi_version)}
-        fmus[controller_fmu.MODEL_IDENTIFIER] = controller_fmu_for(mpc, fmi_version, starts=starts)
+        fmus[controller_fmu.MODEL_IDENTIFIER] = controller_fmu_for(mpc, fmi_version, starts=starts, cross=True)
     if signal_source.driven(sc):
-        fmus[SIGNALS_IDENTIFIER] = signal_source.signal_fmu(sc, fmi_version)
+        fmus[SIGNALS_IDENTIFIER] = signal_source.signal_fmu(sc, fmi_version, cross=True)
     with atomic_path(target) as tmp:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv, controller_ssv))
+            compensated = bool(controller_ssv) and mpc.delay_compensation
+            zf.writestr("SystemStructure.ssd", ssd_text(sc, ssv, controller_ssv, order, compensated))
             for identifier, path in fmus.items():
                 zf.write(path, f"resources/{identifier}.fmu")
             zf.writestr(f"resources/{ssv}", ssv_text(sc.name, values))

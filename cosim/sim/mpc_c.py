@@ -51,8 +51,11 @@ class FMUController(FMUPlant):
     role = "controller"
 
 
-def controller_parameters(config: MPCConfig, params: Parameters, mode: str, reference) -> dict[str, float]:
-    """SprayerMPC.fmu's parameter values for a scenario's [mpc], plant parameters and reference."""
+def controller_parameters(
+    config: MPCConfig, params: Parameters, mode: str, reference, order: str = "jacobi"
+) -> dict[str, float]:
+    """SprayerMPC.fmu's parameter values for a scenario's [mpc], plant parameters and reference, for an engine
+    of the exchange ``order`` (jacobi, or gauss-seidel: docs/fmu.md, "The SSP says its step and its order")."""
     if not isinstance(reference, Harmonic):
         raise ScenarioError(f"the C controller needs a harmonic reference, not {type(reference).__name__}")
     W = list(config.W) + [0.0] * (3 - len(config.W))
@@ -79,6 +82,7 @@ def controller_parameters(config: MPCConfig, params: Parameters, mode: str, refe
         "mpc_du_soft": 1.0 if config.du_max > 0 and config.du_bound == "soft" else 0.0,
         "mpc_i_max": config.i_max,
         "mpc_delay_compensation": 1.0 if config.delay_compensation else 0.0,
+        "exchange_order": 1.0 if order == "gauss-seidel" else 0.0,
     }
     for name, ax in (("x", reference.x), ("y", reference.y)):
         if len(ax.terms) > TERMS:
@@ -133,12 +137,14 @@ def plan_of(out, P: int, t0: float) -> Plan:
     return Plan(u, seq, STATUS[code], time.perf_counter() - t0, slack, code == 0, stop, code == 5)
 
 
-def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | None = None, starts=None) -> Path:
+def controller_fmu(
+    config: MPCConfig, fmi_version: int = 2, out: str | Path | None = None, starts=None, cross: bool = False
+) -> Path:
     """A SprayerMPC.fmu whose QP is ``config``'s: the packaged one for the default structure (P = 10, m = 5, the
     paper's bounds), else one generated from cvxpy and compiled (cached by its sources' hash; gcc needed).
 
     ``starts`` (parameter name -> value) become its start values; with ``out`` the FMU is built there, else into
-    the cache.
+    the cache; ``cross`` adds every platform's binary this machine can build (as the installed FMUs carry).
     """
     from sprayer_cosim.fmu import cached_fmu
     from sprayer_cosim.fmu.build import build_fmu, controller_spec
@@ -148,8 +154,8 @@ def controller_fmu(config: MPCConfig, fmi_version: int = 2, out: str | Path | No
     with generated_qp(config) as qp_dir:
         spec = controller_spec(qp_dir, starts)
         if out is not None:
-            return build_fmu(out, fmi_version=fmi_version, spec=spec)
-        return cached_fmu(spec, fmi_version)
+            return build_fmu(out, fmi_version=fmi_version, spec=spec, cross=cross)
+        return cached_fmu(spec, fmi_version, cross)
 
 
 _CACHE = threading.local()  # per thread: one loaded controller FMU per file, re-initialised for every run

@@ -94,11 +94,12 @@ def within_step(sc: Scenario) -> list[str]:
     return notes
 
 
-def signal_fmu(sc: Scenario, fmi_version: int = 2) -> Path:
-    """SprayerSignals.fmu for scenario ``sc`` (cached by its table's hash; gcc needed)."""
+def signal_fmu(sc: Scenario, fmi_version: int = 2, cross: bool = False) -> Path:
+    """SprayerSignals.fmu for scenario ``sc`` (cached by its table's hash; gcc needed; ``cross``: with every
+    platform's binary this machine can build)."""
     if math.isinf(sc.duration):  # pragma: no cover - a scenario's duration is finite (validated)
         raise ValueError("a signal table needs a finite duration")
     with tempfile.TemporaryDirectory() as tmp:
         (Path(tmp) / "signals_table.c").write_text(table_c(sc))
         description = f"The time-varying plant inputs of scenario {sc.name} ({', '.join(driven(sc)) or 'none'})."
-        return cached_fmu(signals_spec(tmp, description), fmi_version)
+        return cached_fmu(signals_spec(tmp, description), fmi_version, cross)

@@ -354,7 +354,7 @@ CoreStatus core_do_step(CoreInstance *inst, double current_time, double step_siz
     inst->outputs_stale = 0;
     if (model_step(inst, current_time, step_size) != CORE_OK) return core_fail(inst);
     inst->snap.time = current_time + step_size;
-    inst->outputs_stale = 1;
+    inst->outputs_stale = !model_holds_outputs(inst);
     return CORE_OK;
 }
 #else

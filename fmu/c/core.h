@@ -137,6 +137,10 @@ CoreStatus model_setup(CoreInstance *inst);
 void model_update(CoreInstance *inst);
 /* doStep from t by h, the outputs at t computed from the inputs in force: commit the memory they leave. */
 CoreStatus model_step(CoreInstance *inst, double t, double h);
+#define model_holds_outputs CORE_SYMBOL(model_holds_outputs)
+/* After a step: 1 keeps the outputs the step was made with until an input is set (a Gauss-Seidel engine that
+ * steps this model before the ones that read it); 0 computes them at the new time when read. */
+int model_holds_outputs(const CoreInstance *inst);
 #endif
 
 /* -- the core (core.c) ----------------------------------------------------- */

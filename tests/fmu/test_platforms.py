@@ -125,3 +125,47 @@ def test_the_fmu_carries_a_windows_binary_that_runs_under_wine(tmp_path, cross_b
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "200 iterations OK" in proc.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_ssps_fmus_carry_every_platform_the_installed_fmus_carry_and_run_there(tmp_path, version):
+    """The exported SSP's FMUs (each built with the scenario's start values) carry the binaries the install
+    builds: this machine's, aarch64 Linux and Windows; the plant's aarch64 and Windows binaries each run the
+    harness."""
+    from sprayer_cosim.cosim.sim.exchange import export_ssp
+
+    _need()
+    built, missing = build.cross_platforms()
+    assert missing == []  # .ci/run installs every cross compiler
+    host = build.platform_folder() if version == 2 else build.platform_folder_fmi3()
+    ssp, _ = export_ssp("eight-disturbed", tmp_path, fmi_version=version)
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(tmp_path / "ssp")
+    fmus = sorted((tmp_path / "ssp" / "resources").glob("*.fmu"))
+    assert [f.name for f in fmus] == ["SprayerMPC.fmu", "SprayerRobot.fmu", "SprayerSignals.fmu"]
+    for fmu in fmus:
+        with zipfile.ZipFile(fmu) as zf:
+            folders = {Path(n).parent.name for n in zf.namelist() if n.startswith("binaries/")}
+            zf.extractall(tmp_path / fmu.stem)
+        assert folders == {host, *(build.CROSS[p][1 if version == 2 else 2] for p in built)}, fmu.name
+    robot = tmp_path / "SprayerRobot"
+    guid = read_model_description(str(tmp_path / "ssp" / "resources" / "SprayerRobot.fmu")).guid
+    source = ROOT / "tests" / "fmu" / "c" / ("harness.c" if version == 2 else "harness3.c")
+    include = ROOT / "fmu" / "c" / f"fmi{version}"
+    exe = tmp_path / "harness"
+    cmd = ["aarch64-linux-gnu-gcc", "-std=c99", "-Wall", "-Werror", f"-I{include}", str(source), "-o", str(exe)]
+    subprocess.run([*cmd, "-ldl"], check=True)
+    so = robot / "binaries" / "aarch64-linux" / "SprayerRobot.so"
+    proc = subprocess.run(
+        ["qemu-aarch64", "-L", SYSROOT, str(exe), str(so), guid, "50"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0 and "50 iterations OK" in proc.stdout, proc.stdout + proc.stderr
+    win = "win64" if version == 2 else "x86_64-windows"
+    subprocess.run(
+        ["x86_64-w64-mingw32-gcc", "-std=c99", f"-I{include}", str(source), "-o", str(exe) + ".exe"], check=True
+    )
+    env = {**os.environ, "WINEDEBUG": "-all"}
+    dll = robot / "binaries" / win / "SprayerRobot.dll"
+    proc = subprocess.run(["wine", str(exe) + ".exe", str(dll), guid, "50"], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0 and "50 iterations OK" in proc.stdout, proc.stdout + proc.stderr

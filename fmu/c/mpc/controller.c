@@ -82,3 +82,7 @@ CoreStatus model_step(CoreInstance *inst, double t, double h) {
     memcpy(inst->snap.states, &inst->work.mem, sizeof(MPCMemory)); /* the memory the outputs at t left */
     return CORE_OK;
 }
+
+/* exchange_order = 1: an engine in the Gauss-Seidel order, this controller stepped before the plant, reads the
+ * duties after the step; they stay those the step committed (computed at its start) until the inputs change. */
+int model_holds_outputs(const CoreInstance *inst) { return inst->snap.values[IDX_exchange_order] == 1.0; }

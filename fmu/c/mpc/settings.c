@@ -40,8 +40,14 @@ const char *mpc_settings_from(const double *v, MPCSettings *out, char *why, int 
         !integer("mode", v[IDX_mode], why, size) || !integer("mpc_safe_stop_after", v[IDX_mpc_safe_stop_after], why, size) ||
         !integer("ref_x_terms", v[IDX_ref_x_terms], why, size) || !integer("ref_y_terms", v[IDX_ref_y_terms], why, size) ||
         !integer("mpc_terminal", v[IDX_mpc_terminal], why, size) || !integer("mpc_du_soft", v[IDX_mpc_du_soft], why, size) ||
-        !integer("mpc_delay_compensation", v[IDX_mpc_delay_compensation], why, size))
+        !integer("mpc_delay_compensation", v[IDX_mpc_delay_compensation], why, size) ||
+        !integer("exchange_order", v[IDX_exchange_order], why, size))
         return why;
+    if (v[IDX_exchange_order] != 0.0 && v[IDX_exchange_order] != 1.0) {
+        MPC_WHY(why, size, "exchange_order must be 0 (Jacobi) or 1 (Gauss-Seidel, the controller first), got %g",
+                v[IDX_exchange_order]);
+        return why;
+    }
     memset(&s, 0, sizeof s);
     s.P = (int)v[IDX_mpc_P];
     s.m = (int)v[IDX_mpc_m];

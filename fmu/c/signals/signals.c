@@ -50,3 +50,8 @@ CoreStatus model_step(CoreInstance *inst, double t, double h) {
     inst->snap.states[0] += 1.0;
     return CORE_OK;
 }
+
+int model_holds_outputs(const CoreInstance *inst) { /* functions of time: a read after a step is at its end */
+    (void)inst;
+    return 0;
+}
