@@ -195,7 +195,8 @@ def run_items(summary: pd.DataFrame, metas: dict, skip: set[str]) -> list[str]:
             + (
                 f" **It stopped safely** at t = {meta['safe_stop_time_s']:g} s: "
                 + (
-                    f"at rest {stop['time_s']:.2g} s and {stop['distance_m']:.2g} m later."
+                    f"at rest {stop['time_s']:.2g} s and {stop['distance_m']:.2g} m later"
+                    + (f", and {stop['drift_m']:.2g} m of drift after." if stop.get("drift_m") is not None else ".")
                     if stop["at_rest"]
                     else f"still moving at the end, {stop['distance_m']:.2g} m later."
                 )

@@ -284,7 +284,23 @@ def rhs(s: np.ndarray, u: np.ndarray, p: Parameters) -> np.ndarray:
         dw_L = (k.d_r * r1 + k.b_r * r2) / k.S
         dw_R = (k.d_l * r1 - k.b_l * r2) / k.S
         dv, domega = body_velocity(p, dw_L, dw_R)
-    return np.array([di_L, di_R, dw_L, dw_R, v * np.cos(alpha), v * np.sin(alpha), omega, dm, dsoc, dv, domega])
+    ground, turn = surface_to_plane(p, alpha)
+    h = v * ground  # the horizontal speed, and the heading's rate in the plane, on a grade (1, 1 on flat ground)
+    return np.array([di_L, di_R, dw_L, dw_R, h * np.cos(alpha), h * np.sin(alpha), omega * turn, dm, dsoc, dv, domega])
+
+
+def surface_to_plane(p: Parameters, alpha: float) -> tuple[float, float]:
+    """How the robot's motion on the grade appears in the horizontal (x, y, alpha) of the map: the factors on
+    the surface speed v and on the yaw rate omega (about the surface's normal).
+
+    On the plane z = grade_x x + grade_y y a horizontal step dl along the heading alpha climbs s dl
+    (s = grade_x cos(alpha) + grade_y sin(alpha)), a surface path of dl sqrt(1 + s^2): the horizontal speed is
+    v / sqrt(1 + s^2). A turn by d(theta) about the normal turns the horizontal heading by
+    d(theta) (1 + s^2) / sqrt(1 + g^2), g^2 = grade_x^2 + grade_y^2 (the plane's metric I + g g^T, whose
+    determinant is 1 + g^2, on the direction (cos alpha, sin alpha)). Both exactly 1 on flat ground.
+    """
+    s = p.grade_x * math.cos(alpha) + p.grade_y * math.sin(alpha)
+    return 1.0 / math.sqrt(1.0 + s * s), (1.0 + s * s) / math.sqrt(1.0 + p.grade_x**2 + p.grade_y**2)
 
 
 def open_circuit_voltage(p: Parameters, soc: float) -> float:

@@ -27,8 +27,17 @@ def mission(sc: Scenario, metrics: dict[str, Any], meta: dict[str, Any], samples
     """
     failed: list[str] = []
     if meta.get("safe_stop_time_s") is not None:
+        stop = meta.get("safe_stop") or {}
+        held = (
+            f", at rest {stop['time_s']:.2g} s later (drift after it {stop['drift_m']:.2g} m)"
+            if stop.get("at_rest") and stop.get("drift_m") is not None
+            else ", and it was not at rest at the end"
+            if stop
+            else ""
+        )
         failed.append(
             f"a safe stop at t = {meta['safe_stop_time_s']:g} s after {sc.mpc.safe_stop_after} failed solves in a row"
+            + held
         )
     lost = meta.get("lost")
     if lost:

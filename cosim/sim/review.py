@@ -27,6 +27,7 @@ import json
 import numpy as np
 
 from sprayer_cosim.cosim.config.settings import Scenario
+from sprayer_cosim.cosim.control.brake import holding_current
 from sprayer_cosim.cosim.control.mpc import LTVMPC
 from sprayer_cosim.models.error_model import augmented
 from sprayer_cosim.models.plant import rk4_step_limit, steady_state
@@ -321,7 +322,8 @@ def to_json(checks: list[Check]) -> str:
 
 
 def plausibility_warnings(sc: Scenario) -> list[str]:
-    """What runs but is likely a mistake, one line each: a stall current beyond ``sim.plausible_current``, and an
+    """What runs but is likely a mistake, one line each: a stall current beyond ``sim.plausible_current``, a grade
+    that a safe stop cannot hold within its current (:func:`cosim.control.brake.holding_current`), and an
     estimator that cannot observe its state from the outputs it measures (``cosim review`` fails the same)."""
     p = sc.parameters
     stall = p.U_0 / (p.R_a + p.R_z)
@@ -331,6 +333,13 @@ def plausibility_warnings(sc: Scenario) -> list[str]:
             f"a motor's stall current U_0 / (R_a + R_z) = {stall:.3g} A is beyond sim.plausible_current = "
             f"{sc.sim.plausible_current:g} A (no motor driver of a field robot passes it: are parameters.U_0, R_a "
             f"and R_z as meant?)"
+        )
+    hold = holding_current(p)
+    if sc.mpc.safe_stop_after > 0 and hold > sc.mpc.safe_stop_current:
+        out.append(
+            f"a safe stop cannot hold on this grade: at rest on its steepest heading a motor needs {hold:.3g} A "
+            f"(m g s / sqrt(1 + s^2), the tank full), beyond mpc.safe_stop_current = {sc.mpc.safe_stop_current:g} A; "
+            f"it would roll"
         )
     observable = _observability(sc)
     if observable.status == FAIL:

@@ -290,7 +290,9 @@ class ClosedLoop:
             "fallback_steps": int(self.counts.fallbacks),
             "safe_stop_steps": int(self.counts.stop_steps),
             "safe_stop_time_s": safe_stop,
-            "safe_stop": None if safe_stop is None else stopping(df["time"], df["v"], df["omega"], safe_stop),
+            "safe_stop": None
+            if safe_stop is None
+            else stopping(df["time"], df["v"], df["omega"], safe_stop, x=df["x"], y=df["y"]),
             "lost": None if safe_stop is not None else lost_robot(sc, df, metrics["position"]),  # stopped, not lost
             "estimator_time_median_s": float(np.median(self.est_times)) if self.est_times else None,
             "max_abs_v": float(np.max(np.abs(df["v"]))),

@@ -91,9 +91,14 @@ void model_derivatives(const double *p, const double *s, double *ds) {
         ds[9] = r_G * (L_R * ds[2] + L_L * ds[3]) / D;
         ds[10] = r_G * (ds[3] - ds[2]) / D;
     }
-    ds[4] = v * cos(alpha);
-    ds[5] = v * sin(alpha);
-    ds[6] = omega;
+    { /* the motion on the grade in the map's horizontal x, y, alpha (models/plant.py surface_to_plane): the
+       * horizontal speed v / sqrt(1 + s^2), the heading's rate omega (1 + s^2) / sqrt(1 + g^2); 1 when flat */
+        const double h = v * (1.0 / sqrt(1.0 + slope * slope));
+        const double turn = (1.0 + slope * slope) / sqrt(1.0 + gx * gx + gy * gy);
+        ds[4] = h * cos(alpha);
+        ds[5] = h * sin(alpha);
+        ds[6] = omega * turn;
+    }
     ds[7] = m_h > 0.0 ? -p[IDX_rho] * p[IDX_A_pipe] * p[IDX_v_flow] * spray : 0.0; /* eq. 23 */
     ds[8] = p[IDX_Q_bat] > 0.0 && soc > 0.0 ? -i_bat / (3600.0 * p[IDX_Q_bat]) : 0.0;
 }

@@ -86,3 +86,68 @@ def test_on_a_slope_with_no_duty_the_robot_rolls_back_at_the_balance_speed(fmi):
     assert col(out, "x")[-1] < 0  # it rolled downhill, backwards
     across = run_fmu(Parameters().replace(grade_y=0.1, A_pipe=0.0), (0.0, 0.0, 0.0, 0.0, 0.0), 5.0, fmi)
     assert np.abs(col(across, "v")).max() < 1e-12  # a slope across the heading pulls nothing along it
+
+
+def _oracle_with_work(p: Parameters, u, seconds: float, alpha0: float = 0.0):
+    """The oracle (solve_ivp, DOP853 at rtol 1e-12) with two more states: the surface path int v dt and the work
+    done against gravity int m g s v / sqrt(1 + s^2) dt (the mass constant: no spray)."""
+    from scipy.integrate import solve_ivp
+
+    mass = p.m_b + p.m_h0
+
+    def f(t, z):
+        ds = rhs(z[:11], np.array(u, float), p)
+        v = z[9] if p.mu > 0 else (p.r_G * (p.L_R * z[2] + p.L_L * z[3]) / (p.L_L + p.L_R))
+        s = p.grade_x * math.cos(z[6]) + p.grade_y * math.sin(z[6])
+        return [*ds, v, mass * GRAVITY * s / math.sqrt(1 + s * s) * v]
+
+    z0 = [*initial_state(p, alpha0=alpha0), 0.0, 0.0]
+    res = solve_ivp(f, (0.0, seconds), z0, method="DOP853", rtol=1e-12, atol=1e-12)
+    return res.y[:, -1], mass
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("grade", [(0.2, 0.0), (-0.15, 0.1)], ids=["20 % up", "down and across"])
+def test_on_a_grade_the_map_advances_at_the_horizontal_speed_and_the_slopes_work_is_the_potential_energy(grade, fmi):
+    """x and y are horizontal and v runs along the surface: x advances v / sqrt(1 + s^2) (straight up 20 % for
+    10 s it ran 1.98 % too far, 0.083 m), and the work against gravity equals m g dz with z = grade . (x, y)
+    (it was 6.5 J off in 336 J). In the oracle to 1e-9 J, and the FMU's end pose gives the same dz."""
+    p = Parameters().replace(grade_x=grade[0], grade_y=grade[1], A_pipe=0.0)
+    u = (0.8, 0.8, 0.0, 0.0, 0.0)  # straight: the heading stays alpha0
+    end, mass = _oracle_with_work(p, u, 10.0)
+    s = grade[0]
+    assert end[4] == pytest.approx(end[11] / math.sqrt(1 + s * s), rel=1e-10)  # the horizontal share of the path
+    dz = grade[0] * end[4] + grade[1] * end[5]
+    assert mass * GRAVITY * dz == pytest.approx(end[12], abs=1e-9)  # the slope's work closes
+    assert abs(end[12]) > 10.0  # (and is not nothing: 336 J up 20 %)
+    out = run_fmu(p, u, 10.0, fmi)
+    fmu_dz = grade[0] * col(out, "x")[-1] + grade[1] * col(out, "y")[-1]
+    assert mass * GRAVITY * fmu_dz == pytest.approx(end[12], abs=1e-6)  # measured within 1e-8 J
+
+
+def test_a_turn_about_the_surfaces_normal_turns_the_maps_heading_by_the_planes_metric():
+    """dalpha/dt = omega (1 + s^2) / sqrt(1 + g^2): across the slope (s = 0) the map's heading turns slower than
+    omega, up it faster; and a whole turn about the normal is a whole turn on the map (int omega dt = 2 pi)."""
+    from scipy.integrate import solve_ivp
+
+    gx, gy = 0.3, -0.2
+    p = Parameters().replace(grade_x=gx, grade_y=gy, A_pipe=0.0)
+    g = math.hypot(gx, gy)
+    state = initial_state(p)
+    state[2], state[3] = -10.0, 10.0  # spinning in place
+    for alpha, want in ((math.atan2(gx, -gy), 1 / math.sqrt(1 + g * g)), (math.atan2(gy, gx), math.sqrt(1 + g * g))):
+        state[6] = alpha
+        ds = rhs(state, np.zeros(5), p)
+        omega = p.r_G * (state[3] - state[2]) / (p.L_L + p.L_R)
+        assert ds[6] / omega == pytest.approx(want, rel=1e-12)
+    u = (-0.6, 0.6, 0.0, 0.0, 0.0)
+
+    def f(t, z):
+        return [*rhs(z[:11], np.array(u), p), p.r_G * (z[3] - z[2]) / (p.L_L + p.L_R)]
+
+    def whole_turn(t, z):
+        return z[6] - 2 * math.pi
+
+    whole_turn.terminal = True
+    res = solve_ivp(f, (0.0, 60.0), [*initial_state(p), 0.0], rtol=1e-12, atol=1e-12, events=whole_turn)
+    assert res.t_events[0].size == 1 and res.y_events[0][0][11] == pytest.approx(2 * math.pi, rel=1e-9)

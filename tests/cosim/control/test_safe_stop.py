@@ -1,6 +1,7 @@
 """Where a robot meets the field: the fallback within the rate bound, a stop that brakes and stops spraying,
 failures counted apart from held steps, noise inputs with streams of their own, and a lost robot said aloud."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -101,7 +102,7 @@ def test_failed_solves_fallback_steps_and_stopped_steps_are_counted_apart():
     assert (m["solver_failures"], m["fallback_steps"], m["safe_stop_steps"]) == (3, 2, 28)  # 2 + 1 + 27 held
     assert m["safe_stop_time_s"] == pytest.approx(3.2)
     row = json.loads(json.dumps(m))  # what run.json holds
-    assert set(row["safe_stop"]) == {"time_s", "distance_m", "at_rest"}
+    assert set(row["safe_stop"]) == {"time_s", "distance_m", "at_rest", "drift_m"}
 
 
 def test_nothing_is_sprayed_on_the_fallback_or_after_a_stop():
@@ -229,3 +230,91 @@ def test_the_controller_keeps_its_model_while_the_plant_differs(controller, monk
     assert table["m_b"] == 45.0 and r.meta["scenario"]["model"] == {"m_b": 30.0}  # the plant ran at 45 kg
     same = simulate(load_scenario("circle-feasible", {"parameters.m_b": 45.0, "controller": controller}))
     assert not np.array_equal(r.timeseries["x"], same.timeseries["x"])  # a controller that knows differs
+
+
+GRADES = [{"parameters.grade_x": 0.1}, {"parameters.grade_x": -0.1}, {"parameters.grade_y": 0.1}]
+
+
+def _stopped_on(grade: dict, controller: str = "ltv-mpc", duration: float = 15.0):
+    sc = load_scenario("circle-feasible", {"duration": duration, "mpc.safe_stop_after": 3, **grade})
+    if controller == "ltv-mpc":
+        mpc = LTVMPC(sc.mpc, sc.parameters)
+        failing_after(mpc, 30)
+        return sc, simulate(sc, controller=mpc)
+    from sprayer_cosim.cosim.sim.mpc_c import CompiledMPC
+
+    ctl = CompiledMPC(sc.mpc, sc.parameters, sc.mode, sc.reference)
+    real, calls = ctl.solve, {"n": 0}
+
+    def failing(meas, ref=None):  # the C controller's status 2 (numerical failure) from the 31st solve on
+        calls["n"] += 1
+        plan = real(meas, ref)
+        if calls["n"] > 30:
+            stop = calls["n"] > 32
+            plan = dataclasses.replace(plan, ok=False, safe_stop=stop, status="numerical failure (injected)")
+        return plan
+
+    ctl.solve = failing
+    return sc, simulate(sc, controller=ctl)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["ltv-mpc", "ltv-mpc-c"])
+@pytest.mark.parametrize("grade", GRADES, ids=["up-10", "down-10", "across-10"])
+def test_a_safe_stop_holds_on_a_grade_of_either_sign(grade, controller):
+    """The brake's integral action (its estimate of the ground's pull from each step's unexplained speed change)
+    holds the robot where it came to rest: before it, the 10 % downhill was never at rest (1.75 m in 14.6 s) and
+    the uphill rolled back 0.33 m after its 'at rest'."""
+    sc, r = _stopped_on(grade, controller)
+    stop = r.meta["safe_stop"]
+    assert stop["at_rest"] and stop["drift_m"] < 0.01  # measured 0.12-0.22 mm
+    ts = r.timeseries
+    rest = ts[ts.time >= r.meta["safe_stop_time_s"] + stop["time_s"]]
+    assert rest["v"].abs().max() < 0.01
+    after = ts[ts.time >= r.meta["safe_stop_time_s"] + 0.02]
+    assert after[["i_L", "i_R"]].abs().to_numpy().max() <= sc.mpc.safe_stop_current * 1.02
+    # it holds with the current the closed form says, the heading's share of the grade
+    from sprayer_cosim.cosim.control.brake import holding_current
+
+    last = ts.iloc[-1]
+    p = sc.parameters
+    s = p.grade_x * np.cos(last.alpha) + p.grade_y * np.sin(last.alpha)
+    along = dataclasses.replace(p, grade_x=s, grade_y=0.0)
+    held = (abs(last.i_L) + abs(last.i_R)) / 2
+    assert held == pytest.approx(holding_current(along, last.m_h), rel=0.02)
+
+
+def test_the_holding_current_is_the_plants_own_at_rest():
+    """The closed form against the plant (solve_ivp): the shafts held at rest on 10 % by that current stay."""
+    from sprayer_cosim.cosim.control.brake import holding_current
+    from sprayer_cosim.models.plant import rhs
+
+    for grade in (0.1, -0.25):
+        p = dataclasses.replace(load_scenario("circle-feasible").parameters, grade_x=grade)
+        i = holding_current(p) * np.sign(grade)
+        s0 = initial_state(p)  # at rest, heading along x: up the grade
+        s0[0] = s0[1] = i
+        ds = rhs(s0, np.array([0.0, 0.0, 0.0, 0.0, 0.0]), p)
+        assert np.abs(ds[2:4]).max() < 1e-9  # the shafts do not accelerate
+
+
+def test_a_grade_beyond_the_stops_current_is_said_before_the_run_and_the_run_says_it_rolled():
+    from sprayer_cosim.cosim.sim.review import plausibility_warnings
+
+    steep = {"parameters.grade_x": 0.2, "mpc.safe_stop_current": 2.0}
+    sc = load_scenario("circle-feasible", {"mpc.safe_stop_after": 3, **steep})
+    (line,) = [w for w in plausibility_warnings(sc) if "safe stop" in w]
+    assert "a motor needs 2.62 A" in line and "mpc.safe_stop_current = 2 A" in line
+    assert not [w for w in plausibility_warnings(load_scenario("circle-feasible", GRADES[0])) if "safe stop" in w]
+    _, r = _stopped_on(steep, duration=10.0)
+    assert not r.meta["safe_stop"]["at_rest"]
+
+
+def test_at_rest_means_for_the_rest_of_the_run_and_the_drift_after_it_is_measured():
+    t = np.linspace(0.0, 4.0, 401)
+    v = np.where(t < 2.0, 0.0, 0.05)  # at rest, then rolls away at 5 cm/s
+    away = stopping(t, v, np.zeros_like(t), 1.0, x=np.cumsum(v) * 0.01, y=np.zeros_like(t))
+    assert not away["at_rest"]  # before: at rest after 0 s
+    creep = np.full_like(t, 0.004)  # a creep under the threshold: at rest, and its drift measured
+    held = stopping(t, creep, np.zeros_like(t), 1.0, x=0.004 * t, y=np.zeros_like(t))
+    assert held["at_rest"] and held["time_s"] == 0.0 and held["drift_m"] == pytest.approx(0.004 * 3.0)
