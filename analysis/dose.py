@@ -1,8 +1,8 @@
-"""The dose that lands: a raster of the sprayed mass per area from a field run's record, and its metrics.
+"""The dose that lands, and its metrics: exact at points along each pass, and a raster map to draw.
 
 Each recording step releases the mass the tank lost over it (the FMU's m_h,
-so the map holds exactly what left the tank); it lands across the swath at
-the robot's pose midway through the step, spread by the nozzle's pattern:
+so what is counted is what left the tank), spread across the swath by the
+nozzle's pattern:
 
 - ``uniform``: evenly over the swath;
 - ``trapezoid``: flat over the swath less ``edge`` on each side, falling
@@ -11,12 +11,19 @@ the robot's pose midway through the step, spread by the nozzle's pattern:
 - ``gaussian``: a normal of standard deviation swath / 2, cut at 3 of them
   (passes one swath apart sum to within 1.4 % of even).
 
-The cell is 5 cm (``CELL``) or finer; the pattern is sampled at a quarter of
-a cell across and each step at a quarter of a cell along, and each deposit
-is shared by the four cells round it (cloud in cell). The target area
-is each row's band of one swath about its centreline over its length (for a
-waypoint path, the band along the whole path). Standard library, numpy and
-``models`` only (``analysis`` never imports ``cosim``).
+The metrics (:func:`field_metrics`) take the dose at the points of
+:func:`target_lattice`, laid in each pass's own frame over what a pass can
+spray (each row's band of one swath over its length, no end caps; for a
+waypoint path, the band along the whole path), from :func:`dose_at`: each
+step's mass over the ground it swept, between the boom's lines at its two
+poses. They depend on no grid: a rotated, moved or regridded field gives the
+same figures.
+
+The map (:func:`dose_map`, the report's figure) is a raster: the cell is
+5 cm (``CELL``) or finer; the pattern is sampled at a quarter of a cell
+across and each step at a quarter of a cell along, and each deposit is
+shared by the four cells round it (cloud in cell). Standard library, numpy,
+scipy and ``models`` only (``analysis`` never imports ``cosim``).
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ import math
 
 import numpy as np
 
-from sprayer_cosim.models.field import FieldPlan, plan_for
+from sprayer_cosim.models.field import FieldPlan, plan_for, pose_along
 
 CELL = 0.05  # [m]
 #: ISO 16122-2's bound on a boom sprayer's distribution, and the under- and over-dose thresholds (of the target)
@@ -142,28 +149,172 @@ def dose_map(df, plan: FieldPlan, spray: dict, rho: float, cell: float = CELL) -
     return dataclasses.replace(m, target=target_mask(plan, spray["swath"], CX, CY))
 
 
-def field_metrics(df, plan: FieldPlan, spray: dict, rho: float, dmap: DoseMap | None = None) -> dict:
+#: the target's sample spacing [m]: the points stand at the centres of a lattice laid in each pass's own frame
+LATTICE = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class Target:
+    """Points over the target (what the passes can spray: each row's band of one swath over its length, no end
+    caps; for a waypoint path, the band along its whole centreline), each standing for ``area`` [m^2] of it.
+
+    The lattice is laid in each pass's own frame (along it from its start, across it from its centreline), so
+    a rotated, moved or regridded field has the same points in its own frame: the figures taken over them do not
+    depend on any grid, and no point lies on a band's edge (they sit half a spacing in)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    area: np.ndarray
+    segment: np.ndarray  # the pass's index in the plan's rows (or the waypoint path's segments)
+    across: np.ndarray  # the offset from the pass's centreline [m], to its left
+
+
+def target_lattice(plan: FieldPlan, swath: float, spacing: float = LATTICE) -> Target:
+    """The target's points (:class:`Target`): on an arc, each weighted by the arc's radius at its offset."""
+    parts = []
+    for k, seg in enumerate(plan.rows or plan.path.segments):
+        n_a, n_c = max(math.ceil(seg.length / spacing), 1), max(math.ceil(swath / spacing), 1)
+        along = (np.arange(n_a) + 0.5) * (seg.length / n_a)
+        across = (np.arange(n_c) + 0.5) * (swath / n_c) - swath / 2
+        A, C = (g.ravel() for g in np.meshgrid(along, across))
+        x, y, heading = pose_along(seg, A)
+        area = np.full(A.shape, seg.length / n_a * swath / n_c)
+        if seg.radius > 0:  # an arc's band: the inner side shorter, the outer longer
+            area = area * (1.0 - seg.turn * C / seg.radius)
+        keep = area > 0  # a band wider than the arc's radius has no inner side there
+        parts.append((x - C * np.sin(heading), y + C * np.cos(heading), area, np.full(A.shape, k), C, keep))
+    x, y, area, segment, across = (np.concatenate([p[i][p[5]] for p in parts]) for i in range(5))
+    return Target(x, y, area, segment, across)
+
+
+def density(kind: str, swath: float, edge: float, c: np.ndarray) -> np.ndarray:
+    """The pattern's density across the heading [1/m] at offsets ``c``; each integrates to 1 (as ``pattern``)."""
+    c = np.abs(np.asarray(c, float))
+    ramp = swath * edge
+    if kind == "uniform" or (kind == "trapezoid" and ramp <= 0):
+        return np.where(c < swath / 2, 1.0 / swath, 0.0)
+    if kind == "trapezoid":
+        return np.clip((swath / 2 * (1 + edge) - c) / ramp, 0.0, 1.0) / swath
+    sigma = swath / 2  # gaussian, cut at 3 sigma and scaled to 1 over the cut
+    scale = sigma * math.sqrt(2 * math.pi) * math.erf(3 / math.sqrt(2))
+    return np.where(c < 3 * sigma, np.exp(-0.5 * (c / sigma) ** 2) / scale, 0.0)
+
+
+def dose_at(target: Target, df, spray: dict, rho: float) -> np.ndarray:
+    """The dose [L/ha] at the target's points: each recording step's released mass spread over the area the
+    swath swept in it, evaluated exactly at each point.
+
+    A step's area lies between the boom's line at its start pose and at its end pose (each across its heading),
+    so the steps tile the ground a path sweeps with neither gap nor overlap. Within it the mass is spread across
+    by the pattern's density, and along as the step's arc of constant curvature kappa (its heading's change over
+    its length) sweeps it: at offset c the ground passes at (1 - kappa c) of the centre's speed, so a turn's inner
+    side gets more. A step at rest (under 0.1 mm) spreads over 0.1 mm ahead of it.
+    """
+    from scipy.spatial import cKDTree
+
+    x, y, a = (np.asarray(df[c], float) for c in ("x", "y", "alpha"))
+    released = np.maximum(-np.diff(np.asarray(df["m_h"], float)), 0.0)
+    keep = np.flatnonzero(released > 0)
+    mass = np.zeros(target.x.size)
+    if not keep.size:
+        return mass
+    turn = np.angle(np.exp(1j * (a[1:] - a[:-1])))[keep]  # the heading's change over the step
+    am = a[keep] + 0.5 * turn
+    tx, ty = np.cos(am), np.sin(am)
+    x0, y0, x1, y1, dm = x[keep], y[keep], x[keep + 1], y[keep + 1], released[keep]
+    step = (x1 - x0) * tx + (y1 - y0) * ty  # along the heading (negative: backwards)
+    still = np.abs(step) < 1e-4
+    length = np.where(still, 1e-4, np.abs(step))
+    kappa = np.where(still, 0.0, turn / np.where(still, 1.0, step))
+    # the boom's lines at the step's ends: at rest, 0.1 mm apart along its heading
+    sx, sy = np.cos(np.where(still, am, a[keep])), np.sin(np.where(still, am, a[keep]))
+    ex, ey = np.cos(np.where(still, am, a[keep + 1])), np.sin(np.where(still, am, a[keep + 1]))
+    sign = np.where(step < 0, -1.0, 1.0)  # backwards: the start line is ahead of the end line
+    bx0, by0 = np.where(still, x0 - 0.5e-4 * tx, x0), np.where(still, y0 - 0.5e-4 * ty, y0)
+    bx1, by1 = np.where(still, x0 + 0.5e-4 * tx, x1), np.where(still, y0 + 0.5e-4 * ty, y1)
+    kind, swath, edge = spray["pattern"], float(spray["swath"]), float(spray["edge"])
+    half = {"uniform": swath / 2, "trapezoid": swath / 2 * (1 + edge), "gaussian": 1.5 * swath}[kind]
+    cx, cy = 0.5 * (bx0 + bx1), 0.5 * (by0 + by1)  # each area's centre, and a circle that holds it
+    radius = np.hypot(length / 2, half) + half * np.abs(turn) + 1e-9
+    # one query per group of consecutive steps, its circle holding every step's; each candidate point is then
+    # boxed in the group's frame and tested against each step of the group (the query is what costs)
+    ox, oy = target.x.mean(), target.y.mean()  # near the origin: UTM-size coordinates lose no precision here
+    tree = cKDTree(np.column_stack([target.x - ox, target.y - oy]))
+    group = 16
+    starts = np.arange(0, keep.size, group)
+    sizes = np.diff(np.append(starts, keep.size))
+    owner = np.repeat(np.arange(starts.size), sizes)
+    gx, gy = np.add.reduceat(cx, starts) / sizes, np.add.reduceat(cy, starts) / sizes
+    gr = np.maximum.reduceat(np.hypot(cx - gx[owner], cy - gy[owner]) + radius, starts)
+    near = tree.query_ball_point(np.column_stack([gx - ox, gy - oy]), gr)
+    counts = np.fromiter((len(n) for n in near), int, len(near))
+    if not counts.sum():
+        return mass
+    cand = np.concatenate([np.asarray(n, int) for n in near if n])
+    cg = np.repeat(np.arange(len(near)), counts)
+    # the box of the group's areas (their corners: the boom's ends at both lines) in its first step's frame
+    fx, fy = tx[starts], ty[starts]
+    corner_a, corner_c = [], []
+    for px, py, ux, uy in ((bx0, by0, sx, sy), (bx1, by1, ex, ey)):
+        for side in (-half, half):
+            wx, wy = px - side * uy - gx[owner], py + side * ux - gy[owner]
+            corner_a.append(wx * fx[owner] + wy * fy[owner])
+            corner_c.append(-wx * fy[owner] + wy * fx[owner])
+    box = [
+        f(g(c, axis=0), starts)
+        for c in (corner_a, corner_c)
+        for f, g in ((np.minimum.reduceat, np.min), (np.maximum.reduceat, np.max))
+    ]
+    dx, dy = target.x[cand] - gx[cg], target.y[cand] - gy[cg]
+    ga, gc = dx * fx[cg] + dy * fy[cg], -dx * fy[cg] + dy * fx[cg]
+    slack = 1e-9 + 1e-12 * np.abs(ga)
+    inbox = (
+        (ga >= box[0][cg] - slack)
+        & (ga <= box[1][cg] + slack)
+        & (gc >= box[2][cg] - slack)
+        & (gc <= box[3][cg] + slack)
+    )
+    cand, cg = cand[inbox], cg[inbox]
+    for begin in range(0, cand.size, 200_000):  # a bounded share of memory at a time
+        pc, pg = cand[begin : begin + 200_000], cg[begin : begin + 200_000]
+        reps = sizes[pg]
+        pts = np.repeat(pc, reps)
+        k = np.repeat(starts[pg], reps) + np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps)
+        px, py = target.x[pts], target.y[pts]
+        ahead = sign[k] * ((px - bx0[k]) * sx[k] + (py - by0[k]) * sy[k]) >= 0  # past the start line
+        behind = sign[k] * ((px - bx1[k]) * ex[k] + (py - by1[k]) * ey[k]) < 0  # not yet at the end line
+        across = -(px - cx[k]) * ty[k] + (py - cy[k]) * tx[k]
+        speed = 1.0 - kappa[k] * across  # the ground's speed at that offset, of the centre's
+        inside = ahead & behind & (speed > 1e-6)
+        pts, k, across, speed = pts[inside], k[inside], across[inside], speed[inside]
+        share = dm[k] / (length[k] * speed) * density(kind, swath, edge, across)  # kg/m^2
+        mass += np.bincount(pts, weights=share, minlength=target.x.size)
+    return mass / rho * 1000.0 * 10000.0  # kg/m^2 -> L/ha
+
+
+def field_metrics(df, plan: FieldPlan, spray: dict, rho: float) -> dict:
     """A field run's metrics: the dose against its target, its evenness, what went astray, rows and time."""
-    dmap = dmap or dose_map(df, plan, spray, rho)
+    target = target_lattice(plan, float(spray["swath"]))
+    on, w = dose_at(target, df, spray, rho), target.area
     rate = float(spray["rate"])
-    on = dmap.dose[dmap.target]
-    cell_area = dmap.cell**2
     released = float(np.sum(np.maximum(-np.diff(np.asarray(df["m_h"], float)), 0.0)))
-    on_target_kg = float(np.sum(on)) * cell_area * rho / 1000.0 / 10000.0
-    rows = _rows(df, plan, dmap, rate)
+    on_target_kg = float(np.sum(on * w)) * rho / 1000.0 / 10000.0
+    rows = _rows(df, plan, target, on, rate)
     progress = np.asarray(df["path_s"], float) * plan.path.speed if "path_s" in df else None
     last_end = plan.row_spans[-1][1]
     done = np.flatnonzero(progress >= last_end) if progress is not None else np.array([], int)
-    mean = float(np.mean(on)) if on.size else float("nan")
+    area = float(w.sum())
+    mean = float(np.sum(w * on) / area) if on.size else float("nan")
+    spread = float(np.sqrt(np.sum(w * (on - mean) ** 2) / area)) if on.size else float("nan")
     out = {
         "target_l_ha": rate,
         "dose_mean_l_ha": mean,
         "dose_mean_ratio": mean / rate,
-        "dose_cv": float(np.std(on) / mean) if on.size and mean > 0 else float("nan"),
+        "dose_cv": spread / mean if on.size and mean > 0 else float("nan"),
         "cv_bound": CV_BOUND,
-        "under_dosed_m2": float(np.sum(on < UNDER * rate)) * cell_area,
-        "over_dosed_m2": float(np.sum(on > OVER * rate)) * cell_area,
-        "target_m2": float(on.size) * cell_area,
+        "under_dosed_m2": float(np.sum(w[on < UNDER * rate])),
+        "over_dosed_m2": float(np.sum(w[on > OVER * rate])),
+        "target_m2": area,
         "released_kg": released,
         "off_target_kg": max(released - on_target_kg, 0.0),
         "rows": len(plan.row_spans),
@@ -173,13 +324,13 @@ def field_metrics(df, plan: FieldPlan, spray: dict, rho: float, dmap: DoseMap | 
         "mission_time_s": float(np.asarray(df["time"])[done[0]]) if done.size else None,
         "tank_left_kg": float(np.asarray(df["m_h"])[-1]),
         "tank_dry": bool(np.asarray(df["m_h"])[-1] <= 0.0),
-        "unsprayed_m2": float(np.sum(on < 0.5 * rate)) * cell_area,
+        "unsprayed_m2": float(np.sum(w[on < 0.5 * rate])),
         "clipped_steps": int(np.sum(df["spray_clipped"])) if "spray_clipped" in df else 0,
         "clipped_times_s": _spans(df, "spray_clipped"),
         "turn": plan.turn,
         "turn_radius_m": plan.radius,
         "turn_reason": plan.reason,
-        "cell_m": dmap.cell,
+        "lattice_m": LATTICE,
     }
     out["per_row"] = rows
     return out
@@ -195,21 +346,19 @@ def _spans(df, column: str, most: int = 5) -> list[list[float]]:
     return [[float(t[a]), float(t[b - 1])] for a, b in zip(edges[::2], edges[1::2], strict=True)][:most]
 
 
-def _rows(df, plan: FieldPlan, dmap: DoseMap, rate: float) -> list[dict]:
-    """Per row (or per waypoint path): the lateral error of the robot on it, its dose, and whether it was done."""
+def _rows(df, plan: FieldPlan, target: Target, dose: np.ndarray, rate: float) -> list[dict]:
+    """Per row (or per waypoint path): the lateral error of the robot on it, the dose along its centre (the
+    lattice's points within 1.5 spacings of its centreline), and whether it was done."""
     x, y = np.asarray(df["x"], float), np.asarray(df["y"], float)
-    X, Y = dmap.centres()
-    out = []
-    if not plan.rows:  # a waypoint path: one "row", its lateral error from the governor's record, its centreline's dose
+    centre = np.abs(target.across) <= 1.5 * LATTICE
+    if not plan.rows:  # a waypoint path: one "row", its lateral error from the governor's record
         lat = np.asarray(df["e_lat"], float) if "e_lat" in df else np.zeros(1)
-        centre = dmap.target & target_mask(plan, 2 * dmap.cell, X, Y)
-        return [_row_entry(1, lat, dmap.dose[centre], rate)]
-    for seg in plan.rows:
+        return [_row_entry(1, lat, dose[centre], rate)]
+    out = []
+    for k, seg in enumerate(plan.rows):
         along, across = seg.frame(x, y)
         here = (along >= 0) & (along <= seg.length) & (np.abs(across) < 0.5 * plan.spacing)
-        A, C = seg.frame(X, Y)
-        band = dmap.target & (A >= 0) & (A <= seg.length) & (np.abs(C) <= dmap.cell)  # the row's centreline
-        entry = _row_entry(seg.row, across[here], dmap.dose[band], rate)
+        entry = _row_entry(seg.row, across[here], dose[centre & (target.segment == k)], rate)
         covered = np.asarray(along[here]) if here.any() else np.zeros(0)
         entry["completed"] = bool(entry["completed"] and covered.size and covered.max() >= seg.length - 0.05)
         out.append(entry)

@@ -155,8 +155,9 @@ def field_item(name: str, field: dict) -> str:
     energy = f", {field['energy_Wh']:.3g} Wh from the supply" if field.get("energy_Wh") is not None else ""
     return (
         f"**{name}** (a field): {field['rows_completed']} of {field['rows']} rows {when}; a mean dose of "
-        f"{field['dose_mean_l_ha']:.1f} L/ha against {field['target_l_ha']:g}, a CV of {100 * field['dose_cv']:.1f} % "
-        f"over the rows' bands; lateral error in the rows {100 * field['lateral_rms_m']:.2g} cm rms{energy}."
+        f"{field['dose_mean_l_ha']:.1f} L/ha against {field['target_l_ha']:g}, an area CV of "
+        f"{100 * field['dose_cv']:.1f} % over the rows' bands; lateral error in the rows "
+        f"{100 * field['lateral_rms_m']:.2g} cm rms{energy}."
     )
 
 
@@ -282,7 +283,12 @@ def field_tables(field: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     nan = float("nan")
     t = [
         ("mean dose [L/ha]", f["dose_mean_l_ha"], f"{rate:g}", verdict(abs(f["dose_mean_ratio"] - 1) <= 0.05)),
-        ("dose CV over the rows' bands [%]", 100 * f["dose_cv"], "<= 10 (ISO 16122-2)", verdict(f["dose_cv"] <= 0.1)),
+        (
+            "area CV of the dose over the rows' bands [%]",
+            100 * f["dose_cv"],
+            "<= 10 (ISO 16122-2's bound on a boom's transverse CV, taken here for the area's)",
+            verdict(f["dose_cv"] <= 0.1),
+        ),
         (
             "under-dosed (< 80 %) [m^2]",
             f["under_dosed_m2"],
@@ -337,10 +343,12 @@ def field_finding(name: str, field: dict) -> str:
         )
     return (
         f"**{name}** sprayed {done} {time}: a mean dose of {field['dose_mean_l_ha']:.1f} L/ha against "
-        f"{field['target_l_ha']:g}, a CV of {100 * field['dose_cv']:.1f} % over the rows' bands (ISO 16122-2 asks "
-        f"a boom for 10 %), {field['under_dosed_m2']:.2g} m^2 under-dosed and {field['over_dosed_m2']:.2g} m^2 "
-        f"over-dosed of {field['target_m2']:.3g} m^2; {field['off_target_kg']:.2g} kg went off target. Turns: "
-        f"{field['turn_reason']}. The dose map's cells are {100 * field['cell_m']:g} cm.{dry}"
+        f"{field['target_l_ha']:g}, an area CV of {100 * field['dose_cv']:.1f} % over the rows' bands (not ISO "
+        f"16122-2's 10 %, a boom's transverse CV on a patternator), {field['under_dosed_m2']:.2g} m^2 under-dosed and "
+        f"{field['over_dosed_m2']:.2g} m^2 over-dosed of {field['target_m2']:.3g} m^2; {field['off_target_kg']:.2g} kg "
+        f"went off target. Turns: {field['turn_reason']}. The figures are taken at points "
+        f"{100 * field.get('lattice_m', 0.05):g} cm apart laid along each pass, each step's mass spread over the "
+        f"ground it swept (the map's cells are 5 cm).{dry}"
     )
 
 

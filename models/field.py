@@ -59,7 +59,7 @@ class Segment:
     row: int = 0  # the row's number (1-based) for a row segment, 0 otherwise
 
     def end(self) -> tuple[tuple[float, float], float]:
-        x, y, a = _pose_along(self, self.length)
+        x, y, a = pose_along(self, self.length)
         return (float(x), float(y)), float(a)
 
     def frame(self, x, y):
@@ -70,7 +70,7 @@ class Segment:
         return dx * c + dy * s, -dx * s + dy * c
 
 
-def _pose_along(seg: Segment, dist):
+def pose_along(seg: Segment, dist):
     """(x, y, heading) at arc length ``dist`` into ``seg`` (arrays)."""
     x0, y0 = seg.start
     dist = np.asarray(dist, float)
@@ -119,7 +119,7 @@ class SegmentPath:
             local = dist[m] - self.starts[j]
             if (j == 0 and seg.radius) or (j == len(self.segments) - 1 and seg.radius):
                 local = np.clip(local, 0.0, seg.length)  # an arc at an end is left straight (below)
-            px, py, pa = _pose_along(seg, local)
+            px, py, pa = pose_along(seg, local)
             x[m], y[m], a[m] = px, py, pa
             curv[m] = seg.turn / seg.radius if seg.radius else 0.0
             over = dist[m] - self.starts[j] - local  # beyond an end arc: straight on
@@ -343,6 +343,7 @@ def waypoint_plan(path: SegmentPath, radius: float) -> FieldPlan:
 
 
 __all__ = [
+    "pose_along",
     "Field",
     "FieldError",
     "FieldPlan",

@@ -302,9 +302,10 @@ def test_cosim_run_says_a_safe_stop_and_exits_1(monkeypatch, tmp_path, capsys):
     sets = ["--set", "duration=2", "--set", "mpc.safe_stop_after=2"]
     assert main(["run", "circle-feasible", *sets, "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [
-        "cosim run: circle-feasible: mission failed: a safe stop at t = 0.4 s after 2 failed solves in a row"
-    ]
+    assert len(err) == 1 and err[0].startswith(
+        "cosim run: circle-feasible: mission failed: a safe stop at t = 0.4 s after 2 failed solves in a row, at rest "
+    )
+    assert err[0].endswith(" m)") and "s later (drift after it " in err[0]
     assert (tmp_path / "circle-feasible" / "run.json").exists()  # the run's data are kept: they show the stop
 
 

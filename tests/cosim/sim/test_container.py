@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
 from fmpy.ssp.ssd import read_ssd
 from test_engines import LIBCOSIM_SSP, LOOP_OUT, OWN_ROBOT, _master_run, _need, _run
 
@@ -29,9 +28,18 @@ CASES = [("eight-disturbed", {}), (OWN_ROBOT, {}), ("velocity-step", {"mpc.du_we
 IDS = ["eight-disturbed", "own-robot", "velocity-step-du-weight"]
 
 
+RUN_CONTAINER = """
+import json, sys
+from fmpy import simulate_fmu
+res = simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), step_size=0.1, output_interval=0.1)
+print("RESULT", json.dumps([[float(r[c]) for c in sys.argv[3].split(",")] for r in res]))
+"""
+
+
 def _container_rows(fmu: Path, duration: float, n: int) -> np.ndarray:
-    res = simulate_fmu(str(fmu), stop_time=duration, step_size=0.1, output_interval=0.1)
-    return np.array([[r[c] for c in LOOP_OUT] for r in res])[1 : n + 1]
+    """The container run by FMPy in a process of its own (a container's runtime library stays out of this one)."""
+    rows = _run([RUN_CONTAINER, str(fmu), repr(duration), ",".join(LOOP_OUT)])
+    return np.array(rows)[1 : n + 1]
 
 
 @pytest.mark.slow

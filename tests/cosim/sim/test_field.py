@@ -212,7 +212,7 @@ def test_the_report_has_the_fields_section_map_and_tables(small_run, tmp_path):
     f = r.metrics["field"]
     assert f"## The field: {r.scenario.name}" in text
     assert f"sprayed 2 of 2 rows in {f['mission_time_s']:.0f} s" in text
-    assert f"a CV of {100 * f['dose_cv']:.1f} % over the rows' bands" in text
+    assert f"an area CV of {100 * f['dose_cv']:.1f} % over the rows' bands" in text
     png = tmp_path / "figures" / f"{r.scenario.name}.field.png"
     assert png.exists() and png_title(png) == f"{r.scenario.name}.field"
     rows = pd.read_csv(tmp_path / "tables" / f"{r.scenario.name}.rows.csv")

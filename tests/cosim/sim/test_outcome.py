@@ -67,7 +67,7 @@ def test_a_mission_done_exits_0_and_a_batch_counts_the_missions_failed(tmp_path,
     assert main(["report", str(tmp_path / "one")]) == 0
     summary = (tmp_path / "one" / "report.md").read_text().split("## Summary", 1)[1].strip().splitlines()
     assert summary[0].startswith("- **field** (a field): 1 of 1 rows in ") and "position error" not in summary[0]
-    assert " L/ha against 200, a CV of " in summary[0] and " Wh from the supply." in summary[0]
+    assert " L/ha against 200, an area CV of " in summary[0] and " Wh from the supply." in summary[0]
     sweep = tmp_path / "tank.toml"
     sweep.write_text('base = "field"\n[set]\n"field.rows" = 1\n[grid]\n"parameters.m_h0" = [2.0, 0.02]\n')
     assert main(["batch", str(sweep), "--out", str(tmp_path / "b"), "--no-timeseries"]) == 1
