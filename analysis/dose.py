@@ -187,6 +187,12 @@ def target_lattice(plan: FieldPlan, swath: float, spacing: float = LATTICE) -> T
     return Target(x, y, area, segment, across)
 
 
+def reach(spray: dict) -> float:
+    """How far across the heading the pattern reaches [m]."""
+    swath, edge = float(spray["swath"]), float(spray["edge"])
+    return {"uniform": swath / 2, "trapezoid": swath / 2 * (1 + edge), "gaussian": 1.5 * swath}[spray["pattern"]]
+
+
 def density(kind: str, swath: float, edge: float, c: np.ndarray) -> np.ndarray:
     """The pattern's density across the heading [1/m] at offsets ``c``; each integrates to 1 (as ``pattern``)."""
     c = np.abs(np.asarray(c, float))
@@ -232,8 +238,7 @@ def dose_at(target: Target, df, spray: dict, rho: float) -> np.ndarray:
     sign = np.where(step < 0, -1.0, 1.0)  # backwards: the start line is ahead of the end line
     bx0, by0 = np.where(still, x0 - 0.5e-4 * tx, x0), np.where(still, y0 - 0.5e-4 * ty, y0)
     bx1, by1 = np.where(still, x0 + 0.5e-4 * tx, x1), np.where(still, y0 + 0.5e-4 * ty, y1)
-    kind, swath, edge = spray["pattern"], float(spray["swath"]), float(spray["edge"])
-    half = {"uniform": swath / 2, "trapezoid": swath / 2 * (1 + edge), "gaussian": 1.5 * swath}[kind]
+    kind, swath, edge, half = spray["pattern"], float(spray["swath"]), float(spray["edge"]), reach(spray)
     cx, cy = 0.5 * (bx0 + bx1), 0.5 * (by0 + by1)  # each area's centre, and a circle that holds it
     radius = np.hypot(length / 2, half) + half * np.abs(turn) + 1e-9
     # one query per group of consecutive steps, its circle holding every step's; each candidate point is then
@@ -292,6 +297,44 @@ def dose_at(target: Target, df, spray: dict, rho: float) -> np.ndarray:
     return mass / rho * 1000.0 * 10000.0  # kg/m^2 -> L/ha
 
 
+#: the virtual patternator's bins across the passes [m], and how far from a row's ends its stretch keeps [m]
+PATTERNATOR_BIN, PATTERNATOR_END = 0.10, 1.0
+
+
+def transverse_cv(plan: FieldPlan, target: Target, dose: np.ndarray, reach: float) -> float | None:
+    """The dose's transverse coefficient of variation, in the manner of ISO 16122-2's patternator: across the
+    parallel passes, in bins of 10 cm over the width where every pass that reaches it is in the field (the first
+    row's centreline to the last's, less what a pattern of half-width ``reach`` lacks beyond the outer rows: as
+    a boom's outer nozzles are left out), each bin the area-weighted mean over the rows' straight stretch (their
+    length less 1 m at each end, or their middle third on rows under 3 m). None without that width."""
+    rows = plan.rows
+    if len(rows) < 2:
+        return None
+    along, across = rows[0].frame(target.x, target.y)  # the first row's frame: across is the field's width
+    centres = [rows[0].frame(*r.start)[1] for r in rows]
+    margin = max(reach - plan.spacing / 2, 0.0)
+    # the window's and the bins' edges between the lattice's columns (half a column from any point), so that no
+    # point's place is decided by a rounding tie: the bins are whole columns, as near 10 cm as they fit
+    columns = np.unique(target.across)  # a band's columns, the same in every row
+    pitch = float(columns[-1] - columns[0]) / (columns.size - 1) if columns.size > 1 else LATTICE
+    first_edge = min(centres) - columns.size * pitch / 2
+    lo = first_edge + math.ceil((min(centres) + margin - first_edge) / pitch - 1e-9) * pitch
+    hi = first_edge + math.floor((max(centres) - margin - first_edge) / pitch + 1e-9) * pitch
+    per_bin = max(int(round(PATTERNATOR_BIN / pitch)), 1)
+    n = int(round((hi - lo) / pitch)) // per_bin
+    if n < 2:
+        return None
+    hi = lo + n * per_bin * pitch
+    length = rows[0].length
+    end = PATTERNATOR_END if length >= 3 * PATTERNATOR_END else length / 3
+    inside = (along >= end) & (along <= length - end) & (across >= lo) & (across < hi)
+    bins = np.minimum(((across[inside] - lo) / (per_bin * pitch)).astype(int), n - 1)
+    weight = np.bincount(bins, weights=target.area[inside], minlength=n)
+    held = np.bincount(bins, weights=(target.area * dose)[inside], minlength=n)
+    means = held[weight > 0] / weight[weight > 0]
+    return float(np.std(means) / np.mean(means)) if means.size > 1 and np.mean(means) > 0 else None
+
+
 def field_metrics(df, plan: FieldPlan, spray: dict, rho: float) -> dict:
     """A field run's metrics: the dose against its target, its evenness, what went astray, rows and time."""
     target = target_lattice(plan, float(spray["swath"]))
@@ -331,6 +374,7 @@ def field_metrics(df, plan: FieldPlan, spray: dict, rho: float) -> dict:
         "turn_radius_m": plan.radius,
         "turn_reason": plan.reason,
         "lattice_m": LATTICE,
+        "transverse_cv": transverse_cv(plan, target, on, reach(spray)),
     }
     out["per_row"] = rows
     return out

@@ -286,8 +286,14 @@ def field_tables(field: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
         (
             "area CV of the dose over the rows' bands [%]",
             100 * f["dose_cv"],
-            "<= 10 (ISO 16122-2's bound on a boom's transverse CV, taken here for the area's)",
+            "<= 10 (assumed: ISO 16122-2's bound is for the transverse CV below)",
             verdict(f["dose_cv"] <= 0.1),
+        ),
+        (
+            "transverse CV across the passes, 10 cm bins (ISO 16122-2's manner) [%]",
+            nan if f.get("transverse_cv") is None else 100 * f["transverse_cv"],
+            "<= 10 (ISO 16122-2)",
+            "n/a (no parallel rows)" if f.get("transverse_cv") is None else verdict(f["transverse_cv"] <= 0.1),
         ),
         (
             "under-dosed (< 80 %) [m^2]",

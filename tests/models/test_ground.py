@@ -122,7 +122,7 @@ def test_on_a_grade_the_map_advances_at_the_horizontal_speed_and_the_slopes_work
     assert abs(end[12]) > 10.0  # (and is not nothing: 336 J up 20 %)
     out = run_fmu(p, u, 10.0, fmi)
     fmu_dz = grade[0] * col(out, "x")[-1] + grade[1] * col(out, "y")[-1]
-    assert mass * GRAVITY * fmu_dz == pytest.approx(end[12], abs=1e-6)  # measured within 1e-8 J
+    assert mass * GRAVITY * fmu_dz == pytest.approx(end[12], abs=1e-9)  # measured 6.5e-13 and 1.8e-12 J
 
 
 def test_a_turn_about_the_surfaces_normal_turns_the_maps_heading_by_the_planes_metric():

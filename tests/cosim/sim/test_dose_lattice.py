@@ -104,3 +104,41 @@ def test_a_rotated_moved_or_offset_record_gives_the_same_dose_figures(field_run,
         assert moved[name] == pytest.approx(base[name], rel=0.05, abs=1e-9), name
     assert moved["target_m2"] == pytest.approx(base["target_m2"], rel=1e-9)
     assert moved["rows_completed"] == base["rows_completed"]
+
+
+@pytest.mark.parametrize("kind", ["gaussian", "trapezoid"])
+def test_the_transverse_cv_is_the_patternators_of_the_summed_patterns(kind):
+    """Six straight passes one swath apart, driven exactly: the transverse profile is the sum of the patterns'
+    densities (computed here on its own), binned at 10 cm over the width every reaching pass covers; its CV is
+    the metric's. The gaussian's ripple shows (1.2 % on the built-in field, whose rows also end and turn)."""
+    from sprayer_cosim.analysis.dose import PATTERNATOR_BIN, reach
+
+    swath, v, rate, L = 0.75, 0.4, 200.0, 10.0
+    spray = {"pattern": kind, "swath": swath, "edge": 0.2, "rate": rate}
+    flow = rate / 10000.0 * swath * v
+    frames, m_h = [], 20.0
+    for k in range(6):  # serpentine: even rows along +x, odd along -x; the tank holds between the passes
+        t = np.arange(0.0, (L + 2.0) / v + 1e-9, 0.01)
+        x = -1.0 + v * t if k % 2 == 0 else L + 1.0 - v * t
+        frames.append(pd.DataFrame({"x": x, "y": 0 * t + 0.75 * k, "alpha": 0 * t + math.pi * (k % 2)}))
+        frames[-1]["m_h"] = m_h - flow * t
+        m_h = frames[-1]["m_h"].iloc[-1]
+    df = pd.concat(frames, ignore_index=True)
+    df["time"] = np.arange(len(df)) * 0.01
+    plan = plan_field(Field(rows=6, length=L, spacing=0.75, lead_in=0.0, run_out=0.0), v, 1.0, swath)
+    f = field_metrics(df, plan, spray, 1000.0)
+    # the oracle: the profile at the lattice's offsets across, its bins' means, their CV
+    offsets = (np.arange(15 * 6) + 0.5) * 0.05 - 0.375  # across the six bands, from row 1's centreline
+    profile = sum(density(kind, swath, 0.2, offsets - 0.75 * k) for k in range(6)) * flow / v
+    # the window: from the first column boundary past row 1 + margin to the last before row 6 - margin, in bins
+    # of two whole columns (10 cm)
+    margin = max(reach(spray) - 0.75 / 2, 0.0)
+    lo = -0.375 + math.ceil((margin + 0.375) / 0.05 - 1e-9) * 0.05
+    hi = -0.375 + math.floor((0.75 * 5 - margin + 0.375) / 0.05 + 1e-9) * 0.05
+    kept = profile[(offsets > lo) & (offsets < hi)]
+    per_bin = int(round(PATTERNATOR_BIN / 0.05))
+    kept = kept[: kept.size // per_bin * per_bin]
+    means = kept.reshape(-1, per_bin).mean(axis=1)
+    assert f["transverse_cv"] == pytest.approx(np.std(means) / np.mean(means), rel=1e-6, abs=1e-9)
+    if kind == "gaussian":
+        assert f["transverse_cv"] > 0.001  # the ripple is there, and measured
