@@ -296,3 +296,24 @@ def test_random_c_call_sequences_under_asan_and_ubsan(tmp_path, fmu, version):
     counts = fuzz.run(exe, token, 3000, seed=1)  # seed 1 found non-finite outputs that a state could not restore
     assert counts["sequences"] == 3000 and counts["calls"] > 50_000
     assert 0.2 < counts["refused"] / counts["calls"] < 0.9  # the hostile calls reach the FMU and are refused
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_restored_state_recomputes_the_same_duties_with_the_lqr_terminal(version):
+    """Found by the controller machine above: start with the LQR terminal, step, get the state, set it back: the
+    duties came out 7e-16 apart, because the tail's Riccati solution was cached per (v_r, omega_r) rounded to 1e-6
+    but computed at the first exact values seen, which a restored instance sees at another instant. It is now
+    computed at the key itself: the same whatever came first."""
+    from sprayer_cosim.cosim.sim.mpc_c import FMUController
+    from sprayer_cosim.fmu import fmu_path
+
+    names = ["u_L", "u_R", "status", "iterations", "slack_max"]
+    with FMUController(fmu_path(version, controller=True), "mpc", version) as f:
+        f.initialize({"mode": 0.0, "mpc_terminal": 1.0})
+        f.get_real(names)
+        f.do_step(0.0, 0.1)
+        state = f.get_state()
+        before = f.get_real(names)
+        f.set_state(state)
+        assert f.get_real(names) == before  # bit for bit
+        f.free_state(state)

@@ -114,6 +114,16 @@ def test_slip_is_measured_against_the_faster_of_rim_and_ground():
     assert steady_slip(p, F_L, normal * p.L_R / p.D) == pytest.approx(0.2, rel=1e-9)
 
 
+def test_the_traction_is_janosi_and_hanamotos_local_form_063_of_the_peak_at_s0():
+    """The local form on the whole wheel (docs/design.md), not the patch-integrated one (1/e = 0.37 at s_0)."""
+    p = Parameters().replace(mu=0.5)
+    rim = 1.0 / (1.0 - p.s_0)  # (rim - ground) / rim = s_0 with the ground at 1 m/s
+    F_L, _ = traction(p, 40.0, rim / p.r_G, 1.0 / p.r_G, 1.0, 0.0)
+    peak = 0.5 * 40.0 * GRAVITY * p.L_R / p.D
+    assert F_L / peak == pytest.approx(1 - math.exp(-1), rel=1e-12)
+    assert abs(F_L / peak - math.exp(-1)) > 0.2  # far from the patch-integrated form's share
+
+
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_a_steady_load_slips_each_wheel_as_the_traction_curve_says(fmi):
     """Straight, at constant duty against a 60 N pull: each wheel carries (K_v v + 60) / 2 at the slip that

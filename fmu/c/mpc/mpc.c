@@ -441,11 +441,12 @@ static int terminal_weight(MPCWork *w, mpc_real *Wt) {
     const int tracking = s->mode == MPC_TRACKING, n = tracking ? 9 : 4;
     const int du = s->du_weight[0] != 0.0 || s->du_weight[1] != 0.0, nt = n + 2 * du;
     const mpc_real v_r = w->r[2 * P_], om_r = w->r[2 * P_ + 1], a = w->alpha_r[P_];
-    /* as LTVMPC's cache: per (v_r, omega_r) rounded to 1e-6, computed at the first values seen */
+    /* cached per (v_r, omega_r) rounded to 1e-6, and computed at those rounded values, so that a restored state
+     * recomputes the same duties (LTVMPC computes at the first values seen: within 1e-15 of this) */
     const mpc_real key[2] = {m_round(v_r * 1e6) / 1e6, m_round(om_r * 1e6) / 1e6};
     int i, j;
     if (w->tail_state == 0 || key[0] != w->tail_key[0] || key[1] != w->tail_key[1]) {
-        w->tail_state = tail_weight(w, v_r, om_r) ? 1 : -1;
+        w->tail_state = tail_weight(w, key[0], key[1]) ? 1 : -1; /* at the key: the same whatever came first */
         w->tail_key[0] = key[0];
         w->tail_key[1] = key[1];
     }

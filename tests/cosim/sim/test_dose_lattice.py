@@ -142,3 +142,22 @@ def test_the_transverse_cv_is_the_patternators_of_the_summed_patterns(kind):
     assert f["transverse_cv"] == pytest.approx(np.std(means) / np.mean(means), rel=1e-6, abs=1e-9)
     if kind == "gaussian":
         assert f["transverse_cv"] > 0.001  # the ripple is there, and measured
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "heading, origin",
+    [(math.radians(37), (512_345.6, 5_612_345.7)), (math.pi / 2, (0.013, -0.021))],
+    ids=["37-utm", "90"],
+)
+def test_the_whole_field_rerun_rotated_and_moved_gives_the_same_figures(field_run, heading, origin):
+    """The controller in the loop too (its weights isotropic, W_x = W_y): before, 37 degrees at UTM gave a CV of
+    6.08 % against 6.46 %. Measured now: equal to 2e-8 of the CV, the areas and rows equal."""
+    sc, r = field_run
+    base = r.metrics["field"]
+    moved = simulate(load_scenario("field", {"field.rows": 3, "field.heading": heading, "field.origin": list(origin)}))
+    f = moved.metrics["field"]
+    assert abs(f["dose_cv"] - base["dose_cv"]) <= 0.002 and f["rows_completed"] == base["rows_completed"]
+    assert f["transverse_cv"] == pytest.approx(base["transverse_cv"], rel=0.05)
+    for name in ("under_dosed_m2", "over_dosed_m2", "unsprayed_m2"):
+        assert f[name] == pytest.approx(base[name], rel=0.05, abs=1e-9), name
