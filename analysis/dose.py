@@ -318,8 +318,9 @@ def transverse_cv(plan: FieldPlan, target: Target, dose: np.ndarray, reach: floa
     columns = np.unique(target.across)  # a band's columns, the same in every row
     pitch = float(columns[-1] - columns[0]) / (columns.size - 1) if columns.size > 1 else LATTICE
     first_edge = min(centres) - columns.size * pitch / 2
-    lo = first_edge + math.ceil((min(centres) + margin - first_edge) / pitch - 1e-9) * pitch
-    hi = first_edge + math.floor((max(centres) - margin - first_edge) / pitch + 1e-9) * pitch
+    # (1e-6 of a column: coordinates of 1e7 m carry 2e-9 m of rounding, which must not move an edge by a column)
+    lo = first_edge + math.ceil((min(centres) + margin - first_edge) / pitch - 1e-6) * pitch
+    hi = first_edge + math.floor((max(centres) - margin - first_edge) / pitch + 1e-6) * pitch
     per_bin = max(int(round(PATTERNATOR_BIN / pitch)), 1)
     n = int(round((hi - lo) / pitch)) // per_bin
     if n < 2:
