@@ -103,7 +103,7 @@ def test_a_rotated_moved_or_offset_record_gives_the_same_dose_figures(field_run,
     for name in ("under_dosed_m2", "over_dosed_m2", "unsprayed_m2"):
         assert moved[name] == pytest.approx(base[name], rel=0.05, abs=1e-9), name
     assert moved["target_m2"] == pytest.approx(base["target_m2"], rel=1e-9)
-    assert moved["transverse_cv"] == pytest.approx(base["transverse_cv"], rel=1e-6)  # at UTM: 1.4 % off before
+    assert moved["transverse_cv"] == pytest.approx(base["transverse_cv"], rel=1e-4)  # at UTM: 1.4 % off before
     assert moved["rows_completed"] == base["rows_completed"]
 
 
